@@ -1,0 +1,20 @@
+"""Dynamical models, each written once as JAX functions; the registry maps file names to them."""
+
+from .base import Model, quat_conj, quat_mul
+from .mee import MEE_LONGITUDE, MEE_TIME
+from .planar import POLAR_POWER, SOLAR_SAIL
+from .quaternion import QUATERNION
+
+MODELS: dict[str, Model] = {
+    m.name: m for m in (POLAR_POWER, SOLAR_SAIL, MEE_TIME, MEE_LONGITUDE, QUATERNION)
+}
+
+
+def get_model(name: str) -> Model:
+    try:
+        return MODELS[name]
+    except KeyError:
+        raise KeyError(f"unknown model {name!r}; known: {', '.join(MODELS)}") from None
+
+
+__all__ = ["MODELS", "Model", "get_model", "quat_conj", "quat_mul"]

@@ -1,0 +1,361 @@
+"""Problem files: TOML with ``schema = "lowthrust.problem/1"``, loaded into a frozen `Problem`.
+
+Validation is strict: an unknown key, a missing key, a wrong type or length, or a non-physical value
+raises `ProblemError`, whose message names the file, the key, what was expected and what was found.
+Every number of a problem comes from its file; the loader adds nothing but the model's own names.
+
+Layout (see ``problems/*.toml`` for complete examples)::
+
+    schema = "lowthrust.problem/1"
+    name = "..."            model = "polar_power"      method = "mlm"     source = "..."
+    [constants]             the model's constants by name (none for polar_power)
+    [initial]               the model's states by name, plus the independent variable's start
+    [target]                terminal conditions {quantity = value}; value "initial" means the
+                            quantity's value at the start; `orientation = [4 numbers]`
+    [objective]             name = "energy" | "final_time"; time_weight (energy + w * T, optional)
+    [final]                 end of the independent variable: value = X (fixed), or free = true with
+                            one of guess = X | guess_when = {quantity, value} |
+                            guess_inverse_acceleration = coefficient; lower/upper (optional)
+    [control]               step (segment length in the independent variable), guess (constant
+                            initial control, control order), lower/upper (box, optional)
+    [integrator]            scheme = "rk8" | "rk4", substeps per control segment
+    [solver.NAME]           options of one method, checked by that method
+    [published]             the source's values, free-form tables of numbers and strings
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..integrate.tableau import TABLEAUS
+from ..models import MODELS, Model
+
+SCHEMA = "lowthrust.problem/1"
+METHODS = ("mlm", "indirect", "fly")
+TOP_KEYS = {"schema", "name", "model", "method", "source", "description", "constants", "initial",
+            "target", "objective", "final", "control", "integrator", "solver", "published"}
+REQUIRED = ("schema", "name", "model", "source", "initial", "target", "objective", "final", "control")
+# Quantities that must be positive wherever they appear, with the reason shown to the user.
+POSITIVE = {"mass": "a mass", "thrust": "a thrust", "exhaust_velocity": "an exhaust velocity",
+            "mu": "a gravitational parameter", "p": "a semi-latus rectum", "r": "a radius",
+            "c": "an angular momentum", "Nb": "a thrust parameter", "a0": "a sail acceleration"}
+
+
+class ProblemError(ValueError):
+    """Bad input in a problem file: ``str(err)`` is one line naming file, key and the fault."""
+
+    def __init__(self, path, key, message):
+        self.path, self.key = str(path), key
+        super().__init__(f"{path}: {key}: {message}")
+
+
+@dataclass(frozen=True)
+class FinalSpec:
+    free: bool
+    value: float | None = None  # fixed end
+    guess: float | None = None
+    guess_when: tuple[str, float] | None = None
+    guess_inverse_acceleration: float | None = None
+    lower: float = -math.inf
+    upper: float = math.inf
+
+
+@dataclass(frozen=True)
+class Problem:
+    path: str
+    name: str
+    model: Model
+    method: str
+    source: str
+    description: str
+    constants: dict[str, float]
+    s0: float
+    x0: np.ndarray
+    targets: dict[str, Any]  # quantity -> float, or 4-array for orientation
+    objective: str
+    time_weight: float
+    final: FinalSpec
+    step: float
+    control_guess: np.ndarray
+    control_lower: np.ndarray
+    control_upper: np.ndarray
+    scheme: str
+    substeps: int
+    solver: dict[str, dict]
+    published: dict
+    text: str = field(repr=False, default="")
+
+    @property
+    def k(self) -> np.ndarray:
+        return np.array([self.constants[n] for n in self.model.constant_names], float)
+
+    def solver_options(self, method: str) -> dict:
+        return dict(self.solver.get(method, {}))
+
+
+class _Reader:
+    """Typed access to one TOML table, remembering which keys were read (the rest are unknown)."""
+
+    def __init__(self, path, table: dict, prefix: str):
+        self.path, self.table, self.prefix = path, table, prefix
+        self.used: set[str] = set()
+
+    def key(self, name):
+        return f"{self.prefix}{name}"
+
+    def fail(self, name, message):
+        raise ProblemError(self.path, self.key(name), message)
+
+    def has(self, name):
+        return name in self.table
+
+    def get(self, name, kind, default=...):
+        self.used.add(name)
+        if name not in self.table:
+            if default is ...:
+                self.fail(name, f"missing (expected {kind})")
+            return default
+        return self.table[name]
+
+    def number(self, name, default=...):
+        v = self.get(name, "a number", default)
+        if v is default and default is not ...:
+            return v
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self.fail(name, f"expected a number, got {_show(v)}")
+        if not math.isfinite(v):
+            self.fail(name, f"expected a finite number, got {v}")
+        return float(v)
+
+    def string(self, name, default=..., choices=None):
+        v = self.get(name, "a string", default)
+        if v is default and default is not ...:
+            return v
+        if not isinstance(v, str):
+            self.fail(name, f"expected a string, got {_show(v)}")
+        if choices is not None and v not in choices:
+            self.fail(name, f"expected one of {', '.join(choices)}, got {v!r}")
+        return v
+
+    def boolean(self, name, default=...):
+        v = self.get(name, "true or false", default)
+        if not isinstance(v, bool):
+            self.fail(name, f"expected true or false, got {_show(v)}")
+        return v
+
+    def integer(self, name, default=..., minimum=None):
+        v = self.get(name, "an integer", default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            self.fail(name, f"expected an integer, got {_show(v)}")
+        if minimum is not None and v < minimum:
+            self.fail(name, f"expected an integer >= {minimum}, got {v}")
+        return v
+
+    def vector(self, name, length, default=...):
+        v = self.get(name, f"a list of {length} numbers", default)
+        if v is default and default is not ...:
+            return v
+        if not isinstance(v, list) or any(isinstance(e, bool) or not isinstance(e, (int, float)) for e in v):
+            self.fail(name, f"expected a list of {length} numbers, got {_show(v)}")
+        if len(v) != length:
+            self.fail(name, f"expected {length} numbers, got {len(v)}")
+        return np.array(v, float)
+
+    def table_of(self, name, default=...):
+        v = self.get(name, "a table", default)
+        if v is default and default is not ...:
+            return v
+        if not isinstance(v, dict):
+            self.fail(name, f"expected a table, got {_show(v)}")
+        return v
+
+    def done(self):
+        extra = sorted(set(self.table) - self.used)
+        if extra:
+            self.fail(extra[0], "unknown key" + _suggest(extra[0], self.used | set(self.table)))
+
+
+def _show(v):
+    s = repr(v)
+    return s if len(s) < 60 else s[:57] + "..."
+
+
+def _suggest(name, known):
+    import difflib
+
+    near = difflib.get_close_matches(name, sorted(k for k in known if k != name), n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""
+
+
+def _positive(reader: _Reader, name: str, value: float):
+    if name in POSITIVE and not value > 0:
+        reader.fail(name, f"{POSITIVE[name]} must be positive, got {value}")
+
+
+def load_problem(path) -> Problem:
+    """Read and validate a problem file; raises `ProblemError` on any fault."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ProblemError(path, "file", f"cannot read: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemError(path, "TOML", str(exc)) from None
+    return parse_problem(data, path, text)
+
+
+def parse_problem(data: dict, path="<problem>", text="") -> Problem:
+    top = _Reader(path, data, "")
+    for key in REQUIRED:
+        if key not in data:
+            top.fail(key, "missing (required key)")
+    for key in data:
+        if key not in TOP_KEYS:
+            top.fail(key, "unknown key" + _suggest(key, TOP_KEYS))
+    top.used |= TOP_KEYS
+    schema = top.string("schema")
+    if schema != SCHEMA:
+        top.fail("schema", f"expected {SCHEMA!r}, got {schema!r}")
+    model_name = top.string("model", choices=tuple(MODELS))
+    model = MODELS[model_name]
+    method = top.string("method", "mlm" if model_name != "quaternion" else "indirect", choices=METHODS)
+
+    # constants
+    cr = _Reader(path, top.table_of("constants", {}), "constants.")
+    constants = {}
+    for n in model.constant_names:
+        constants[n] = cr.number(n)
+        _positive(cr, n, constants[n])
+    cr.done()
+
+    # initial state
+    ir = _Reader(path, top.table_of("initial"), "initial.")
+    s0 = ir.number(model.independent)
+    x0 = np.array([ir.number(n) for n in model.state_names])
+    for n, v in zip(model.state_names, x0):
+        _positive(ir, n, v)
+    ir.done()
+    if model_name == "quaternion":
+        _check_unit(path, "initial.L0..L3", x0[4:8])
+    if model_name.startswith("mee"):
+        e0 = math.hypot(x0[1], x0[2])
+        if e0 >= 1.0:
+            ir.fail("ex", f"the initial orbit must be closed (e < 1), got e = {e0:.6g}")
+    if model_name == "quaternion":
+        r, v1, c = x0[0], x0[1], x0[2]
+        e0 = math.sqrt(max(0.0, 1 + c * c * (v1 * v1 + c * c / r**2 - 2 / r)))
+        if e0 >= 1.0:
+            ir.fail("v1", f"the initial orbit must be closed (e < 1), got e = {e0:.6g}")
+
+    # targets
+    tr = _Reader(path, top.table_of("target"), "target.")
+    probe = model.quantities(x0, np.array([constants[n] for n in model.constant_names]))
+    targets: dict[str, Any] = {}
+    for q in data["target"]:
+        if q not in probe:
+            tr.fail(q, f"not a quantity of model {model_name} (known: {', '.join(probe)})")
+        if q == "orientation":
+            targets[q] = tr.vector(q, 4)
+            _check_unit(path, "target.orientation", targets[q])
+            continue
+        v = tr.get(q, "a number or \"initial\"")
+        if v == "initial":
+            targets[q] = float(np.asarray(probe[q]))
+        else:
+            targets[q] = tr.number(q)
+        if q == "e" and not 0 <= targets[q] < 1:
+            tr.fail(q, f"the target orbit must be closed (0 <= e < 1), got {targets[q]}")
+        _positive(tr, q, targets[q])
+    tr.done()
+    if not targets:
+        top.fail("target", "expected at least one terminal condition")
+
+    # objective
+    orr = _Reader(path, top.table_of("objective"), "objective.")
+    objective = orr.string("name", choices=model.objectives + (("final_time",) if model_name == "quaternion" else ()))
+    time_weight = orr.number("time_weight", 0.0)
+    if time_weight < 0:
+        orr.fail("time_weight", f"a price on time must be >= 0, got {time_weight}")
+    orr.done()
+
+    # final
+    fr = _Reader(path, top.table_of("final"), "final.")
+    free = fr.boolean("free", False)
+    if free:
+        opts = [n for n in ("guess", "guess_when", "guess_inverse_acceleration") if fr.has(n)]
+        if len(opts) != 1:
+            fr.fail("guess", f"a free end needs exactly one of guess, guess_when, guess_inverse_acceleration; got {opts or 'none'}")
+        gw = None
+        if fr.has("guess_when"):
+            gt = _Reader(path, fr.table_of("guess_when"), "final.guess_when.")
+            qn = gt.string("quantity", choices=model.state_names)
+            gw = (qn, gt.number("value"))
+            gt.done()
+        final = FinalSpec(free=True, guess=fr.number("guess", None),
+                          guess_when=gw,
+                          guess_inverse_acceleration=fr.number("guess_inverse_acceleration", None),
+                          lower=fr.number("lower", -math.inf), upper=fr.number("upper", math.inf))
+        if fr.has("value"):
+            fr.fail("value", "a free end takes guess*, not value")
+        if final.guess_inverse_acceleration is not None and not model_name.startswith("mee"):
+            fr.fail("guess_inverse_acceleration", "only for MEE models")
+    else:
+        final = FinalSpec(free=False, value=fr.number("value"))
+        if final.value <= s0:
+            fr.fail("value", f"the end must lie after the start {s0}, got {final.value}")
+    if objective == "final_time" and not free and model_name != "mee_longitude":
+        fr.fail("free", "a final_time objective needs a free end (free = true)")
+    fr.done()
+
+    # control
+    ctr = _Reader(path, top.table_of("control"), "control.")
+    step = ctr.number("step")
+    if step <= 0:
+        ctr.fail("step", f"expected a positive step, got {step}")
+    m = model.n_control
+    guess = ctr.vector("guess", m, np.zeros(m))
+    lower = ctr.vector("lower", m, np.array(model.control_lower))
+    upper = ctr.vector("upper", m, np.array(model.control_upper))
+    if np.any(lower >= upper):
+        ctr.fail("lower", f"expected lower < upper, got {lower.tolist()} and {upper.tolist()}")
+    if np.any(lower < np.array(model.control_lower)) or np.any(upper > np.array(model.control_upper)):
+        ctr.fail("lower", f"the box must lie inside the model's {list(model.control_lower)}..{list(model.control_upper)}")
+    if np.any(guess < lower) or np.any(guess > upper):
+        ctr.fail("guess", f"the initial control {guess.tolist()} lies outside the box")
+    ctr.done()
+
+    # integrator
+    ig = _Reader(path, top.table_of("integrator", {}), "integrator.")
+    scheme = ig.string("scheme", "rk8", choices=tuple(TABLEAUS))
+    substeps = ig.integer("substeps", 1, minimum=1)
+    ig.done()
+
+    solver = top.table_of("solver", {})
+    for k, v in solver.items():
+        if k not in ("mlm", "indirect"):
+            raise ProblemError(path, f"solver.{k}", "unknown solver (known: mlm, indirect)")
+        if not isinstance(v, dict):
+            raise ProblemError(path, f"solver.{k}", f"expected a table, got {_show(v)}")
+
+    return Problem(
+        path=str(path), name=top.string("name"), model=model, method=method,
+        source=top.string("source"), description=top.string("description", ""),
+        constants=constants, s0=s0, x0=x0, targets=targets, objective=objective,
+        time_weight=time_weight, final=final, step=step, control_guess=guess,
+        control_lower=lower, control_upper=upper, scheme=scheme, substeps=substeps,
+        solver=solver, published=top.table_of("published", {}), text=text,
+    )
+
+
+def _check_unit(path, key, q):
+    n = float(np.linalg.norm(q))
+    if abs(n - 1.0) > 1e-6:
+        raise ProblemError(path, key, f"a unit quaternion is required, got norm {n:.9f} (off by {abs(n - 1):.2e})")

@@ -1,0 +1,141 @@
+"""``lowthrust reproduce``: solve every shipped problem and report it beside the published values.
+
+For each problem file (``problems/*.toml``) the method the file names is run; the table holds the
+published value(s) from the file's ``[published]`` table, lowthrust's value, the difference, the
+terminal residuals re-flown with DOP853, iterations, wall time and a verdict. Problems whose
+method is not built yet are listed as "solver not implemented". The table is printed and written
+to ``OUT/report.md``; each case's solution file and plots go to ``OUT/<case>/``.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from pathlib import Path
+
+from . import solvers
+from .problem import ProblemError, load_problem
+
+VERIFIED_TARGET_TOL = 1e-8
+
+
+def _scale(problem):
+    return float(problem.published.get("objective_scale", 1.0))
+
+
+def _free_parameter(problem, sol):
+    if problem.model.name in ("polar_power", "solar_sail"):
+        return sol.free_parameters.get("final_phi")
+    return sol.free_parameters.get(f"final_{problem.model.independent}")
+
+
+def _fmt(v, digits=7):
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def run_case(path: Path, out: Path, say=print) -> dict:
+    row = {"case": path.stem, "file": str(path)}
+    try:
+        problem = load_problem(path)
+    except ProblemError as exc:
+        row.update(verdict=f"bad problem file: {exc}")
+        return row
+    pub = problem.published
+    row.update(name=problem.name, method=problem.method, label=pub.get("objective_label", problem.objective),
+               published=pub.get("objective"), published_free=pub.get("free_parameter"),
+               published_iterations=pub.get("iterations"))
+    if not solvers.available(problem, problem.method):
+        row["verdict"] = "solver not implemented"
+        return row
+    say(f"== {path.stem}: {problem.name} ({problem.method})")
+    t0 = time.perf_counter()
+    try:
+        sol = solvers.solve(problem, problem.method, progress=lambda m: say(f"   {m}"))
+    except Exception as exc:  # a crash in one case must not hide the others
+        row["verdict"] = f"error: {type(exc).__name__}: {exc}"
+        say(traceback.format_exc())
+        return row
+    wall = time.perf_counter() - t0
+    case_dir = out / path.stem
+    sol.save(case_dir / "solution.json")
+    try:
+        from .plotting import plot_solution
+
+        plot_solution(sol, case_dir)
+    except ImportError:
+        pass
+    v = sol.verification
+    value = sol.objective["value"] * _scale(problem) if problem.objective == "final_time" else sol.objective["value"]
+    row.update(value=value, free=_free_parameter(problem, sol), iterations=sol.iterations, wall=wall,
+               residual=v.get("max_target_residual"), status=sol.status)
+    if row["published"] is not None:
+        row["difference"] = value - float(row["published"])
+    ok_v = v.get("ok") and v.get("max_target_residual", 1.0) <= VERIFIED_TARGET_TOL
+    if not sol.converged:
+        row["verdict"] = f"NOT CONVERGED ({sol.status}): {sol.message}"
+    elif not ok_v:
+        row["verdict"] = f"converged but re-flight residual {v.get('max_target_residual', float('nan')):.1e} > {VERIFIED_TARGET_TOL:g}"
+    elif row.get("difference") is not None:
+        row["verdict"] = "verified; " + ("at or below published" if row["difference"] <= 1e-12 * abs(value) + 1e-12 else "above published")
+    else:
+        row["verdict"] = "verified"
+    for extra_row in sol.extra.get("report_rows", []):
+        row.setdefault("extra_rows", []).append(extra_row)
+    return row
+
+
+COLUMNS = [("case", "case"), ("method", "method"), ("label", "quantity"), ("published", "published"),
+           ("value", "lowthrust"), ("difference", "difference"), ("published_free", "published free param"),
+           ("free", "lowthrust free param"), ("residual", "worst target residual (re-flown)"),
+           ("published_iterations", "published iterations"), ("iterations", "iterations"),
+           ("wall", "wall time [s]"), ("verdict", "verdict")]
+
+
+def table(rows) -> str:
+    lines = ["| " + " | ".join(h for _, h in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for r in rows:
+        cells = []
+        for key, _ in COLUMNS:
+            v = r.get(key)
+            if key in ("residual", "difference") and isinstance(v, float):
+                cells.append(f"{v:.2e}")
+            elif key == "wall" and isinstance(v, float):
+                cells.append(f"{v:.1f}")
+            else:
+                cells.append(_fmt(v, 9))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def reproduce(problems: Path, out: Path, quick=False, only=None, say=print) -> int:
+    files = sorted(problems.glob("*.toml"))
+    if only:
+        files = [f for f in files if f.stem in only]
+    if not files:
+        say(f"lowthrust: no problem files in {problems}")
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for f in files:
+        if quick:
+            try:
+                if load_problem(f).published.get("slow", False):
+                    rows.append({"case": f.stem, "verdict": "skipped in --quick (slow case)"})
+                    continue
+            except ProblemError:
+                pass
+        rows.append(run_case(f, out, say=say))
+    text = "# lowthrust reproduction report\n\n" + table(rows) + "\n"
+    extras = [(r["case"], e) for r in rows for e in r.get("extra_rows", [])]
+    if extras:
+        text += "\n## Details\n\n" + "\n".join(f"- {c}: {e}" for c, e in extras) + "\n"
+    (out / "report.md").write_text(text)
+    say("")
+    say(text)
+    say(f"wrote {out / 'report.md'}")
+    failed = [r for r in rows if r.get("verdict", "").startswith(("NOT CONVERGED", "error", "bad", "converged but"))]
+    return 1 if failed else 0
