@@ -1,0 +1,62 @@
+"""Shared test helpers: paths, the shared/ folder, and reporting of measured errors.
+
+Measured errors are reported three ways so that they show without ``-s``: in the assertion
+message, as a junit ``record_property``, and in a "measured errors" section that
+``pytest_terminal_summary`` prints at the end of every run.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import lowthrust  # noqa: E402,F401  (float64 before any array is made)
+
+REPO = Path(__file__).resolve().parents[1]
+PROBLEMS_DIR = REPO / "problems"
+PROBLEM_FILES = sorted(PROBLEMS_DIR.glob("*.toml"))
+# CI clones the repository into some folder with a copy of shared/ beside it.
+SHARED = (REPO / ".." / "shared").resolve()
+VERIFIER = SHARED / "verify" / "verify_solution.py"
+
+_MEASURED: list[tuple[str, str, float, float]] = []
+
+
+def require_verifier() -> Path:
+    if not VERIFIER.is_file():
+        pytest.skip(f"the shared verifier is absent: expected {VERIFIER} (shared/ beside the repository)")
+    return VERIFIER
+
+
+@pytest.fixture
+def measured(request, record_property):
+    """``measured(label, value, tol)`` records a measured error and returns an assertion message."""
+
+    def record(label: str, value: float, tol: float) -> str:
+        value = float(value)
+        _MEASURED.append((request.node.nodeid, label, value, float(tol)))
+        record_property(label, f"{value:.3e} (tol {tol:.1e})")
+        return f"{label}: measured {value:.3e}, tolerance {tol:.1e}"
+
+    return record
+
+
+def pytest_terminal_summary(terminalreporter):
+    """One line per measured quantity: the worst value over its parametrisations."""
+    if not _MEASURED:
+        return
+    worst: dict[tuple[str, str], list] = {}
+    for nodeid, label, value, tol in _MEASURED:
+        test = nodeid.split("::", 1)[-1].split("[", 1)[0]
+        w = worst.setdefault((test, label), [value, tol, 0])
+        if value / tol > w[0] / w[1]:
+            w[0], w[1] = value, tol
+        w[2] += 1
+    terminalreporter.section("measured errors (worst over parametrisations)")
+    for (test, label), (value, tol, n) in worst.items():
+        flag = "ok " if value <= tol else "BAD"
+        terminalreporter.write_line(f"{flag} {value:10.3e} <= {tol:8.1e}  {label}  [{test}, {n} case{'s' * (n > 1)}]")
