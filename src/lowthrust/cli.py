@@ -78,8 +78,9 @@ def cmd_solve(args):
         raise UserError(f"{args.problem}: method: {method!r} is not implemented for model {problem.model.name}")
     out = Path(args.out)
     sol = solvers.solve(problem, method, init=init, progress=_say)
+    others = sol.extra.pop("_others", None)  # other extremals: written beside, not inside
     path = _write(sol, out)
-    for i, other in enumerate(sol.extra.pop("_others", []) if isinstance(sol.extra.get("_others"), list) else []):
+    for i, other in enumerate(others if isinstance(others, list) else []):
         _write(other, out, name=f"solution_{i + 2}.json")
     _summary(sol, path)
     return EXIT_OK if sol.converged else EXIT_NOT_CONVERGED

@@ -1,0 +1,170 @@
+"""From a shooting result to a `Solution`: dense control samples, trajectory, costates.
+
+The control is written as ``{"kind": "samples"}`` on a uniform grid of the independent variable,
+doubled until the cubic spline through the samples reproduces the exact control law at the
+midpoints to ``control_tolerance`` (relative to ``max(1, max |u|)``); cubic interpolation error
+falls by 16 per doubling, so the grid written is the checked one refined once more. Angles listed
+in ``angle_controls`` are unwrapped (no 2 pi jumps between samples).
+
+The states at the nodes are obtained by integrating node interval by node interval with one
+compiled function over fixed-size chunks of nodes (any grid size, one compilation).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ..flight import target_names, target_residuals
+from ..solution import Solution
+
+CHUNK = 64
+
+
+@functools.lru_cache(maxsize=64)
+def _chunk_sampler(bp, lam0):
+    F = bp.flow(lam0)
+
+    def run(z0, nodes):
+        zs, status = bp.integrator.nodes(F, z0, nodes)
+        n = bp.n
+        us = jax.vmap(lambda s, x, lm: bp.control_law(s, x, lm, bp.k))(nodes, zs[:, :n], zs[:, n:2 * n])
+        Hs = jax.vmap(bp.hamiltonian(lam0))(nodes, zs[:, :n], zs[:, n:2 * n], us)
+        return zs, us, Hs, status
+
+    return jax.jit(run)
+
+
+def sample_extremal(bp, z, nodes):
+    """``(zs, us, Hs, ok)`` at ``nodes`` (scaled variables of ``bp``), chunk by chunk."""
+    lam, s_f, lam0, nu = bp.split(jnp.asarray(z))
+    run = _chunk_sampler(bp, float(lam0))
+    nodes = np.asarray(nodes, float)
+    z0 = np.asarray(bp.initial(lam))
+    Z, U, H = [z0[None, :]], [], []
+    ok = True
+    i = 0
+    while i < len(nodes) - 1:
+        chunk = nodes[i:i + CHUNK + 1]
+        pad = np.concatenate([chunk, np.full(CHUNK + 1 - len(chunk), chunk[-1])])
+        zs, us, hs, status = run(jnp.asarray(Z[-1][-1]), jnp.asarray(pad))
+        zs, us, hs = np.asarray(zs), np.asarray(us), np.asarray(hs)
+        ok = ok and int(status) == 0
+        m = len(chunk)
+        if i == 0:
+            U.append(us[:1])
+            H.append(hs[:1])
+        Z.append(zs[1:m])
+        U.append(us[1:m])
+        H.append(hs[1:m])
+        i += m - 1
+    return np.concatenate(Z), np.concatenate(U), np.concatenate(H), ok
+
+
+def _unwrap(U, angles):
+    U = U.copy()
+    for j in angles:
+        U[:, j] = np.unwrap(U[:, j])
+    return U
+
+
+def choose_samples(bp, z, s_f, *, tol=1e-10, n0=64, n_max=2 ** 16, angle_controls=()):
+    """Uniform grid (scaled independent variable) on which cubic interpolation of the control is
+    within ``tol``; returns ``(nodes, zs, us, Hs, ok, checked_error)``."""
+    n = n0
+    s0 = float(bp.s0)
+    while True:
+        nodes = np.linspace(s0, float(s_f), 2 * n + 1)
+        zs, us, hs, ok = sample_extremal(bp, z, nodes)
+        us = _unwrap(us, angle_controls)
+        if not ok:
+            return nodes, zs, us, hs, False, np.inf
+        spline = CubicSpline(nodes[::2], us[::2], axis=0)
+        err = float(np.max(np.abs(spline(nodes[1::2]) - us[1::2]))) / max(1.0, float(np.max(np.abs(us))))
+        if err <= tol or 2 * n >= n_max:
+            return nodes, zs, us, hs, ok, err
+        n *= 2
+
+
+def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, objective_scale=1.0, control_tol=1e-10,
+                   n_max=2 ** 16, angle_controls=(), message="", extra=None, wall_time=0.0, n0=64) -> Solution:
+    """A `Solution` for ``problem`` from the shooting ``result`` of ``bp`` (scaled by ``state_scale``,
+    ``s_scale``: physical = scale * scaled)."""
+    model = problem.model
+    n = model.n_state
+    D = np.ones(n) if state_scale is None else np.asarray(state_scale, float)
+    z = np.asarray(result.z, float)
+    lam, s_f, lam0, nu = bp.split(jnp.asarray(z))
+    s_f = float(s_f)
+    nodes, zs, us, hs, ok, err = choose_samples(bp, z, s_f, tol=control_tol, n0=n0, n_max=n_max,
+                                                angle_controls=angle_controls)
+    xs = zs[:, :n] * D
+    s_phys = nodes * s_scale
+    s_phys[0] = problem.s0
+    xf = xs[-1]
+    k = jnp.asarray(problem.k)
+    res = np.asarray(target_residuals(problem, jnp.asarray(xf), k))
+    if problem.objective == "energy":
+        obj = float(zs[-1, 2 * n]) * objective_scale
+        total = obj + problem.time_weight * float(model.final_time(s_phys[-1], xf, k))
+    else:
+        obj = float(model.final_time(s_phys[-1], xf, k))
+        total = obj
+    status = result.status if ok else "integration_failed"
+    if status == "converged" and err > control_tol:
+        message += f" (control samples reach only {err:.1e} interpolation error)"
+    free = {}
+    if problem.final.free:
+        free[f"final_{model.independent}"] = float(s_phys[-1])
+    if model.name in ("polar_power", "solar_sail"):
+        free["final_phi"] = float(xf[3])
+    if model.name == "mee_longitude":
+        free["final_time_hours"] = float(xf[5]) / 3600.0
+    if model.name == "mee_time":
+        free["final_l"] = float(xf[5])
+    costates0 = np.asarray(bp.normalised_costates(jnp.asarray(z)))
+    lam_scale = 1.0 / (-float(lam0)) if bp.normalise else 1.0
+    return Solution(
+        model=model.name,
+        constants=dict(problem.constants),
+        independent={"name": model.independent, "start": float(problem.s0), "end": float(s_phys[-1])},
+        state_names=list(model.state_names),
+        control_names=list(model.control_names),
+        initial_state=np.asarray(problem.x0).tolist(),
+        final_state=xf.tolist(),
+        control={"kind": "samples", "interpolation": "cubic", "nodes": s_phys.tolist(), "values": us.tolist()},
+        objective={"name": problem.objective, "value": obj},
+        targets={q: (np.asarray(v).tolist() if q == "orientation" else float(v)) for q, v in problem.targets.items()},
+        status=status,
+        message=message or result.message,
+        method="indirect",
+        problem={"name": problem.name, "path": problem.path, "source": problem.source,
+                 "objective": problem.objective, "time_weight": problem.time_weight,
+                 "published": problem.published, "text": problem.text},
+        iterations=int(result.iterations),
+        wall_time=float(wall_time),
+        free_parameters=free,
+        residuals=dict(zip(target_names(problem), res.tolist())),
+        history=list(result.history),
+        trajectory={"s": s_phys.tolist(), "states": xs.tolist(),
+                    "costates": (zs[:, n:2 * n] * lam_scale).tolist(),
+                    "hamiltonian": (hs * lam_scale).tolist()},
+        extra={"total_cost": total,
+               "costates0": costates0.tolist(),
+               "costates_units": "of the scaled variables" if state_scale is not None or s_scale != 1.0 else "",
+               "state_scale": D.tolist(), "s_scale": float(s_scale),
+               "shooting_unknowns": z.tolist(),
+               "shooting_residual": np.asarray(result.residual).tolist(),
+               "shooting_residual_norm": float(result.residual_norm),
+               "shooting_solver": result.solver, "shooting_evaluations": int(result.evaluations),
+               "integrator": bp.integrator.describe(),
+               "transversality": bp.transversality,
+               "lam0": float(lam0),
+               "control_samples": int(len(nodes)), "control_interpolation_error": err,
+               "hamiltonian_range": [float(np.min(hs * lam_scale)), float(np.max(hs * lam_scale))],
+               **(extra or {})},
+    )
