@@ -367,13 +367,19 @@ def test_jacobians_match_finite_differences(name, measured):
     model = get_model(name)
     rng = np.random.default_rng(5)
     worst = 0.0
+
+    def rates(s, x, u, k):
+        return model.augmented_rhs(s, jnp.concatenate([x, jnp.zeros(1)]), u, k)
+
+    jacobian = jax.jit(jax.jacfwd(rates, argnums=(1, 2, 0)))
+    rates = jax.jit(rates)
     for _ in range(3):
         s, x, u, k, sx, ss = _points(name, rng)
 
         def f(s, x, u, k=k):
-            return model.augmented_rhs(s, jnp.concatenate([x, jnp.zeros(1)]), u, k)
+            return rates(s, x, u, k)
 
-        jx, ju, js = jax.jacfwd(f, argnums=(1, 2, 0))(s, jnp.asarray(x), jnp.asarray(u))
+        jx, ju, js = jacobian(s, jnp.asarray(x), jnp.asarray(u), jnp.asarray(k))
         f0 = np.asarray(f(s, x, u))
         # central differences with a step 1e-6 of each variable's scale: truncation ~1e-12 and
         # rounding ~1e-10 of the row's size
