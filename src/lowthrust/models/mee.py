@@ -42,7 +42,7 @@ CONSTANTS = ("mu", "mass", "thrust", "exhaust_velocity")
 
 def thrust_acceleration(t, k):
     """|a| = P / m(t), with the mass decreasing linearly at the rate P / c."""
-    mu, m0, thrust, ve = k[0], k[1], k[2], k[3]
+    m0, thrust, ve = k[1], k[2], k[3]
     return thrust / (m0 - thrust / ve * t)
 
 

@@ -202,9 +202,11 @@ def load_problem(path) -> Problem:
     """Read and validate a problem file; raises `ProblemError` on any fault."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")  # TOML is UTF-8 by definition
     except OSError as exc:
         raise ProblemError(path, "file", f"cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemError(path, "file", f"not UTF-8 text (TOML must be): byte {exc.start}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -292,7 +294,8 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
     if free:
         opts = [n for n in ("guess", "guess_when", "guess_inverse_acceleration") if fr.has(n)]
         if len(opts) != 1:
-            fr.fail("guess", f"a free end needs exactly one of guess, guess_when, guess_inverse_acceleration; got {opts or 'none'}")
+            fr.fail("guess", "a free end needs exactly one of guess, guess_when, guess_inverse_acceleration; "
+                    f"got {opts or 'none'}")
         gw = None
         if fr.has("guess_when"):
             gt = _Reader(path, fr.table_of("guess_when"), "final.guess_when.")
@@ -327,7 +330,8 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
     if np.any(lower >= upper):
         ctr.fail("lower", f"expected lower < upper, got {lower.tolist()} and {upper.tolist()}")
     if np.any(lower < np.array(model.control_lower)) or np.any(upper > np.array(model.control_upper)):
-        ctr.fail("lower", f"the box must lie inside the model's {list(model.control_lower)}..{list(model.control_upper)}")
+        ctr.fail("lower", f"the box must lie inside the model's "
+                          f"{list(model.control_lower)}..{list(model.control_upper)}")
     if np.any(guess < lower) or np.any(guess > upper):
         ctr.fail("guess", f"the initial control {guess.tolist()} lies outside the box")
     ctr.done()
