@@ -1,0 +1,526 @@
+r"""Paper 000's orbit reorientation by the maximum principle, on the generic machinery of `pmp.py`.
+
+Problem (dimensionless, section 3; model `models/quaternion.py`, eq. 3.1 in the ``1/e`` form):
+state ``x = (r, v1, c, phi, Lambda)``, control ``p``, ``|p| <= 1``, targets ``c(T) = c0``,
+``e(T) = e0``, ``Lambda(T) ∥ Lambda*`` with ``r, v1, phi`` free. Objectives: energy
+``J = ∫|p|^2 dt`` with a fixed duration, ``J + w T`` with a free one, minimum time.
+
+Hamiltonian and costates
+    ``H = lam0 |p|^2 + lam · f(x, p)`` (eq. 2.2 with its misprint fixed, in the dimensionless form
+    of section 3), written once in `pmp.hamiltonian`; ``lam' = -∂H/∂x`` by JAX (`pmp.extremal_rhs`).
+    The paper's names: ``lam = (rho, s1, e, chi, M)``; ``N = conj(Lambda) ∘ M``.
+
+Control law (2.4), dimensionless
+    ``f`` is affine in ``p``, so ``lam · f(x, p) = lam · f(x, 0) + n · p`` with the switching
+    vector ``n = ∂(lam · f)/∂p`` (`switching_vector`, by AD; in the gauge below it is
+    ``Nb (s1, e r, (N1 cos phi + N2 sin phi) r / (2 c))``: eq. 2.4 with the ``Nb`` of section 3).
+    Energy (``lam0 = -1``): ``p = n / 2`` while ``|n| <= 2``, else ``p = n / |n|`` (saturated).
+    Minimum time (``H = lam0 + lam · f``): ``p = n / |n|``.
+
+The state is redundant (8 numbers for a 6-dimensional motion): (3.1) keeps ``|Lambda|`` and the
+conic relation ``psi(x) = (c^2/r - 1) sin phi - c v1 cos phi = 0`` (``phi`` is the true anomaly
+of the osculating orbit) for every control. This gives the costates two gauge freedoms:
+
+* ``N0 = Lambda · M`` is conserved and does not enter ``H``; we set ``N0 = 0``.
+* ``kappa = chi - N3/2`` obeys ``kappa' = -kappa ∂X/∂phi`` (``X`` the thrust part of ``phi'``),
+  so ``kappa = 0`` is preserved: the paper's partial solution (2.1). Shifting ``lam`` along the
+  transported ``∇psi`` changes ``kappa`` but neither the control nor the trajectory.
+
+Two formulations of the same boundary-value problem, both built on `pmp.BoundaryProblem`:
+
+``"paper"`` (reduced, the robust one): unknowns ``y = (rho, s1, e, N1, N2, N3)`` at ``t = 0``
+    (`embed_costates`: ``chi = N3/2``, ``M = Lambda0 ∘ (0, N1, N2, N3) / |Lambda0|^2``), terminal
+    constraints ``g = (targets, |Lambda|^2 - |Lambda0|^2, psi - psi0)``. The generic projection
+    transversality ``N^T (lam(T) - G^T nu) = 0`` is then one equation: ``null(G)`` is the coasting
+    direction ``f(x, p = 0)`` (coasting keeps c, e, Lambda and the invariants), i.e.
+    ``lam(T) · f(x(T), 0) = 0``. The two invariant rows vanish along every flight; they are
+    dropped from the Newton system and reported. Not the paper's (2.5), which is wrong.
+``"full"`` (exact for the 8-dimensional problem as posed): unknowns ``lam(0)`` (8), terminal
+    constraints the targets only, ``lam(T) = G^T nu`` (three equations: ``chi(T) = 0``, the
+    ``(rho, s1)`` combination along ``∇e``, ``Lambda · M = 0``). Its Newton basin is small; every
+    extremal found in the paper gauge is polished here. The file's initial state is off the conic
+    by ``psi0 ≈ 5e-9`` (rounded data), so the two differ at that level; both J are reported.
+
+Consequence of the correct transversality: ``H(T) = -|p|^2 + n · p = |p(T)|^2`` (or ``|n| - 1``
+saturated) ``>= 0`` and ``dJ/dT = -H(T)``: the paper's free-duration problem (``H(T) = 0``) has no
+solution unless ``p(T) = 0``. `quaternion_scan` scans ``J(T)``, ``H(T)`` instead.
+
+Continuation and multi-start: a homotopy of the target orientation from ``Lambda0`` to ``+Lambda*``
+and to ``-Lambda*`` (the same orientation, reached by different families), a vectorised multi-start
+(`shooting.batched_newton`) from random costates, every extremal kept, deduplicated and ranked by J.
+Minimum time is reached from an energy extremal by continuation in the price ``w`` of ``J + w T``:
+once ``|n| >= 2`` all along, the weighted extremal is the minimum-time one (``lam0 = -(1 + w)``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..flight import target_residuals
+from ..models import quat_conj, quat_mul
+from ..problem import Problem
+from .options import Option, make_integrator
+from .pmp import BoundaryProblem, _null_basis, hamiltonian
+from .shooting import ShootingResult, batched_newton, newton_gd
+
+EXTRA = {
+    "homotopy": Option(True, bool, "continue the target orientation from Lambda0 to +-Lambda* (slerp)"),
+    "end_signs": Option("both", str, "ends tried by the homotopy: 'both', 'plus' (+Lambda*) or 'minus'"),
+    "start_scale": Option(3.0, float, "standard deviation of the multi-start's random reduced costates"),
+    "polish": Option(True, bool, "polish every extremal in the full 8-costate formulation"),
+    "scan_points": Option(17, int, "durations of the J(T), H(T) scan (free duration, no price on time)"),
+    "weight_factor": Option(2.0, float, "growth of the price on time per continuation step (minimum time)"),
+}
+ENERGY, WEIGHTED, TIME = "energy", "weighted", "time"
+
+
+# --------------------------------------------------------------------------------------------
+# Control laws (2.4), derived from H
+
+
+def switching_vector(model, k):
+    """``n(s, x, lam) = ∂(lam · f)/∂p``; exact for any ``p`` since f is affine in p."""
+    def n(s, x, lam):
+        return jax.grad(lambda p: jnp.dot(lam, model.rhs(s, x, p, k)))(jnp.zeros(model.n_control))
+
+    return n
+
+
+def _safe_norm(v):
+    return jnp.sqrt(jnp.dot(v, v) + 1e-300)
+
+
+def energy_law(model, k, bound=1.0):
+    """``argmax_{|p| <= bound} (-|p|^2 + lam · f)``: ``n/2`` inside the ball, ``bound n/|n|`` outside."""
+    n_of = switching_vector(model, k)
+
+    def law(s, x, lam, k_=None):
+        n = n_of(s, x, lam)
+        return n / jnp.maximum(2.0, _safe_norm(n) / bound)
+
+    return law
+
+
+def time_law(model, k, bound=1.0):
+    """``argmax_{|p| <= bound} lam · f = bound n / |n|`` (minimum time; independent of lam0)."""
+    n_of = switching_vector(model, k)
+
+    def law(s, x, lam, k_=None):
+        n = n_of(s, x, lam)
+        return bound * n / _safe_norm(n)
+
+    return law
+
+
+# --------------------------------------------------------------------------------------------
+# Invariants and the gauge of the costates
+
+
+def conic_invariant(x):
+    """``psi = (c^2/r - 1) sin phi - c v1 cos phi``: zero when phi is the osculating true anomaly."""
+    r, v1, c, phi = x[0], x[1], x[2], x[3]
+    return (c * c / r - 1.0) * jnp.sin(phi) - c * v1 * jnp.cos(phi)
+
+
+def invariants(x):
+    """The two quantities (3.1) keeps for every control: ``|Lambda|^2`` and ``psi``."""
+    return jnp.stack([jnp.dot(x[4:8], x[4:8]), conic_invariant(x)])
+
+
+def embed_costates(lam_quat0, y):
+    """``lam(0)`` (8) from the reduced costates ``y = (rho, s1, e, N1, N2, N3)``: ``chi = N3/2``
+    (eq. 2.1) and ``M = Lambda0 ∘ (0, N1, N2, N3) / |Lambda0|^2`` (so ``N0 = 0``)."""
+    nq = jnp.concatenate([jnp.zeros(1), y[3:6]])
+    m = quat_mul(lam_quat0, nq) / jnp.dot(lam_quat0, lam_quat0)
+    return jnp.concatenate([y[:3], y[5:6] / 2.0, m])
+
+
+def reduce_costates(lam_quat0, lam):
+    """Inverse of `embed_costates` on its image; returns ``(y, N0, kappa)`` with ``kappa = chi - N3/2``."""
+    nq = quat_mul(quat_conj(lam_quat0), lam[4:8])
+    y = jnp.concatenate([lam[:3], nq[1:4]])
+    return y, nq[0], lam[3] - nq[3] / 2.0
+
+
+def slerp(a, b, s):
+    """Unit quaternion on the great arc from ``a`` to ``b`` (both normalised) at fraction ``s``."""
+    a = a / jnp.linalg.norm(a)
+    b = b / jnp.linalg.norm(b)
+    om = jnp.arccos(jnp.clip(jnp.dot(a, b), -1.0, 1.0))
+    so = jnp.sin(om)
+    return jnp.where(so > 1e-12, (jnp.sin((1 - s) * om) * a + jnp.sin(s * om) * b) / jnp.where(so > 1e-12, so, 1.0),
+                     a + s * (b - a))
+
+
+# --------------------------------------------------------------------------------------------
+# The boundary-value problems
+
+
+class _ExactProjection(BoundaryProblem):
+    """`BoundaryProblem` whose projection transversality has an exact Jacobian (REQUESTS.md #1):
+    ``N^T (w - G^T nu)`` with ``nu = (G G^T)^{-1} G w`` differentiated. Same value as the
+    generic ``N^T w``; to be deleted when pmp.py does this itself."""
+
+    def residual_aux(self, z):
+        n = self.n
+        lam, s_f, lam0, nu = self.split(z)
+        zf, status = self.integrator(self.flow(lam0), self.initial(lam), self.s0, s_f)
+        xf, lamf, Jf = zf[:n], zf[n:2 * n], zf[2 * n]
+        g = self.terminal(s_f, xf)
+        G = jax.jacfwd(self.terminal, argnums=1)(s_f, xf)
+        gs = jax.jacfwd(self.terminal, argnums=0)(s_f, xf)
+        phi_s, phi_x = self._phi_grads(s_f, xf)
+        w = lamf - lam0 * phi_x
+        N = _null_basis(G, n)
+        nu_eff = jnp.linalg.solve(G @ G.T, G @ w)
+        parts = [g, N.T @ (w - G.T @ nu_eff)]
+        if self.free_end:
+            u_f = self.control_law(s_f, xf, lamf, self.k)
+            Hf = self.hamiltonian(lam0)(s_f, xf, lamf, u_f)
+            parts.append(jnp.reshape(Hf + lam0 * phi_s + jnp.dot(nu_eff, gs), (1,)))
+        if self.normalise:
+            parts.append(jnp.reshape(jnp.dot(lam, lam) - 1.0, (1,)))
+        objective = Jf + (self.phi(s_f, xf) if self.phi is not None else 0.0)
+        r = jnp.concatenate(parts)
+        r = jnp.where(status == 0, r, jnp.nan)  # a failed flight is never a small residual
+        return r, {"zf": zf, "objective": objective, "status": status, "s_f": s_f, "nu": nu_eff}
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    """What continuation varies: the target quaternion, the end (fixed, or the free end's guess)
+    and the price on time ``w`` (kind "weighted")."""
+
+    target: np.ndarray
+    end: float
+    w: float = 0.0
+
+    def tree(self):
+        return jnp.asarray(self.target, float), jnp.asarray(self.end, float), jnp.asarray(self.w, float)
+
+
+class Reorientation:
+    """The BVPs of one quaternion problem file, in both formulations, as jitted functions of
+    ``(z, target, end, w)``. ``kind``: "energy" (fixed end), "weighted" (``J + w T``, free end) or
+    "time" (minimum time, free end, normalised costates)."""
+
+    def __init__(self, problem: Problem, opts: dict, kind: str):
+        if kind not in (ENERGY, WEIGHTED, TIME):
+            raise ValueError(f"kind: expected energy, weighted or time, got {kind!r}")
+        self.problem, self.opts, self.kind = problem, opts, kind
+        self.model = problem.model
+        self.k = jnp.asarray(problem.k)
+        self.x0 = jnp.asarray(problem.x0)
+        self.quat0 = self.x0[4:8]
+        self.inv0 = invariants(self.x0)
+        self.integrator = make_integrator(opts)
+        self.m_targets = int(target_residuals(problem, self.x0, self.k).shape[0])
+        self.free_end = kind != ENERGY
+        self.normalise = kind == TIME
+        self.law = time_law(self.model, self.k) if kind == TIME else energy_law(self.model, self.k)
+
+    # -- construction of the generic problems (callable inside a trace: params may be tracers)
+    def _targets_problem(self, target):
+        targets = dict(self.problem.targets)
+        targets["orientation"] = target
+        return dataclasses.replace(self.problem, targets=targets)
+
+    def boundary_problem(self, target, end, w, formulation="paper") -> BoundaryProblem:
+        prob = self._targets_problem(target)
+        k = self.k
+        if formulation == "paper":
+            def terminal(s, x):
+                return jnp.concatenate([target_residuals(prob, x, k), invariants(x) - self.inv0])
+            m = self.m_targets + 2
+        elif formulation == "full":
+            def terminal(s, x):
+                return target_residuals(prob, x, k)
+            m = self.m_targets
+        else:
+            raise ValueError(f"formulation: expected 'paper' or 'full', got {formulation!r}")
+        phi = None
+        if self.kind == WEIGHTED:
+            def phi(s, x):
+                return w * s
+        elif self.kind == TIME:
+            def phi(s, x):
+                return s
+        return _ExactProjection(model=self.model, k=k, s0=float(self.problem.s0), x0=self.x0,
+                               control_law=self.law, terminal=terminal, m=m, end=end,
+                               free_end=self.free_end, phi=phi, running_cost=self.kind != TIME,
+                               normalise=self.normalise, transversality="projection",
+                               integrator=self.integrator)
+
+    @property
+    def n_reduced(self):
+        return 6 + int(self.free_end) + int(self.normalise)
+
+    def embed(self, zr):
+        """Reduced unknowns ``(y, [T], [lam0])`` -> the paper-formulation BoundaryProblem's ``z``."""
+        return jnp.concatenate([embed_costates(self.quat0, zr[:6]), zr[6:]])
+
+    def reduce(self, z):
+        y, _, _ = reduce_costates(self.quat0, z[:8])
+        return jnp.concatenate([y, z[8:]])
+
+    def _keep(self, size):
+        drop = {self.m_targets, self.m_targets + 1}
+        return np.array([i for i in range(size) if i not in drop])
+
+    @functools.cached_property
+    def residual_paper(self):
+        """jit ``(zr, target, end, w) -> (r, aux)``; aux adds the invariant rows ("invariants")."""
+        def f(zr, target, end, w):
+            bp = self.boundary_problem(target, end, w, "paper")
+            r, aux = bp.residual_aux(self.embed(zr))
+            keep = self._keep(r.shape[0])
+            aux = dict(aux, invariants=r[self.m_targets:self.m_targets + 2])
+            return r[keep], aux
+
+        return jax.jit(f)
+
+    @functools.cached_property
+    def rj_paper(self):
+        def fun(zr, target, end, w):
+            r, aux = self.residual_paper.__wrapped__(zr, target, end, w)
+            return r, (r, aux)
+
+        jac = jax.jacfwd(fun, has_aux=True)
+
+        def rj(zr, target, end, w):
+            J, (r, aux) = jac(zr, target, end, w)
+            return r, J, aux
+
+        return jax.jit(rj)
+
+    @functools.cached_property
+    def residual_full(self):
+        def f(z, target, end, w):
+            return self.boundary_problem(target, end, w, "full").residual_aux(z)
+
+        return jax.jit(f)
+
+    @functools.cached_property
+    def rj_full(self):
+        def fun(z, target, end, w):
+            r, aux = self.residual_full.__wrapped__(z, target, end, w)
+            return r, (r, aux)
+
+        jac = jax.jacfwd(fun, has_aux=True)
+
+        def rj(z, target, end, w):
+            J, (r, aux) = jac(z, target, end, w)
+            return r, J, aux
+
+        return jax.jit(rj)
+
+    # -- solving
+    def newton(self, z0, params: Params, formulation="paper", tol=None, max_iter=None, max_step=None):
+        p = params.tree()
+        rj = self.rj_paper if formulation == "paper" else self.rj_full
+        res = self.residual_paper if formulation == "paper" else self.residual_full
+        return newton_gd(lambda z: rj(jnp.asarray(z), *p), np.asarray(z0, float),
+                         residual=lambda z: res(jnp.asarray(z), *p),
+                         tol=self.opts["tolerance"] if tol is None else tol,
+                         max_iter=self.opts["max_iterations"] if max_iter is None else max_iter, max_step=max_step)
+
+    def full_from_paper(self, zr, params: Params):
+        """Start of the full formulation from a paper-gauge solution (same lam(0), T, lam0)."""
+        return np.asarray(self.embed(jnp.asarray(zr)))
+
+    def objective(self, aux):
+        return float(aux["objective"])
+
+    def end_of(self, z, params: Params):
+        return float(z[6]) if self.free_end else float(params.end)
+
+
+def target_sign(xf, target):
+    """+1 when ``Lambda(T)`` ends at ``+Lambda*``, -1 at ``-Lambda*``."""
+    return 1 if float(np.dot(np.asarray(xf)[4:8], np.asarray(target))) >= 0 else -1
+
+
+# --------------------------------------------------------------------------------------------
+# Continuation
+
+
+def continuation(solve_at, z0, s_from=0.0, s_to=1.0, first_step=0.125, min_step=1e-3, progress=None,
+                 label="homotopy"):
+    """Follow ``solve_at(z_guess, s) -> ShootingResult`` from ``s_from`` to ``s_to`` with a
+    secant predictor and step halving on failure. Returns ``(result at s_to or None, path)``."""
+    s, z = s_from, np.asarray(z0, float)
+    prev = None  # (s, z) of the previous point, for the secant predictor
+    step = first_step * np.sign(s_to - s_from)
+    path = []
+    res = None
+    while (s_to - s) * np.sign(step) > 1e-14:
+        s_new = s + step if abs(s_to - s) > abs(step) else s_to
+        guess = z if prev is None else z + (z - prev[1]) * (s_new - s) / (s - prev[0])
+        trial = solve_at(guess, s_new)
+        if trial.converged:
+            prev, s, z, res = (s, z), s_new, np.asarray(trial.z, float), trial
+            path.append((s, trial))
+            step *= 1.5
+            if progress:
+                progress(f"  {label} s = {s:.4f}: |r| = {trial.residual_norm:.1e} ({trial.iterations} it)")
+        else:
+            step *= 0.5
+            if abs(step) < min_step:
+                if progress:
+                    progress(f"  {label} stopped at s = {s:.4f}: {trial.message}")
+                return None, path
+    return res, path
+
+
+# --------------------------------------------------------------------------------------------
+# Extremals
+
+
+@dataclasses.dataclass
+class Extremal:
+    """One extremal: the reduced (paper-gauge) and full unknowns, their shooting results."""
+
+    kind: str
+    params: Params
+    paper: ShootingResult
+    full: ShootingResult | None = None
+    origin: str = ""
+
+    @property
+    def result(self) -> ShootingResult:
+        return self.full if self.full is not None and self.full.converged else self.paper
+
+    @property
+    def formulation(self):
+        return "full" if self.full is not None and self.full.converged else "paper"
+
+    @property
+    def J(self) -> float:
+        return float(self.result.aux["objective"])
+
+    @property
+    def xf(self):
+        return np.asarray(self.result.aux["zf"])[:8]
+
+    @property
+    def end(self) -> float:
+        return float(self.result.aux["s_f"])
+
+
+def _distinct(a: Extremal, b: Extremal) -> bool:
+    za, zb = np.asarray(a.paper.z), np.asarray(b.paper.z)
+    dz = np.max(np.abs(za - zb)) / max(1.0, np.max(np.abs(za)))
+    return dz > 1e-6 and abs(a.J - b.J) > 1e-9 * max(1.0, abs(a.J)) or dz > 1e-4
+
+
+def dedupe_and_rank(extremals):
+    out = []
+    for e in sorted(extremals, key=lambda e: e.J):
+        if all(_distinct(e, f) for f in out):
+            out.append(e)
+    return out
+
+
+def _target(problem):
+    t = np.asarray(problem.targets["orientation"], float)
+    return t / np.linalg.norm(t)
+
+
+def find_energy_extremals(bvp: Reorientation, params: Params, progress=print, init_z=None):
+    """Fixed-duration energy extremals: from ``init_z`` (reduced unknowns), the homotopies to +-Lambda*,
+    and the vectorised multi-start; deduplicated and ranked by J (paper gauge, not yet polished)."""
+    opts = bvp.opts
+    found: list[Extremal] = []
+    target = np.asarray(params.target)
+    if init_z is not None:
+        r = bvp.newton(init_z, params)
+        if r.converged:
+            found.append(Extremal(bvp.kind, params, r, origin="given start"))
+    signs = {"both": (1, -1), "plus": (1,), "minus": (-1,)}[opts["end_signs"]]
+    quat0 = np.asarray(bvp.quat0)
+    if opts["homotopy"]:
+        for sign in signs:
+            end_q = sign * target
+
+            def solve_at(z, s, end_q=end_q):
+                p = dataclasses.replace(params, target=np.asarray(slerp(jnp.asarray(quat0), jnp.asarray(end_q), s)))
+                return bvp.newton(z, p, max_iter=30)
+
+            progress(f"indirect: homotopy of the target orientation Lambda0 -> {'+' if sign > 0 else '-'}Lambda*")
+            res, _ = continuation(solve_at, np.zeros(bvp.n_reduced), 0.0, 1.0, progress=progress,
+                                  label=f"{'+' if sign > 0 else '-'}Lambda*")
+            if res is not None:
+                r = bvp.newton(res.z, params)
+                if r.converged:
+                    found.append(Extremal(bvp.kind, params, r, origin=f"homotopy to {'+' if sign > 0 else '-'}Lambda*"))
+    count = opts["multistart"]
+    if count > 0:
+        rng = np.random.default_rng(opts["seed"])
+        Z0 = np.concatenate([np.zeros((1, 6)), opts["start_scale"] * rng.standard_normal((count - 1, 6))])
+        p = params.tree()
+        progress(f"indirect: vectorised multi-start from {len(Z0)} points")
+        Z, rn = batched_newton(lambda z: bvp.residual_paper(z, *p)[0], Z0, iterations=40, tol=1e-11)
+        for i in np.argsort(rn):
+            if not np.isfinite(rn[i]) or rn[i] > 1e-6:
+                continue
+            r = bvp.newton(Z[i], params, max_iter=20)
+            if r.converged:
+                found.append(Extremal(bvp.kind, params, r, origin=f"multi-start {i}"))
+        progress(f"  multi-start: {int(np.sum(rn <= 1e-6))} of {len(Z0)} starts reached |r| <= 1e-6")
+    return dedupe_and_rank(found)
+
+
+def polish(bvp: Reorientation, ext: Extremal, progress=None) -> Extremal:
+    """The extremal in the full 8-costate formulation, started from the paper-gauge costates."""
+    z0 = bvp.full_from_paper(ext.paper.z, ext.params)
+    r = bvp.newton(z0, ext.params, formulation="full")
+    ext.full = r
+    if progress:
+        progress(f"  polish (full formulation): {r.status}, |r| = {r.residual_norm:.1e}, J = "
+                 f"{float(r.aux['objective']):.12g} (paper gauge {float(ext.paper.aux['objective']):.12g})")
+    return ext
+
+
+# --------------------------------------------------------------------------------------------
+# Along an extremal
+
+
+def along(bvp: Reorientation, ext: Extremal, nodes):
+    """States, costates, controls, H, |n| at ``nodes`` on the extremal (its best formulation)."""
+    form = ext.formulation
+    p = ext.params
+    bp = bvp.boundary_problem(jnp.asarray(p.target), p.end, p.w, form)
+    z = jnp.asarray(ext.result.z) if form == "full" else bvp.embed(jnp.asarray(ext.paper.z))
+    lam, s_f, lam0, _ = bp.split(z)
+    F = bp.flow(lam0)
+    zs, status = bvp.integrator.nodes(F, bp.initial(lam), jnp.asarray(nodes))
+    xs, ls = zs[:, :8], zs[:, 8:16]
+    us = jax.vmap(lambda s, x, lm: bvp.law(s, x, lm, bvp.k))(jnp.asarray(nodes), xs, ls)
+    L = None if bvp.kind == TIME else bvp.model.running_cost
+    H = jax.vmap(hamiltonian(bvp.model, bvp.k, lam0, L))(jnp.asarray(nodes), xs, ls, us)
+    n_of = switching_vector(bvp.model, bvp.k)
+    ns = jax.vmap(lambda s, x, lm: n_of(s, x, lm))(jnp.asarray(nodes), xs, ls)
+    return {"t": np.asarray(nodes), "x": np.asarray(xs), "lam": np.asarray(ls), "p": np.asarray(us),
+            "H": np.asarray(H), "n": np.asarray(ns), "J": np.asarray(zs[:, 16]), "status": int(status),
+            "lam0": float(lam0)}
+
+
+def supports(problem: Problem) -> bool:
+    return problem.model.name == "quaternion" and "orientation" in problem.targets
+
+
+def solve(problem: Problem, *, init=None, progress=print, **overrides):
+    """Solve a quaternion problem file by the indirect method; see `solve_quaternion`."""
+    from .quaternion_solve import solve_quaternion
+
+    return solve_quaternion(problem, init=init, progress=progress, **overrides)
+
+
+__all__ = ["EXTRA", "Extremal", "Params", "Reorientation", "along", "conic_invariant", "continuation",
+           "dedupe_and_rank", "embed_costates", "energy_law", "find_energy_extremals", "invariants", "polish",
+           "reduce_costates", "slerp", "solve", "supports", "switching_vector", "target_sign", "time_law"]
