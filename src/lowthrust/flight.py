@@ -1,10 +1,15 @@
 """The discretisation every direct computation flies: a problem plus a control grid.
 
-Controls are piecewise constant on ``N`` equal segments of the independent variable. ``N`` is
-fixed once, ``N = max(1, round((end - start) / step))`` with the end's guess when it is free, and
-the grid scales with the end: ``nodes = start + (end - start) * (0, 1/N, ..., 1)``. So the actual
-step is ``(end - start) / N`` (within half a step of the file's ``step`` over the whole range), and
-the free end is a smooth parameter of the map flown (no segment appears or disappears).
+Controls are piecewise constant on ``n_act = round((end - start) / step)`` equal segments of the
+independent variable: the grid scales with the end, so the actual step is ``(end - start) / n_act``,
+within half a step over the whole range of the file's ``step``. For a fixed ``n_act`` the map flown
+is a smooth function of the free end (no segment boundary is crossed when the end moves; a fixed
+step with a shorter last segment would put a kink in the constraints at every node, which traps an
+LP method at the nodes). When the end moves far enough that ``round`` gives another count, the
+solver regrids the controls. The segment array is sized once for the largest end allowed
+(``HEADROOM`` times the guessed range, or the file's ``final.upper``); the ``N - n_act`` unused
+segments have zero length, so shapes are static and nothing recompiles. Solution files keep only
+the flown segments.
 
 Everything here is a pure JAX function of ``(U, end)``; the direct method differentiates exactly
 these functions, so its gradients are those of the discrete map flown.
@@ -13,6 +18,7 @@ these functions, so its gradients are those of the discrete map flown.
 from __future__ import annotations
 
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -24,9 +30,22 @@ from .models import quat_conj, quat_mul
 from .models.mee import thrust_acceleration
 from .problem import Problem, ProblemError
 
+HEADROOM = 1.25
+
 
 def segment_count(problem: Problem, end: float) -> int:
+    """Segments of about the file's step up to ``end``: ``round((end - start) / step)``, at least 1."""
     return max(1, int(round((end - problem.s0) / problem.step)))
+
+
+def segment_capacity(problem: Problem, end: float) -> int:
+    """Size of the segment array: enough for the end itself or, when free, the largest end allowed."""
+    if not problem.final.free:
+        return segment_count(problem, end)
+    top = problem.s0 + HEADROOM * (end - problem.s0)
+    if math.isfinite(problem.final.upper):
+        top = min(top, problem.final.upper)
+    return segment_count(problem, max(top, end))
 
 
 def end_guess(problem: Problem) -> float:
@@ -87,12 +106,14 @@ def target_names(problem: Problem) -> list[str]:
 
 
 class Discretisation:
-    """Problem + grid: JAX functions of the control matrix ``U`` (N, m) and the end ``end``."""
+    """Problem + grid: JAX functions of the control matrix ``U`` (N, m), the end ``end`` and the
+    number of flown segments ``n_act`` (a traced integer: changing it does not recompile)."""
 
     def __init__(self, problem: Problem, n_segments: int | None = None):
         self.problem = problem
         self.model = problem.model
-        self.n = n_segments or segment_count(problem, end_guess(problem))
+        self.n = n_segments or segment_capacity(problem, end_guess(problem))
+        self.h = float(problem.step)
         self.k = jnp.asarray(problem.k)
         self.x0 = jnp.asarray(problem.x0)
         self.s0 = float(problem.s0)
@@ -100,23 +121,35 @@ class Discretisation:
         self.substeps = problem.substeps
         self._compiled = _compiled(problem, self.n)
 
-    def nodes(self, end):
-        return self.s0 + (end - self.s0) * jnp.linspace(0.0, 1.0, self.n + 1)
+    def flown(self, end) -> int:
+        """Segments flown up to ``end``: ``round((end - start) / step)``, at least 1, at most N."""
+        return min(self.n, segment_count(self.problem, float(end)))
 
-    def fly(self, U, end):
+    def nodes(self, end, n_act=None):
+        return _nodes(self.s0, self.n, end, self.flown(end) if n_act is None else n_act)
+
+    @property
+    def max_end(self) -> float:
+        return self.s0 + (self.n + 0.49) * self.h
+
+    def _args(self, U, end, n_act):
+        return (jnp.asarray(U), jnp.asarray(end, float),
+                jnp.asarray(self.flown(end) if n_act is None else n_act, jnp.int32))
+
+    def fly(self, U, end, n_act=None):
         """States (with the running cost as last column) at every node, ``(N + 1, n + 1)``."""
-        return self._compiled["fly"](jnp.asarray(U), jnp.asarray(end, float))
+        return self._compiled["fly"](*self._args(U, end, n_act))
 
-    def dense(self, U, end):
-        return self._compiled["dense"](jnp.asarray(U), jnp.asarray(end, float))
+    def dense(self, U, end, n_act=None):
+        return self._compiled["dense"](*self._args(U, end, n_act))
 
     def functions(self):
-        """The pair (objective(U, end), residuals(U, end)), pure JAX, unjitted."""
+        """The pair (objective(U, end, n_act), residuals(U, end, n_act)), pure JAX, unjitted."""
         return self._compiled["objective_fn"], self._compiled["residual_fn"]
 
-    def evaluate(self, U, end):
+    def evaluate(self, U, end, n_act=None):
         """Objective, residuals, final augmented state: one jitted call."""
-        return self._compiled["evaluate"](jnp.asarray(U), jnp.asarray(end, float))
+        return self._compiled["evaluate"](*self._args(U, end, n_act))
 
 
 def _make_functions(problem: Problem, n: int):
@@ -132,14 +165,11 @@ def _make_functions(problem: Problem, n: int):
     def rhs(s, y, u):
         return model.augmented_rhs(s, y, u, k)
 
-    def nodes(end):
-        return s0 + (end - s0) * jnp.linspace(0.0, 1.0, n + 1)
+    def fly(U, end, n_act):
+        return fly_segments(rhs, y0, _nodes(s0, n, end, n_act), U, substeps, tab)
 
-    def fly(U, end):
-        return fly_segments(rhs, y0, nodes(end), U, substeps, tab)
-
-    def final(U, end):
-        return fly(U, end)[-1]
+    def final(U, end, n_act):
+        return fly(U, end, n_act)[-1]
 
     def objective_of(yf, end):
         x = yf[:-1]
@@ -148,18 +178,18 @@ def _make_functions(problem: Problem, n: int):
             return yf[-1] + w * t_final
         return t_final
 
-    def objective_fn(U, end):
-        return objective_of(final(U, end), end)
+    def objective_fn(U, end, n_act):
+        return objective_of(final(U, end, n_act), end)
 
-    def residual_fn(U, end):
-        return target_residuals(problem, final(U, end)[:-1], k)
+    def residual_fn(U, end, n_act):
+        return target_residuals(problem, final(U, end, n_act)[:-1], k)
 
-    def evaluate(U, end):
-        yf = final(U, end)
+    def evaluate(U, end, n_act):
+        yf = final(U, end, n_act)
         return objective_of(yf, end), target_residuals(problem, yf[:-1], k), yf
 
-    def dense(U, end):
-        return dense_segments(rhs, y0, nodes(end), U, substeps, tab)
+    def dense(U, end, n_act):
+        return dense_segments(rhs, y0, _nodes(s0, n, end, n_act), U, substeps, tab)
 
     return dict(fly=jax.jit(fly), dense=jax.jit(dense), evaluate=jax.jit(evaluate),
                 objective_fn=objective_fn, residual_fn=residual_fn)
@@ -180,16 +210,19 @@ def _compiled(problem: Problem, n: int):
     return _compiled_cached(key, n)
 
 
+def _nodes(s0, n, end, n_act):
+    """``n_act`` equal segments from s0 to end, then ``n - n_act`` zero-length ones at the end."""
+    return s0 + (end - s0) * jnp.minimum(jnp.arange(n + 1) / n_act, 1.0)
+
+
 def initial_controls(problem: Problem, n: int) -> np.ndarray:
     return np.tile(problem.control_guess, (n, 1))
 
 
 def regrid(nodes_old, values_old, nodes_new) -> np.ndarray:
     """Piecewise-constant controls on a new grid: each new segment takes the old value at its
-    midpoint (the old grid's end is scaled onto the new one's first)."""
-    nodes_old = np.asarray(nodes_old, float)
-    scale = (nodes_new[-1] - nodes_new[0]) / (nodes_old[-1] - nodes_old[0])
-    old = nodes_new[0] + (nodes_old - nodes_old[0]) * scale
+    midpoint (segments beyond the old grid's end take its last value)."""
+    old = np.asarray(nodes_old, float)
     mid = 0.5 * (np.asarray(nodes_new[:-1]) + np.asarray(nodes_new[1:]))
     idx = np.clip(np.searchsorted(old, mid, side="right") - 1, 0, len(values_old) - 1)
     return np.asarray(values_old, float)[idx]
@@ -203,4 +236,4 @@ def finite_or_raise(name, value):
 
 
 __all__ = ["Discretisation", "end_guess", "finite_or_raise", "initial_controls", "regrid",
-           "segment_count", "target_names", "target_residuals"]
+           "segment_capacity", "segment_count", "target_names", "target_residuals"]

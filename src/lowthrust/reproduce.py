@@ -78,9 +78,11 @@ def run_case(path: Path, out: Path, say=print) -> dict:
     if not sol.converged:
         row["verdict"] = f"NOT CONVERGED ({sol.status}): {sol.message}"
     elif not ok_v:
-        row["verdict"] = f"converged but re-flight residual {v.get('max_target_residual', float('nan')):.1e} > {VERIFIED_TARGET_TOL:g}"
+        worst = v.get("max_target_residual", float("nan"))
+        row["verdict"] = f"converged but re-flight residual {worst:.1e} > {VERIFIED_TARGET_TOL:g}"
     elif row.get("difference") is not None:
-        row["verdict"] = "verified; " + ("at or below published" if row["difference"] <= 1e-12 * abs(value) + 1e-12 else "above published")
+        below = row["difference"] <= 1e-12 * abs(value) + 1e-12
+        row["verdict"] = "verified; " + ("at or below published" if below else "above published")
     else:
         row["verdict"] = "verified"
     for extra_row in sol.extra.get("report_rows", []):

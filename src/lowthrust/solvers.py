@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .flight import Discretisation, end_guess, initial_controls, regrid
+from .flight import Discretisation, end_guess, initial_controls, regrid, segment_capacity
 from .problem import Problem
 from .solution import Solution, solution_from_flight, verify_solution
 
@@ -22,7 +22,7 @@ def fly_problem(problem: Problem, control: Solution | None = None, progress=None
     end = end_guess(problem)
     if control is not None and problem.final.free:
         end = float(control.independent["end"])
-    disc = Discretisation(problem)
+    disc = Discretisation(problem, n_segments=segment_capacity(problem, end))
     if control is None:
         U = initial_controls(problem, disc.n)
     else:

@@ -100,17 +100,21 @@ def load_solution(path) -> Solution:
 
 
 def solution_from_flight(problem, disc, U, end, status, *, method, message="", iterations=0,
-                         wall_time=0.0, history=None, extra=None) -> Solution:
+                         wall_time=0.0, history=None, extra=None, n_act=None) -> Solution:
     """Build a Solution from a piecewise-constant control flown on a Discretisation."""
     from ..flight import target_names
 
     U = np.asarray(U, float)
     end = float(end)
-    J, res, _ = disc.evaluate(U, end)
-    nodes = np.asarray(disc.nodes(end))
-    states = np.asarray(disc.fly(U, end))
-    dense = np.asarray(disc.dense(U, end))  # (N, substeps + 1, n + 1)
-    s_dense = np.concatenate([np.linspace(a, b, disc.substeps + 1)[:-1] for a, b in zip(nodes[:-1], nodes[1:])] + [nodes[-1:]])
+    k = int(n_act) if n_act is not None else disc.flown(end)
+    J, res, _ = disc.evaluate(U, end, k)
+    # zero-length segments beyond the end are not part of the solution
+    nodes = np.asarray(disc.nodes(end, k))[: k + 1]
+    states = np.asarray(disc.fly(U, end, k))[: k + 1]
+    dense = np.asarray(disc.dense(U, end, k))[:k]  # (k, substeps + 1, n + 1)
+    U = U[:k]
+    sub = disc.substeps
+    s_dense = np.concatenate([np.linspace(a, b, sub + 1)[:-1] for a, b in zip(nodes[:-1], nodes[1:])] + [nodes[-1:]])
     y_dense = np.concatenate([dense[:, :-1, :].reshape(-1, dense.shape[-1]), dense[-1, -1:, :]])
     model = problem.model
     xf = states[-1, :-1]
@@ -141,7 +145,7 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
         method=method,
         problem={"name": problem.name, "path": problem.path, "source": problem.source,
                  "objective": problem.objective, "time_weight": problem.time_weight,
-                 "step": problem.step, "segments": int(disc.n), "scheme": problem.scheme,
+                 "step": problem.step, "segments": int(k), "scheme": problem.scheme,
                  "substeps": int(problem.substeps), "published": problem.published, "text": problem.text},
         iterations=int(iterations),
         wall_time=float(wall_time),

@@ -1,0 +1,344 @@
+r"""The modified linearization method (MLM) of paper 001 (Kazmerchuk; Vernigora & Kazmerchuk 2019).
+
+Unknowns: the piecewise-constant control values ``U`` (N segments x m controls) and, when the end
+is free, the end ``e`` of the independent variable (final time, or final true longitude). The end
+of motion is the zero of ``mu(s) = s - e``; for the sail problem the paper's ``mu = phi - p`` is the
+same problem with the final time free and ``phi(T)`` free (see ``problems/sail.toml``).
+
+Each iteration:
+
+1. fly the discretisation (``lowthrust.flight``) and get the objective ``J`` and the terminal
+   residuals ``g`` with their exact gradients with respect to every control value and the free
+   end (reverse-mode JAX through the fixed-step Runge–Kutta map that was flown);
+2. solve the linear program (HiGHS)::
+
+       min  (dJ/sJ) . d + M (1.s+ + 1.s-)
+       s.t. g + (dg) d = s+ - s-,        s+, s- >= 0       (elastic: always feasible)
+            |d_i| <= box_i,  lower <= U + dU <= upper      (controls honoured exactly)
+
+3. accept the step if the l1 merit ``J/sJ + M |g|_1`` decreases by at least ``accept_ratio`` of the
+   LP's prediction, else shrink the box and solve the LP again (no new flight);
+4. adapt the box per variable: halve it where the variation changed sign since the last accepted
+   step (the LP's vertex solutions oscillate around an interior optimum), widen it where the
+   variation sits at the box edge with a steady sign;
+5. stop (the paper's criteria) when the predicted change of the scaled objective is below
+   ``epsilon`` and every residual is within ``constraint_tolerance``. A few Gauss–Newton
+   feasibility steps (minimum-norm corrections, control bounds kept) finish the constraints if
+   the box is too small to do it.
+
+Every iterate honours the control bounds exactly. A trial point whose flight is not finite (for
+example an MEE orbit whose ``xi = 1 + ex cos l + ey sin l`` reaches zero) is rejected like any
+other bad step; nothing returns NaN.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.optimize import linprog
+
+from ..flight import Discretisation, end_guess, initial_controls, regrid, segment_capacity, target_names
+from ..problem import Problem, load_problem
+from ..solution import Solution, solution_from_flight
+from .options import MLMOptions
+
+# HiGHS statuses through scipy.optimize.linprog, mapped once (scipy's own codes).
+LP_STATUS = {0: "optimal", 1: "iteration_limit", 2: "infeasible", 3: "unbounded", 4: "numerical_difficulty"}
+
+
+def controls_from_solution(init: Solution, nodes_new) -> np.ndarray:
+    """Controls of a previous solution on a new grid (piecewise constant or dense samples)."""
+    ctl = init.control
+    if ctl["kind"] == "piecewise_constant":
+        return regrid(ctl["nodes"], ctl["values"], np.asarray(nodes_new))
+    nodes = np.asarray(ctl["nodes"], float)
+    vals = np.asarray(ctl["values"], float).reshape(len(nodes), -1)
+    nn = np.asarray(nodes_new)
+    mid = 0.5 * (nn[:-1] + nn[1:])
+    return np.column_stack([np.interp(mid, nodes, vals[:, j]) for j in range(vals.shape[1])])
+
+
+class _Problem:
+    """The NLP seen by the LP steps: flat variables z = (U.ravel(), [end]); ``n_act`` segments flown."""
+
+    def __init__(self, problem: Problem, disc: Discretisation):
+        self.problem, self.disc = problem, disc
+        self.n, self.m = disc.n, problem.model.n_control
+        self.free = problem.final.free
+        obj, res = disc.functions()
+        n, m, free = self.n, self.m, self.free
+        fixed_end = None if free else float(problem.final.value)
+
+        def split(z):
+            U = z[: n * m].reshape(n, m)
+            end = z[n * m] if free else fixed_end
+            return U, end
+
+        def outputs(z, n_act):
+            U, end = split(z)
+            return jnp.concatenate([jnp.reshape(obj(U, end, n_act), (1,)), res(U, end, n_act)])
+
+        self.split = split
+        self._value = jax.jit(outputs)
+        self._value_and_jac = jax.jit(lambda z, n_act: (outputs(z, n_act), jax.jacrev(outputs)(z, n_act)))
+
+    def end(self, z) -> float:
+        return float(z[-1]) if self.free else float(self.problem.final.value)
+
+    def value(self, z, n_act):
+        return np.asarray(self._value(jnp.asarray(z), jnp.int32(n_act)))
+
+    def value_and_jac(self, z, n_act):
+        v, j = self._value_and_jac(jnp.asarray(z), jnp.int32(n_act))
+        return np.asarray(v), np.asarray(j)
+
+    def regrid(self, z, n_old, n_new, *per_variable):
+        """Move controls (and per-variable arrays such as the box) from n_old to n_new segments."""
+        end = self.end(z)
+        old = np.asarray(self.disc.nodes(end, n_old))[: n_old + 1]
+        new = np.asarray(self.disc.nodes(end, n_new))
+        n, m = self.n, self.m
+        out = []
+        for arr in (z, *per_variable):
+            a = np.array(arr, float)
+            block = regrid(old, a[: n * m].reshape(n, m)[:n_old], new).ravel()
+            a[: n * m] = block
+            out.append(a)
+        return out
+
+
+def _lp_step(cJ, A, g, lo, hi, penalty):
+    """The elastic LP; returns (d, s, status word, equality duals)."""
+    nz, ng = len(cJ), len(g)
+    c = np.concatenate([cJ, penalty * np.ones(2 * ng)])
+    A_eq = np.hstack([A, -np.eye(ng), np.eye(ng)])
+    bounds = np.column_stack([np.concatenate([lo, np.zeros(2 * ng)]),
+                              np.concatenate([hi, np.full(2 * ng, np.inf)])])
+    res = linprog(c, A_eq=A_eq, b_eq=-g, bounds=bounds, method="highs")
+    status = LP_STATUS.get(res.status, f"status_{res.status}")
+    if res.status != 0 or res.x is None:
+        return None, None, status, None
+    x = res.x
+    d = np.clip(x[:nz], lo, hi)  # re-check the backend's answer against the box
+    return d, x[nz:], status, np.asarray(res.eqlin.marginals)
+
+
+def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print, **overrides) -> Solution:
+    """Solve ``problem`` by the modified linearization method; always returns a Solution."""
+    t_start = time.perf_counter()
+    opts = MLMOptions.from_problem(problem, overrides)
+    say = progress or (lambda *_: None)
+    if init is None and opts.warm_start:
+        first = Path(problem.path).parent / opts.warm_start
+        say(f"stage 1 (the file's warm_start): solving {first}")
+        init = solve_mlm(load_problem(first), progress=progress)
+        if not init.converged:
+            say(f"stage 1 did not converge ({init.status}); continuing from what it has")
+        say(f"stage 2: {problem.name}")
+
+    end0 = float(init.independent["end"]) if (init is not None and problem.final.free) else end_guess(problem)
+    disc = Discretisation(problem, n_segments=segment_capacity(problem, end0))
+    n_act = disc.flown(end0)
+    nodes0 = np.asarray(disc.nodes(end0, n_act))
+    U0 = initial_controls(problem, disc.n) if init is None else controls_from_solution(init, nodes0)
+    U0 = np.clip(U0, problem.control_lower, problem.control_upper)
+    nlp = _Problem(problem, disc)
+    n, m, free = nlp.n, nlp.m, nlp.free
+    z = np.concatenate([U0.ravel(), [end0] if free else []])
+
+    lower = np.concatenate([np.tile(problem.control_lower, n), [problem.final.lower] if free else []])
+    upper = np.concatenate([np.tile(problem.control_upper, n),
+                            [min(problem.final.upper, disc.max_end)] if free else []])
+    box0 = np.concatenate([np.full(n * m, opts.box), [opts.box_free * (end0 - problem.s0)] if free else []])
+    box = box0.copy()
+
+    t_compile = time.perf_counter()
+    vals, jac = nlp.value_and_jac(z, n_act)
+    t_compile = time.perf_counter() - t_compile
+    if not np.all(np.isfinite(vals)) or not np.all(np.isfinite(jac)):
+        return _finish(problem, disc, nlp, z, n_act, "nonfinite", "the initial guess does not fly (non-finite state); "
+                       "give another guess or a shorter free end", 0, [], t_start, opts, {})
+    sJ = abs(vals[0]) if abs(vals[0]) > 0 else 1.0
+    M = opts.penalty
+
+    def merit(v):
+        return v[0] / sJ + M * np.sum(np.abs(v[1:]))
+
+    history, prev_d, restarts = [], np.zeros_like(z), 0
+    status, message, it = "max_iterations", "", 0
+    pred_obj = np.inf
+    times = {"flight_and_sensitivities": t_compile, "lp": 0.0, "trial_flights": 0.0}
+    say(f"MLM: {n} segments x {m} controls{' + free end' if free else ''}; "
+        f"J0 = {vals[0]:.10g}, worst residual {np.max(np.abs(vals[1:])):.2e} (first flight and "
+        f"gradients, compile included: {t_compile:.1f} s)")
+    for it in range(1, opts.max_iterations + 1):
+        t_it = time.perf_counter()
+        g = vals[1:]
+        worst = float(np.max(np.abs(g)))
+        lo = np.maximum(-box, lower - z)
+        hi = np.minimum(box, upper - z)
+        idle = np.repeat(np.arange(n) >= n_act, m)  # zero-length segments beyond the end do not vary
+        lo[: n * m][idle] = 0.0
+        hi[: n * m][idle] = 0.0
+        t0 = time.perf_counter()
+        d, s, lp_status, duals = _lp_step(jac[0] / sJ, jac[1:], g, lo, hi, M)
+        times["lp"] += time.perf_counter() - t0
+        if d is None:
+            status, message = "lp_failed", f"HiGHS returned {lp_status}; try a larger box or another guess"
+            break
+        pred_obj = float(jac[0] @ d / sJ)
+        pred = -pred_obj + M * (np.sum(np.abs(g)) - np.sum(s))
+        if (abs(pred_obj) < opts.epsilon and worst <= opts.constraint_tolerance) or np.all(
+                box <= opts.box_min_factor * box0):
+            # the paper's test passes also when the box has merely shrunk: the same LP with the
+            # initial box measures stationarity; if it still predicts progress, reset the box
+            stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m)
+            if stationarity > opts.stationarity_tolerance and restarts < opts.max_restarts:
+                restarts += 1
+                say(f"it {it:4d}  box reset {restarts}: predicted change {abs(pred_obj):.1e} < epsilon but with "
+                    f"the initial box the LP predicts {stationarity:.1e}")
+                box = box0.copy()
+                prev_d = np.zeros_like(z)
+                continue
+            if stationarity > opts.stationarity_tolerance:
+                status = "not_stationary"
+                message = (f"after {restarts} box resets the LP with the initial box still predicts an objective "
+                           f"change of {stationarity:.1e} > {opts.stationarity_tolerance:g}: a kink or a poor "
+                           f"local region; try another initial guess (--init) or a smaller control step first")
+                break
+            if abs(pred_obj) >= opts.epsilon or worst > opts.constraint_tolerance:
+                status = "box_collapsed"
+                message = (f"the box collapsed below {opts.box_min_factor:g} of its initial size with worst "
+                           f"residual {worst:.1e}; try another initial guess (--init), another penalty or box")
+                break
+            status = "converged"
+            message = (f"predicted objective change {abs(pred_obj):.1e} < epsilon {opts.epsilon:g} and worst "
+                       f"residual {worst:.1e} <= {opts.constraint_tolerance:g}")
+            history.append(_row(it, vals, worst, box, box0, True, lp_status, pred_obj, 1.0, t_it))
+            break
+        t0 = time.perf_counter()
+        z_try = z + d
+        v_try = nlp.value(z_try, n_act)
+        times["trial_flights"] += time.perf_counter() - t0
+        ratio = (merit(vals) - merit(v_try)) / pred if (np.all(np.isfinite(v_try)) and pred > 0) else -np.inf
+        if not ratio > opts.accept_ratio and np.all(np.isfinite(v_try)) and pred > 0:
+            # second-order correction (Fletcher): the step is often good but for the curvature of the
+            # constraints; a minimum-norm correction with the current Jacobian removes it
+            A = jac[1:]
+            corr = -A.T @ np.linalg.lstsq(A @ A.T, v_try[1:], rcond=None)[0]
+            z_soc = np.clip(z_try + corr, lower, upper)
+            v_soc = nlp.value(z_soc, n_act)
+            r_soc = (merit(vals) - merit(v_soc)) / pred if np.all(np.isfinite(v_soc)) else -np.inf
+            if r_soc > ratio:
+                z_try, v_try, ratio = z_soc, v_soc, r_soc
+                d = z_try - z
+        accepted = ratio > opts.accept_ratio
+        if accepted:
+            z = z_try
+            n_new = disc.flown(nlp.end(z))
+            if n_new != n_act:  # the end moved by half a step: regrid to keep the file's step
+                z, box, prev_d, box0 = nlp.regrid(z, n_act, n_new, box, d, box0)
+                d = prev_d
+                n_act = n_new
+            t0 = time.perf_counter()
+            vals, jac = nlp.value_and_jac(z, n_act)
+            times["flight_and_sensitivities"] += time.perf_counter() - t0
+            flip = np.sign(d) * np.sign(prev_d) < 0
+            at_edge = (np.abs(d) >= 0.999 * box) & ~flip
+            box = np.where(flip, box * opts.shrink_on_sign_change, box)
+            grown = np.minimum(box * opts.grow_at_edge, opts.box_max_factor * box0)
+            box = np.where(at_edge & (ratio > opts.grow_ratio), grown, box)
+            prev_d = d
+            if not (np.all(np.isfinite(vals)) and np.all(np.isfinite(jac))):
+                status, message = "nonfinite", "sensitivities became non-finite at an accepted point"
+                break
+        else:
+            box = box * opts.shrink_on_reject
+        history.append(_row(it, vals, float(np.max(np.abs(vals[1:]))), box, box0, accepted, lp_status, pred_obj,
+                            ratio, t_it))
+        if it == 1 or it % 10 == 0 or not accepted:
+            h = history[-1]
+            say(f"it {it:4d}  J = {vals[0]:.10g}  worst = {h['worst_constraint']:.2e}  box = {h['box']:.2e}  "
+                f"{'accepted' if accepted else 'rejected'} (ratio {ratio:.2f})  LP {lp_status}  "
+                f"{h['seconds']:.2f} s")
+    else:
+        message = f"{opts.max_iterations} iterations without meeting the stopping criteria; raise max_iterations"
+
+    # The paper's test (predicted change < epsilon) also passes when the box has merely shrunk;
+    # the same LP with the initial box measures stationarity independently of the box.
+    stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m)
+    polish = {}
+    stationary = abs(pred_obj) < opts.epsilon and stationarity <= opts.stationarity_tolerance
+    if status == "converged" or (status in ("box_collapsed", "max_iterations") and stationary):
+        z, vals, polish = _polish(nlp, z, vals, lower, upper, opts, n_act)
+        worst = float(np.max(np.abs(vals[1:])))
+        if worst <= opts.constraint_tolerance and status != "converged":
+            message = (f"stationary: the LP's predicted objective change {abs(pred_obj):.1e} < epsilon "
+                       f"{opts.epsilon:g} ({status.replace('_', ' ')}); Gauss-Newton steps brought the worst residual "
+                       f"to {worst:.1e} <= {opts.constraint_tolerance:g}")
+            status = "converged"
+        elif worst > opts.constraint_tolerance:
+            status = "not_feasible" if status == "converged" else status
+            message += f"; after polishing the worst residual is {worst:.1e}"
+    elif status == "box_collapsed":
+        message += (f"; not stationary: with the initial box the LP still predicts a change of {stationarity:.1e}")
+    return _finish(problem, disc, nlp, z, n_act, status, message, it, history, t_start, opts,
+                   {"timing": {**times, "first_flight_with_compile": t_compile}, "polish": polish,
+                    "stopping": {"predicted_objective_change": abs(pred_obj),
+                                 "stationarity_initial_box": stationarity, "box_resets": restarts,
+                                 "epsilon": opts.epsilon,
+                                 "constraint_tolerance": opts.constraint_tolerance}})
+
+
+def _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m) -> float:
+    """|predicted objective change| of the LP solved with the initial box: zero at a KKT point."""
+    lo = np.maximum(-box0, lower - z)
+    hi = np.minimum(box0, upper - z)
+    idle = np.repeat(np.arange(n) >= n_act, m)
+    lo[: n * m][idle] = 0.0
+    hi[: n * m][idle] = 0.0
+    d0, _, _, _ = _lp_step(jac[0] / sJ, jac[1:], vals[1:], lo, hi, M)
+    return float(abs(jac[0] @ d0 / sJ)) if d0 is not None else np.inf
+
+
+def _polish(nlp: _Problem, z, vals, lower, upper, opts, n_act):
+    """Gauss–Newton minimum-norm corrections of the terminal residuals, bounds kept."""
+    steps = []
+    for _ in range(opts.polish_steps):
+        g = vals[1:]
+        if np.max(np.abs(g)) <= 0.01 * opts.constraint_tolerance:
+            break
+        _, jac = nlp.value_and_jac(z, n_act)
+        A = jac[1:]
+        d = -A.T @ np.linalg.solve(A @ A.T, g)
+        z_try = np.clip(z + d, lower, upper)
+        v_try = nlp.value(z_try, n_act)
+        if not np.all(np.isfinite(v_try)) or np.max(np.abs(v_try[1:])) >= np.max(np.abs(g)):
+            break
+        steps.append({"worst_before": float(np.max(np.abs(g))), "worst_after": float(np.max(np.abs(v_try[1:]))),
+                      "objective_change": float(v_try[0] - vals[0])})
+        z, vals = z_try, v_try
+    return z, vals, {"steps": steps}
+
+
+def _row(it, vals, worst, box, box0, accepted, lp_status, pred, ratio, t_it):
+    return {"iteration": it, "objective": float(vals[0]), "worst_constraint": worst,
+            "box": float(np.max(box / box0)), "accepted": bool(accepted), "lp_status": lp_status,
+            "predicted_change": float(pred), "ratio": float(ratio) if np.isfinite(ratio) else None,
+            "seconds": time.perf_counter() - t_it}
+
+
+def _finish(problem, disc, nlp, z, n_act, status, message, iterations, history, t_start, opts, extra):
+    U, end = nlp.split(jnp.asarray(z))
+    end = float(end)
+    names = target_names(problem)
+    sol = solution_from_flight(problem, disc, np.asarray(U), end, status, method="mlm", message=message,
+                               iterations=iterations, wall_time=time.perf_counter() - t_start, history=history,
+                               n_act=n_act,
+                               extra={**extra, "residual_names": names,
+                                      "options": {k: getattr(opts, k) for k in opts.__dataclass_fields__}})
+    return sol
