@@ -264,6 +264,9 @@ MALFORMED = [
     ("power", 'schema = "lowthrust.problem/1"', 'schema = "lowthrust.problem/0"', "schema",
      "expected 'lowthrust.problem/1', got 'lowthrust.problem/0'"),
     ("power", "guess = [0.0, 0.0]", "guess = [0.0, 0.0]\nlower = [1.0, 1.0]", "control.guess", "outside the box"),
+    # paper 001's l_k = 0.1689 / a0 + l0 guess is a longitude: refused where the end is a time
+    ("geo", 'model = "mee_longitude"', 'model = "mee_time"', "final.guess_inverse_acceleration",
+     "only for mee_longitude (the rule gives a final true longitude), not mee_time"),
 ]
 
 

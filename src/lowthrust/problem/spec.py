@@ -308,8 +308,11 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
                           lower=fr.number("lower", -math.inf), upper=fr.number("upper", math.inf))
         if fr.has("value"):
             fr.fail("value", "a free end takes guess*, not value")
-        if final.guess_inverse_acceleration is not None and not model_name.startswith("mee"):
-            fr.fail("guess_inverse_acceleration", "only for MEE models")
+        if final.guess_inverse_acceleration is not None and model_name != "mee_longitude":
+            # paper 001's rule l_k = coefficient / a0 + l0 is a final true longitude: for any other
+            # independent variable (mee_time's t) it would silently give a nonsense end
+            fr.fail("guess_inverse_acceleration", f"only for mee_longitude (the rule gives a final true "
+                    f"longitude), not {model_name}")
     else:
         final = FinalSpec(free=False, value=fr.number("value"))
         if final.value <= s0:
