@@ -264,6 +264,9 @@ MALFORMED = [
     ("power", 'schema = "lowthrust.problem/1"', 'schema = "lowthrust.problem/0"', "schema",
      "expected 'lowthrust.problem/1', got 'lowthrust.problem/0'"),
     ("power", "guess = [0.0, 0.0]", "guess = [0.0, 0.0]\nlower = [1.0, 1.0]", "control.guess", "outside the box"),
+    ("sail", "free = true", "free = true\nlower = 12.0\nupper = 11.0", "final.lower", "expected lower < upper"),
+    ("geo", "guess_inverse_acceleration = 0.1689", "guess = 80.0\nupper = 70.0", "final.guess",
+     "the guess 80.0 lies outside [-inf, 70.0]"),
     # paper 001's l_k = 0.1689 / a0 + l0 guess is a longitude: refused where the end is a time
     ("geo", 'model = "mee_longitude"', 'model = "mee_time"', "final.guess_inverse_acceleration",
      "only for mee_longitude (the rule gives a final true longitude), not mee_time"),
@@ -335,3 +338,11 @@ def test_utf8_text_is_read_as_utf8(tmp_path):
     path = tmp_path / "utf8.toml"
     path.write_bytes(POWER.replace('name = "test"', 'name = "Δv café"').encode("utf-8"))
     assert load_problem(path).name == "Δv café"
+
+
+def test_error_is_one_line_even_for_a_key_with_a_line_break(tmp_path):
+    path = tmp_path / "nl.toml"
+    path.write_text(_edit(POWER, 'name = "test"\n', 'name = "test"\n"a\\nb" = 1\n'))
+    with pytest.raises(ProblemError) as info:
+        load_problem(path)
+    assert str(info.value) == f"{path}: a b: unknown key"

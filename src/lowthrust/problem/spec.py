@@ -52,7 +52,8 @@ class ProblemError(ValueError):
 
     def __init__(self, path, key, message):
         self.path, self.key = str(path), key
-        super().__init__(f"{path}: {key}: {message}")
+        # one line whatever the input: a quoted TOML key or a value may hold line breaks
+        super().__init__(" ".join(f"{path}: {key}: {message}".splitlines()))
 
 
 @dataclass(frozen=True)
@@ -308,6 +309,10 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
                           lower=fr.number("lower", -math.inf), upper=fr.number("upper", math.inf))
         if fr.has("value"):
             fr.fail("value", "a free end takes guess*, not value")
+        if not final.lower < final.upper:
+            fr.fail("lower", f"expected lower < upper, got {final.lower} and {final.upper}")
+        if final.guess is not None and not final.lower <= final.guess <= final.upper:
+            fr.fail("guess", f"the guess {final.guess} lies outside [{final.lower}, {final.upper}]")
         if final.guess_inverse_acceleration is not None and model_name != "mee_longitude":
             # paper 001's rule l_k = coefficient / a0 + l0 is a final true longitude: for any other
             # independent variable (mee_time's t) it would silently give a nonsense end
