@@ -1,9 +1,8 @@
 """From a shooting result to a `Solution`: dense control samples, trajectory, costates.
 
-The control is written as ``{"kind": "samples"}`` on a uniform grid of the independent variable,
-doubled until the cubic spline through the samples reproduces the exact control law at the
-midpoints to ``control_tolerance`` (relative to ``max(1, max |u|)``); cubic interpolation error
-falls by 16 per doubling, so the grid written is the checked one refined once more. Angles listed
+The control is written as ``{"kind": "samples"}`` on a grid of the independent variable refined
+by bisection until the cubic spline through the samples reproduces the exact control law at every
+interval midpoint to ``control_tolerance`` (relative to ``max(1, max |u|)``); see `choose_samples`. Angles listed
 in ``angle_controls`` are unwrapped (no 2 pi jumps between samples).
 
 The states at the nodes are obtained by integrating node interval by node interval with one
@@ -26,11 +25,9 @@ CHUNK = 64
 
 
 @functools.lru_cache(maxsize=64)
-def _chunk_sampler(bp, lam0):
-    F = bp.flow(lam0)
-
-    def run(z0, nodes):
-        zs, status = bp.integrator.nodes(F, z0, nodes)
+def _chunk_sampler(bp):
+    def run(z0, nodes, lam0):
+        zs, status = bp.integrator.nodes(bp.flow(lam0), z0, nodes)
         n = bp.n
         us = jax.vmap(lambda s, x, lm: bp.control_law(s, x, lm, bp.k))(nodes, zs[:, :n], zs[:, n:2 * n])
         Hs = jax.vmap(bp.hamiltonian(lam0))(nodes, zs[:, :n], zs[:, n:2 * n], us)
@@ -42,7 +39,7 @@ def _chunk_sampler(bp, lam0):
 def sample_extremal(bp, z, nodes):
     """``(zs, us, Hs, ok)`` at ``nodes`` (scaled variables of ``bp``), chunk by chunk."""
     lam, s_f, lam0, nu = bp.split(jnp.asarray(z))
-    run = _chunk_sampler(bp, float(lam0))
+    run = _chunk_sampler(bp)
     nodes = np.asarray(nodes, float)
     z0 = np.asarray(bp.initial(lam))
     Z, U, H = [z0[None, :]], [], []
@@ -51,7 +48,7 @@ def sample_extremal(bp, z, nodes):
     while i < len(nodes) - 1:
         chunk = nodes[i:i + CHUNK + 1]
         pad = np.concatenate([chunk, np.full(CHUNK + 1 - len(chunk), chunk[-1])])
-        zs, us, hs, status = run(jnp.asarray(Z[-1][-1]), jnp.asarray(pad))
+        zs, us, hs, status = run(jnp.asarray(Z[-1][-1]), jnp.asarray(pad), jnp.asarray(lam0, float))
         zs, us, hs = np.asarray(zs), np.asarray(us), np.asarray(hs)
         ok = ok and int(status) == 0
         m = len(chunk)
@@ -73,21 +70,32 @@ def _unwrap(U, angles):
 
 
 def choose_samples(bp, z, s_f, *, tol=1e-10, n0=64, n_max=2 ** 16, angle_controls=()):
-    """Uniform grid (scaled independent variable) on which cubic interpolation of the control is
-    within ``tol``; returns ``(nodes, zs, us, Hs, ok, checked_error)``."""
-    n = n0
+    """Grid (scaled independent variable) on which cubic interpolation of the control is within
+    ``tol`` (relative to ``max(1, max |u|)``) at every interval midpoint; returns
+    ``(nodes, zs, us, Hs, ok, checked_error)``.
+
+    Starts uniform with ``n0`` intervals and bisects the intervals whose midpoint error exceeds
+    ``tol / 2`` (cubic interpolation error falls by 16 per bisection), until none does or the
+    grid would exceed ``n_max`` nodes."""
     s0 = float(bp.s0)
+    nodes = np.linspace(s0, float(s_f), n0 + 1)
     while True:
-        nodes = np.linspace(s0, float(s_f), 2 * n + 1)
-        zs, us, hs, ok = sample_extremal(bp, z, nodes)
+        mids = 0.5 * (nodes[:-1] + nodes[1:])
+        both = np.empty(2 * len(nodes) - 1)
+        both[0::2], both[1::2] = nodes, mids
+        zs, us, hs, ok = sample_extremal(bp, z, both)
         us = _unwrap(us, angle_controls)
         if not ok:
-            return nodes, zs, us, hs, False, np.inf
-        spline = CubicSpline(nodes[::2], us[::2], axis=0)
-        err = float(np.max(np.abs(spline(nodes[1::2]) - us[1::2]))) / max(1.0, float(np.max(np.abs(us))))
-        if err <= tol or 2 * n >= n_max:
-            return nodes, zs, us, hs, ok, err
-        n *= 2
+            return both, zs, us, hs, False, np.inf
+        scale = max(1.0, float(np.max(np.abs(us))))
+        spline = CubicSpline(nodes, us[0::2], axis=0)
+        e = np.max(np.abs(spline(mids) - us[1::2]).reshape(len(mids), -1), axis=1) / scale
+        bad = e > 0.5 * tol
+        if not np.any(bad) or len(nodes) + int(np.sum(bad)) > n_max:
+            keep = np.ones(len(both), bool)
+            keep[1::2] = bad  # midpoints already computed are kept where they were needed
+            return both[keep], zs[keep], us[keep], hs[keep], ok, float(np.max(e))
+        nodes = np.sort(np.concatenate([nodes, mids[bad]]))
 
 
 def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, objective_scale=1.0, control_tol=1e-10,

@@ -37,6 +37,7 @@ from .pmp import BoundaryProblem, energy_law
 from .shooting import multi_start, newton_gd
 
 EXTRA = {
+    "explore": Option(False, bool, "run the multi-start even when the cold start converged (more extremals)"),
     "start_scale": Option(1.0, float, "standard deviation of the multi-start's random costates (polar_power)"),
 }
 
@@ -119,7 +120,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         r = newton_gd(rj, Z0[0], residual=res_fn, tol=tol, max_iter=opts["max_iterations"])
         progress(f"  {r.status}: {r.message} ({r.iterations} iterations)")
         found = [r] if r.converged and _admissible(bp, r) else []
-    if not found or opts["multistart"] > 1:
+    if not found or opts["explore"]:
         progress(f"indirect: vectorised multi-start from {len(Z0)} points")
         more, _ = multi_start(lambda z: bp.residual(z), rj, Z0, tol=tol, polish=min(len(Z0), 8))
         for m in more:

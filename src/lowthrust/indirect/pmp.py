@@ -19,11 +19,13 @@ problem file, ``lowthrust.flight.target_residuals``).
   ``lam(s_f) = lam0 ∇_x phi + G^T ν`` with ``G = ∂g/∂x (x_f)`` (``m × n``); and for a free end
   ``H(s_f) = -lam0 ∂phi/∂s - ν · ∂g/∂s``.
   The multipliers ``ν`` are either eliminated (``transversality="projection"``: the ``n - m``
-  equations ``N^T (lam_f - lam0 ∇phi) = 0`` with ``N`` an orthonormal basis of ``null(G)``; ``ν``
-  for the free-end condition by least squares) or extra unknowns (``"multipliers"``: the ``n``
-  equations ``lam_f - lam0 ∇phi - G^T ν = 0``). ``N`` is computed by an SVD held constant under
-  differentiation; that is exact at a solution (``N^T P w = N^T w`` and ``P w = 0`` there) and
-  ``|N^T w| = |P w|`` does not depend on the basis chosen, so the merit function is well defined.
+  equations ``N^T (w - G^T ν(w)) = 0``, ``w = lam_f - lam0 ∇phi``, ``ν(w) = (G G^T)^{-1} G w``,
+  ``N`` an orthonormal basis of ``null(G)``) or extra unknowns (``"multipliers"``: the ``n``
+  equations ``w - G^T ν = 0``). ``N`` comes from an SVD held constant under differentiation;
+  since ``N^T G^T = 0`` the value is ``N^T w`` while the Jacobian, with ``ν(w)`` and ``G``
+  differentiated, is the exact derivative of the projected residual ``P(z) w(z)`` seen through
+  the fixed basis. ``|N^T w| = |P w|`` does not depend on the basis, so the merit function is
+  well defined. The same ``ν`` serves the free-end condition; aux["nu"] returns it.
   Coordinate targets (``x_j = c``) give ``lam_j(s_f) = 0`` for every free coordinate ``j``.
 * Homogeneous problems (``L = 0``: minimum time) may use ``normalise=True``: ``lam0`` becomes an
   unknown and ``|lam(s0)| = 1`` is added; a normal extremal then has ``lam0 < 0`` and is reported
@@ -54,7 +56,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..integrate.adaptive import integrate_adaptive_info, integrate_adaptive_nodes
-from ..integrate.fixed import integrate_fixed
 from ..integrate.tableau import TABLEAUS
 from ..models import Model
 
@@ -111,30 +112,28 @@ def extremal_rhs(model: Model, k, control_law: Callable, lam0=-1.0, running_cost
 # Generic control laws
 
 
-def energy_law(model: Model, k, lam0=-1.0):
+def energy_law(model: Model, k=None, lam0=-1.0):
     """``u = argmax_u H`` for an unbounded control, from ``∂H/∂u = 0`` by one Newton step from
     ``u = 0``: exact when ``f`` is affine and ``L`` quadratic in ``u`` (e.g. ``polar_power``,
     where it gives ``a = lam_v / 2``). Derivatives of the model's own ``rhs`` and ``L``."""
-    H = hamiltonian(model, k, lam0)
-    dH = jax.grad(H, argnums=3)
-    d2H = jax.hessian(H, argnums=3)
     m = model.n_control
 
     def law(s, x, lam, k_=None):
+        H = hamiltonian(model, k if k_ is None else k_, lam0)  # the k passed at call time wins
         u0 = jnp.zeros(m)
-        return u0 - jnp.linalg.solve(d2H(s, x, lam, u0), dH(s, x, lam, u0))
+        return u0 - jnp.linalg.solve(jax.hessian(H, argnums=3)(s, x, lam, u0), jax.grad(H, argnums=3)(s, x, lam, u0))
 
     return law
 
 
-def saturated_energy_law(model: Model, k, bound=1.0, lam0=-1.0):
+def saturated_energy_law(model: Model, k=None, bound=1.0, lam0=-1.0):
     """`energy_law` projected on the ball ``|u| <= bound``: for ``H = lam0 |u|^2 + b · u`` (any
     model whose cost is ``|u|^2`` and dynamics affine in u) the maximiser is ``b/(2|lam0|)``
     when inside the ball and ``bound · b/|b|`` otherwise."""
     free = energy_law(model, k, lam0)
 
     def law(s, x, lam, k_=None):
-        u = free(s, x, lam)
+        u = free(s, x, lam, k_)
         nu = jnp.sqrt(jnp.sum(u * u) + 1e-300)
         return jnp.where(nu > bound, u * (bound / nu), u)
 
@@ -165,15 +164,34 @@ class AdaptiveIntegrator:
         return f"adaptive DOP853 rtol={self.rtol:g} atol={self.atol:g}"
 
 
+def _rk_step_looped(f, s, y, h, tab):
+    """One explicit RK step with the stages as a ``lax.fori_loop`` (``f`` traced once: short compile
+    times for extremal flows); the same arithmetic as ``integrate.fixed.rk_step``."""
+    A, C, B = jnp.asarray(tab.a), jnp.asarray(tab.c), jnp.asarray(tab.b)
+    K = jnp.zeros((tab.stages,) + y.shape, y.dtype).at[0].set(f(s, y))
+
+    def stage(i, K):
+        return K.at[i].set(f(s + C[i] * h, y + h * jnp.tensordot(A[i], K, axes=1)))
+
+    K = jax.lax.fori_loop(1, tab.stages, stage, K)
+    return y + h * jnp.tensordot(B, K, axes=1)
+
+
+def integrate_fixed_looped(f, y0, s0, s1, steps, tab):
+    h = (s1 - s0) / steps
+    return jax.lax.fori_loop(0, steps, lambda i, y: _rk_step_looped(f, s0 + i * h, y, h, tab), y0)
+
+
 @dataclass(frozen=True)
 class FixedIntegrator:
-    """Fixed-step RK (``scheme`` "rk8" or "rk4") with ``steps`` equal steps over the whole range."""
+    """Fixed-step RK (``scheme`` "rk8" or "rk4") with ``steps`` equal steps over the whole range
+    (the paper-000 way: RK4 with a chosen step count)."""
 
     steps: int = 2000
     scheme: str = "rk8"
 
     def __call__(self, F, y0, s0, s1):
-        y = integrate_fixed(F, y0, s0, s1, self.steps, TABLEAUS[self.scheme])
+        y = integrate_fixed_looped(F, y0, s0, s1, self.steps, TABLEAUS[self.scheme])
         return y, jnp.where(jnp.all(jnp.isfinite(y)), 0, 2)
 
     def nodes(self, F, y0, nodes):
@@ -181,7 +199,7 @@ class FixedIntegrator:
         per = max(1, int(np.ceil(self.steps / (nodes.shape[0] - 1))))
 
         def seg(y, ab):
-            y1 = integrate_fixed(F, y, ab[0], ab[1], per, TABLEAUS[self.scheme])
+            y1 = integrate_fixed_looped(F, y, ab[0], ab[1], per, TABLEAUS[self.scheme])
             return y1, y1
 
         yf, ys = jax.lax.scan(seg, y0, (nodes[:-1], nodes[1:]))
@@ -353,9 +371,12 @@ class BoundaryProblem:
         w = lamf - lam0 * phi_x
         parts = [g]
         if nu is None:
+            # N is held constant; nu_eff = (G G^T)^{-1} G w is differentiated, so the residual
+            # N^T (w - G^T nu_eff) (= N^T w in value) has the exact Jacobian of N0^T P(z) w(z)
+            # (REQUESTS.md #1: dropping dN/dz costs convergence when null(G) turns with x_f)
             N = _null_basis(G, n)
-            parts.append(N.T @ w)
-            nu_eff = jnp.linalg.lstsq(G.T, w)[0] if self.free_end else None
+            nu_eff = jnp.linalg.solve(G @ G.T, G @ w) if self.m else jnp.zeros(0)
+            parts.append(N.T @ (w - G.T @ nu_eff))
         else:
             parts.append(w - G.T @ nu)
             nu_eff = nu
@@ -368,7 +389,7 @@ class BoundaryProblem:
         objective = Jf + (self.phi(s_f, xf) if self.phi is not None else 0.0)
         r = jnp.concatenate(parts)
         r = jnp.where(status == 0, r, jnp.nan)  # a failed flight is never a small residual
-        return r, {"zf": zf, "objective": objective, "status": status, "s_f": s_f}
+        return r, {"zf": zf, "objective": objective, "status": status, "s_f": s_f, "nu": nu_eff}
 
     def residual(self, z):
         return self.residual_aux(z)[0]

@@ -192,7 +192,7 @@ def batched_newton(residual, Z0, *, iterations=40, tol=1e-11, max_step=None):
     """Damped Newton from every row of ``Z0`` at once (``vmap`` over a ``lax.while_loop``).
 
     ``residual(z) -> r`` is pure JAX (non-finite when the flight fails). Each start halves its
-    damping until ``|r|^2`` decreases (at most 20 halvings) and stops at ``tol`` or after
+    damping until ``|r|^2`` decreases (at most 10 halvings) and stops at ``tol`` or after
     ``iterations``. Returns ``(Z, residual max-norms)``, NumPy arrays (``inf`` where it failed).
     """
     jac = jax.jacfwd(residual)
@@ -219,7 +219,7 @@ def batched_newton(residual, Z0, *, iterations=40, tol=1e-11, max_step=None):
 
             def ls_cond(c2):
                 t, rt, k = c2
-                return (merit(rt) > phi * (1 - 1e-4 * t)) & (k < 20)
+                return (merit(rt) > phi * (1 - 1e-4 * t)) & (k < 10)
 
             def ls_body(c2):
                 t, rt, k = c2

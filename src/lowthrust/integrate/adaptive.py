@@ -156,7 +156,7 @@ def integrate_adaptive_info(f, y0, s0, s1, rtol=1e-12, atol=1e-12, max_steps=100
         y = jnp.where(accept, y_new, y)
         k = jnp.where(accept, k_new, k)
         underflow = h_next < tiny * jnp.maximum(jnp.abs(jax.lax.stop_gradient(s)), 1.0)
-        status = jnp.where(underflow & ~accept, 2, status)
+        status = jnp.where(underflow, 2, status)
         return (s, y, k, h_next, steps + accept, rej + (~accept), status, ~accept)
 
     init = (s0, y0, f0, h_abs0, jnp.asarray(0), jnp.asarray(0), jnp.asarray(0), jnp.asarray(False))
