@@ -98,6 +98,7 @@ def test_bad_problem_file_exit_2_one_line_no_traceback(tmp_path):
     (["fly", "{power}", "--control", "{missing}"], None, "cannot read"),
     (["fly", "{power}", "--control", "{notjson}"], None, "not JSON"),
     (["fly", "{power}", "--control", "{wrongschema}"], None, "schema: expected 'lowthrust.solution/1'"),
+    (["fly", "{power}", "--control", "{sail}"], "model", "expected 'polar_power', got 'solar_sail'"),
     (["verify", "{notjson}"], None, "not JSON"),
     (["plot", "{missing}"], None, "cannot read"),
 ])
@@ -110,6 +111,13 @@ def test_user_errors_in_process(argv_tail, key, fragment, tmp_path):
     paths["latin1"].write_bytes(BAD_PROBLEM.replace('"bad"', '"caf\xe9"').encode("latin-1"))
     paths["notjson"].write_text("{not json")
     paths["wrongschema"].write_text(json.dumps({"schema": "other/1"}))
+    paths["sail"] = tmp_path / "sail.json"  # a well-formed solution file of another model
+    paths["sail"].write_text(json.dumps({
+        "schema": "lowthrust.solution/1", "model": "solar_sail", "constants": {"a0": 0.16892},
+        "independent": {"name": "t", "start": 0.0, "end": 1.0}, "state_names": ["v_r", "v_phi", "r", "phi"],
+        "control_names": ["theta"], "initial_state": [0, 1, 1, 0], "final_state": [0, 1, 1, 1],
+        "control": {"kind": "piecewise_constant", "nodes": [0.0, 1.0], "values": [[0.5]]},
+        "objective": {"name": "final_time", "value": 1.0}, "targets": {"r": 1.52}, "status": "flown"}))
     argv = [a.format(**paths) if a.startswith("{") else a for a in argv_tail]
     rc, out, err = _run_main([*argv, "--out", tmp_path / "o"] if argv[0] in ("fly", "solve", "plot") else argv)
     assert rc == 2, (rc, err)
