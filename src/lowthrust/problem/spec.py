@@ -39,7 +39,7 @@ from ..models import MODELS, Model
 SCHEMA = "lowthrust.problem/1"
 METHODS = ("mlm", "indirect", "fly")
 TOP_KEYS = {"schema", "name", "model", "method", "source", "description", "constants", "initial",
-            "target", "objective", "final", "control", "integrator", "solver", "published"}
+            "target", "objective", "final", "control", "integrator", "solver", "published", "dimensional"}
 REQUIRED = ("schema", "name", "model", "source", "initial", "target", "objective", "final", "control")
 # Quantities that must be positive wherever they appear, with the reason shown to the user.
 POSITIVE = {"mass": "a mass", "thrust": "a thrust", "exhaust_velocity": "an exhaust velocity",
@@ -91,6 +91,7 @@ class Problem:
     solver: dict[str, dict]
     published: dict
     text: str = field(repr=False, default="")
+    scales: dict = field(default_factory=dict)  # derived from [dimensional] (see expand_dimensional)
 
     @property
     def k(self) -> np.ndarray:
@@ -216,6 +217,7 @@ def load_problem(path) -> Problem:
 
 
 def parse_problem(data: dict, path="<problem>", text="") -> Problem:
+    data, scales = expand_dimensional(data, path)
     top = _Reader(path, data, "")
     for key in REQUIRED:
         if key not in data:
@@ -363,7 +365,7 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
         constants=constants, s0=s0, x0=x0, targets=targets, objective=objective,
         time_weight=time_weight, final=final, step=step, control_guess=guess,
         control_lower=lower, control_upper=upper, scheme=scheme, substeps=substeps,
-        solver=solver, published=top.table_of("published", {}), text=text,
+        solver=solver, published=top.table_of("published", {}), text=text, scales=scales,
     )
 
 
@@ -371,3 +373,108 @@ def _check_unit(path, key, q):
     n = float(np.linalg.norm(q))
     if abs(n - 1.0) > 1e-6:
         raise ProblemError(path, key, f"a unit quaternion is required, got norm {n:.9f} (off by {abs(n - 1):.2e})")
+
+
+# --------------------------------------------------------------------------------------------
+# Dimensional data for the quaternion model (paper 000, section 3)
+
+DIMENSIONAL_DOC = """``[dimensional]`` (model ``quaternion`` only; SI units) replaces ``[constants]`` and
+``[initial]`` (and optionally ``[target] orientation`` and ``[final] value``)::
+
+    mu = 3.986e14                 # m^3/s^2
+    p_max = 0.101907              # m/s^2, the thrust acceleration bound
+    distance_scale = 3.7e7        # R, m (optional; default the semi-major axis)
+    semi_major_axis = ...         # m  } the initial orbit and position, or
+    eccentricity = ...            #    } position = [x, y, z] (m) and
+    true_anomaly = ...            # rad} velocity = [vx, vy, vz] (m/s), inertial
+    orientation = [L0, L1, L2, L3]   or   euler313_deg = [raan, inc, argp]   (not with position)
+    target_orientation = [...]       or   target_euler313_deg = [...]        (optional)
+    duration_s = ...              # optional: the fixed duration in seconds
+
+Scales as in section 3: ``V = sqrt(mu/R)``, ``C = R V``, ``T = R/V``, ``Nb = p_max R^3 / C^2``;
+dimensionless ``r = |r|/R``, ``v1 = (r·v)/(|r| V)``, ``c = |r x v|/C``, ``phi`` the true anomaly."""
+
+
+def expand_dimensional(data: dict, path="<problem>"):
+    """``(data, scales)``: the problem table with ``[dimensional]`` turned into the dimensionless
+    ``[constants]``, ``[initial]`` (and ``[target] orientation``, ``[final] value``), as paper 000
+    section 3 does; ``scales`` holds R, V, C, T, Nb and the derived initial state (empty when the
+    file has no ``[dimensional]``). See `DIMENSIONAL_DOC`."""
+    from ..models.conversions import cartesian_to_quaternion_state, euler313_to_quat, kepler_to_quaternion_state
+
+    if "dimensional" not in data:
+        return data, {}
+    top = _Reader(path, data, "")
+    if data.get("model") != "quaternion":
+        top.fail("dimensional", f"dimensional data are read for model quaternion only, not {data.get('model')!r}")
+    d = _Reader(path, top.table_of("dimensional"), "dimensional.")
+    for key in ("constants", "initial"):
+        if key in data:
+            top.fail(key, "given twice: [dimensional] already defines it (remove one)")
+    mu = d.number("mu")
+    p_max = d.number("p_max")
+    for name, v in (("mu", mu), ("p_max", p_max)):
+        if not v > 0:
+            d.fail(name, f"must be positive, got {v}")
+
+    def orientation(prefix):
+        q_key, e_key = f"{prefix}orientation", f"{prefix}euler313_deg"
+        if d.has(q_key) and d.has(e_key):
+            d.fail(e_key, f"give one of {q_key} and {e_key}, not both")
+        if d.has(q_key):
+            return d.vector(q_key, 4)
+        if d.has(e_key):
+            return euler313_to_quat(*np.radians(d.vector(e_key, 3)))
+        return None
+
+    if d.has("position"):
+        pos, vel = d.vector("position", 3), d.vector("velocity", 3)
+        if d.has("orientation") or d.has("euler313_deg"):
+            d.fail("orientation", "position and velocity already fix the orientation")
+        a = 1.0 / (2.0 / np.linalg.norm(pos) - vel @ vel / mu)
+        R = d.number("distance_scale", a)
+        V = math.sqrt(mu / R)
+        x0 = cartesian_to_quaternion_state(pos / R, vel / V, 1.0)
+    else:
+        a = d.number("semi_major_axis")
+        ecc = d.number("eccentricity")
+        nu = d.number("true_anomaly")
+        if not a > 0:
+            d.fail("semi_major_axis", f"must be positive, got {a}")
+        if not 0 < ecc < 1:
+            d.fail("eccentricity", f"expected 0 < e < 1 (a closed, non-circular orbit), got {ecc}")
+        R = d.number("distance_scale", a)
+        V = math.sqrt(mu / R)
+        q = orientation("")
+        if q is None:
+            d.fail("orientation", "missing (expected orientation = [4 numbers] or euler313_deg = [3 numbers])")
+        x0 = kepler_to_quaternion_state(a / R, ecc, 0.0, 0.0, 0.0, nu, 1.0)
+        x0[4:8] = q
+    if not R > 0:
+        d.fail("distance_scale", f"must be positive, got {R}")
+    C, T = R * V, R / V
+    nb = p_max * R**3 / C**2
+    target_q = orientation("target_")
+    duration = d.number("duration_s", None)
+    d.done()
+    new = dict(data)
+    new.pop("dimensional")
+    new["constants"] = {"Nb": float(nb)}
+    new["initial"] = {"t": 0.0, **{n: float(v) for n, v in zip(("r", "v1", "c", "phi", "L0", "L1", "L2", "L3"), x0)}}
+    if target_q is not None:
+        tgt = dict(data.get("target", {}))
+        if "orientation" in tgt:
+            top.fail("target.orientation", "given twice: [dimensional] target_* already defines it")
+        tgt["orientation"] = [float(v) for v in target_q]
+        new["target"] = tgt
+    if duration is not None:
+        fin = dict(data.get("final", {}))
+        if "value" in fin or fin.get("free", False):
+            top.fail("final.value", "given twice: [dimensional] duration_s already fixes the duration")
+        fin["value"] = duration / T
+        new["final"] = fin
+    scales = {"R": R, "V": V, "C": C, "T": T, "Nb": nb, "r0": float(x0[0]), "v1_0": float(x0[1]),
+              "c0": float(x0[2]), "phi0": float(x0[3])}
+    if duration is not None:
+        scales["duration"] = duration / T
+    return new, scales
