@@ -138,9 +138,17 @@ def cmd_reproduce(args):
     return reproduce(Path(args.problems), Path(args.out), quick=args.quick, only=args.only, say=_say)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr (exit 2), like every other user error."""
+
+    def error(self, message):
+        print(f"{self.prog}: {message} (see {self.prog.split()[0]} --help)", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
 def build_parser():
-    ap = argparse.ArgumentParser(prog="lowthrust", description="Low-thrust trajectory optimisation.")
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = _Parser(prog="lowthrust", description="Low-thrust trajectory optimisation.")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a problem file")
     s.add_argument("problem")
     s.add_argument("--method", choices=("mlm", "indirect"), help="default: the problem file's method")

@@ -151,6 +151,10 @@ class Discretisation:
         """Objective, residuals, final augmented state: one jitted call."""
         return self._compiled["evaluate"](*self._args(U, end, n_act))
 
+    def finalize(self, yf, end):
+        """Objective and residuals from a final augmented state (what ``evaluate`` returns)."""
+        return self._compiled["finalize"](jnp.asarray(yf), jnp.asarray(end, float))
+
 
 def _make_functions(problem: Problem, n: int):
     model = problem.model
@@ -191,7 +195,10 @@ def _make_functions(problem: Problem, n: int):
     def dense(U, end, n_act):
         return dense_segments(rhs, y0, _nodes(s0, n, end, n_act), U, substeps, tab)
 
-    return dict(fly=jax.jit(fly), dense=jax.jit(dense), evaluate=jax.jit(evaluate),
+    def finalize(yf, end):
+        return objective_of(yf, end), target_residuals(problem, yf[:-1], k)
+
+    return dict(fly=jax.jit(fly), dense=jax.jit(dense), evaluate=jax.jit(evaluate), finalize=jax.jit(finalize),
                 objective_fn=objective_fn, residual_fn=residual_fn)
 
 

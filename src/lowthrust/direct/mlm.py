@@ -186,6 +186,17 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         hi[: n * m][idle] = 0.0
         t0 = time.perf_counter()
         d, s, lp_status, duals = _lp_step(jac[0] / sJ, jac[1:], g, lo, hi, M)
+        if d is not None and np.sum(s) > 1e-12 * max(1.0, np.sum(np.abs(g))):
+            # steering (Byrd, Nocedal & Waltz): the penalty must be large enough that the LP reduces the
+            # linearised violation by a fair share of what the box allows at best
+            _, s_best, _, _ = _lp_step(np.zeros_like(jac[0]), jac[1:], g, lo, hi, 1.0)
+            best = np.sum(s_best) if s_best is not None else np.sum(s)
+            while (np.sum(np.abs(g)) - np.sum(s) < 0.1 * (np.sum(np.abs(g)) - best)
+                   and M < opts.penalty * 1e6):
+                M *= 10.0
+                d, s, lp_status, duals = _lp_step(jac[0] / sJ, jac[1:], g, lo, hi, M)
+                if d is None:
+                    break
         times["lp"] += time.perf_counter() - t0
         if d is None:
             status, message = "lp_failed", f"HiGHS returned {lp_status}; try a larger box or another guess"
@@ -260,6 +271,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
             box = box * opts.shrink_on_reject
         history.append(_row(it, vals, float(np.max(np.abs(vals[1:]))), box, box0, accepted, lp_status, pred_obj,
                             ratio, t_it))
+        history[-1]["penalty"] = M
         if it == 1 or it % 10 == 0 or not accepted:
             h = history[-1]
             say(f"it {it:4d}  J = {vals[0]:.10g}  worst = {h['worst_constraint']:.2e}  box = {h['box']:.2e}  "

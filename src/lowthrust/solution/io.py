@@ -89,6 +89,7 @@ def load_solution(path) -> Solution:
     if d.get("schema") != SCHEMA:
         raise SolutionError(f"{path}: schema: expected {SCHEMA!r}, got {d.get('schema')!r}")
     d.pop("schema")
+    _check_fields(path, d)
     known = set(Solution.__dataclass_fields__)
     extra = {k: d.pop(k) for k in list(d) if k not in known}
     try:
@@ -99,19 +100,68 @@ def load_solution(path) -> Solution:
     return sol
 
 
+def _per_target(problem, res) -> dict:
+    """Residual per target quantity, measured as the verifiers do (orientation: the vector's norm)."""
+    out, i = {}, 0
+    for name in problem.targets:
+        if name == "orientation":
+            out[name] = float(np.linalg.norm(res[i:i + 3]))
+            i += 3
+        else:
+            out[name] = float(res[i])
+            i += 1
+    return out
+
+
+_REQUIRED = {"model": str, "constants": dict, "independent": dict, "state_names": list, "control_names": list,
+             "initial_state": list, "final_state": list, "control": dict, "objective": dict, "targets": dict,
+             "status": str}
+
+
+def _check_fields(path, d):
+    from ..models import MODELS
+
+    for key, kind in _REQUIRED.items():
+        if key not in d:
+            raise SolutionError(f"{path}: {key}: missing")
+        if not isinstance(d[key], kind):
+            raise SolutionError(f"{path}: {key}: expected {kind.__name__}, got {type(d[key]).__name__}")
+    model = MODELS.get(d["model"])
+    if model is None:
+        raise SolutionError(f"{path}: model: unknown model {d['model']!r}")
+    for n in model.constant_names:
+        if n not in d["constants"]:
+            raise SolutionError(f"{path}: constants.{n}: missing for model {model.name}")
+    for key in ("name", "start", "end"):
+        if key not in d["independent"]:
+            raise SolutionError(f"{path}: independent.{key}: missing")
+    for key in ("kind", "nodes", "values"):
+        if key not in d["control"]:
+            raise SolutionError(f"{path}: control.{key}: missing")
+    if d["control"]["kind"] not in ("piecewise_constant", "samples"):
+        kind = d["control"]["kind"]
+        raise SolutionError(f"{path}: control.kind: expected piecewise_constant or samples, got {kind!r}")
+    nn, nv = len(d["control"]["nodes"]), len(d["control"]["values"])
+    if nv != (nn - 1 if d["control"]["kind"] == "piecewise_constant" else nn):
+        raise SolutionError(f"{path}: control.values: {nv} rows do not fit {nn} nodes")
+    if len(d["initial_state"]) != model.n_state:
+        raise SolutionError(f"{path}: initial_state: expected {model.n_state} numbers, got {len(d['initial_state'])}")
+    for key in ("name", "value"):
+        if key not in d["objective"]:
+            raise SolutionError(f"{path}: objective.{key}: missing")
+
+
 def solution_from_flight(problem, disc, U, end, status, *, method, message="", iterations=0,
                          wall_time=0.0, history=None, extra=None, n_act=None) -> Solution:
     """Build a Solution from a piecewise-constant control flown on a Discretisation."""
-    from ..flight import target_names
-
     U = np.asarray(U, float)
     end = float(end)
     k = int(n_act) if n_act is not None else disc.flown(end)
-    J, res, _ = disc.evaluate(U, end, k)
-    # zero-length segments beyond the end are not part of the solution
+    # one flight, dense: node states, the final state, objective and residuals all come from it
+    dense = np.asarray(disc.dense(U, end, k))[:k]  # (k, substeps + 1, n + 1); zero-length segments dropped
     nodes = np.asarray(disc.nodes(end, k))[: k + 1]
-    states = np.asarray(disc.fly(U, end, k))[: k + 1]
-    dense = np.asarray(disc.dense(U, end, k))[:k]  # (k, substeps + 1, n + 1)
+    states = np.concatenate([dense[:, 0, :], dense[-1:, -1, :]])
+    J, res = disc.finalize(states[-1], end)
     U = U[:k]
     sub = disc.substeps
     s_dense = np.concatenate([np.linspace(a, b, sub + 1)[:-1] for a, b in zip(nodes[:-1], nodes[1:])] + [nodes[-1:]])
@@ -150,7 +200,7 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
         iterations=int(iterations),
         wall_time=float(wall_time),
         free_parameters=free,
-        residuals=dict(zip(target_names(problem), res.tolist())),
+        residuals=_per_target(problem, res),
         history=list(history or []),
         trajectory={"s": s_dense.tolist(), "states": y_dense[:, :-1].tolist(),
                     "running_cost": y_dense[:, -1].tolist()},

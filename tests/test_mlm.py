@@ -1,0 +1,135 @@
+"""The modified linearization method (paper 001): sensitivities, LP step, reproductions.
+
+Published values: Vernigora & Kazmerchuk 2019 (paper 001), Tables 2 and 4, as quoted in the
+problem files; the bounds asserted are the ones issue 3 sets (the paper's values, rounded up at
+the last printed digit), which a converged run of the same discretisation must meet.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import PROBLEMS_DIR, require_verifier
+
+import lowthrust as lt
+from lowthrust.direct.mlm import _lp_step, _Problem, solve_mlm
+from lowthrust.flight import Discretisation, end_guess
+from lowthrust.problem import ProblemError
+
+
+@pytest.mark.parametrize("case", ["power_T1.741", "sail", "geo_3N_14deg"])
+def test_sensitivities_match_finite_differences(case, measured):
+    """The gradients the LP uses are those of the discrete map flown (fourth-order central
+    differences with h = 1e-4 relative: truncation O(h^4) ~ 1e-16, round-off ~ 1e-12 relative)."""
+    p = lt.load_problem(PROBLEMS_DIR / f"{case}.toml")
+    disc = Discretisation(p)
+    nlp = _Problem(p, disc)
+    rng = np.random.default_rng(1)
+    n_act = disc.flown(end_guess(p))
+    U = np.clip(rng.normal(0.0, 0.3, (disc.n, nlp.m)), p.control_lower, p.control_upper)
+    if p.model.name == "polar_power":
+        U *= 0.3
+    z = np.concatenate([U.ravel(), [end_guess(p) * 0.98] if nlp.free else []])
+    v, J = nlp.value_and_jac(z, n_act)
+    worst = 0.0
+    for i in [0, 1, 7, nlp.m * (n_act // 2), nlp.m * n_act - 1] + ([len(z) - 1] if nlp.free else []):
+        h = 1e-4 * max(1.0, abs(z[i]))
+        e = np.zeros_like(z)
+        e[i] = h
+
+        def f(c):
+            return nlp.value(z + c * e, n_act)
+
+        fd = (-f(2) + 8 * f(1) - 8 * f(-1) + f(-2)) / (12 * h)
+        scale = np.maximum(np.abs(J[:, i]), np.abs(v) * 1e-3 + 1e-12)
+        worst = max(worst, float(np.max(np.abs(fd - J[:, i]) / scale)))
+    assert worst < 1e-5, measured(f"{case} relative gradient error vs central differences", worst, 1e-5)
+
+
+def test_lp_step_stays_in_box_and_bounds():
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(3, 20))
+    g = rng.normal(size=3)
+    lo, hi = -rng.uniform(0.01, 0.2, 20), rng.uniform(0.01, 0.2, 20)
+    d, s, status, duals = _lp_step(rng.normal(size=20), A, g, lo, hi, 10.0)
+    assert status == "optimal"
+    assert np.all(d >= lo) and np.all(d <= hi)
+    # elastic variables measure exactly the linearised violation that remains
+    assert np.allclose(np.abs(g + A @ d).sum(), s.sum(), atol=1e-9)
+
+
+def test_unknown_option_is_a_problem_error(tmp_path):
+    text = (PROBLEMS_DIR / "power_T1.741.toml").read_text().replace("epsilon = 1e-4", "epsilonn = 1e-4")
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    with pytest.raises(ProblemError, match=r"solver\.mlm\.epsilonn: unknown option"):
+        solve_mlm(lt.load_problem(f), progress=None)
+
+
+def _verify(path):
+    """The shared verifier's own check (imported from its file: its --json output has a numpy-bool bug)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("verify_solution", require_verifier())
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rep = mod.check(json.loads(path.read_text()), 1e-12)
+    ok = rep["objective_rel_diff"] <= 1e-9 and rep["max_target_residual"] <= 1e-8
+    return (0 if ok else 1), rep
+
+
+@pytest.fixture(scope="module")
+def planar_solutions(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mlm")
+    sols = {}
+    for case in ("power_T1.741", "power_T9.138", "sail"):
+        sol = solve_mlm(lt.load_problem(PROBLEMS_DIR / f"{case}.toml"), progress=None)
+        sols[case] = (sol, sol.save(out / f"{case}.json"))
+    return sols
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case, bound, scale", [
+    ("power_T1.741", 0.54040, 1.0),            # Table 2: J0 = 0.540
+    ("power_T9.138", 0.004076, 1.0),           # Table 2: J0 = 0.004 (issue 3's bound)
+    ("sail", 405.50, 365.25 / (2 * np.pi)),    # Table 4: 405.496 days
+])
+def test_planar_reproductions_meet_the_paper(planar_solutions, case, bound, scale, measured):
+    sol, path = planar_solutions[case]
+    assert sol.converged, sol.message
+    value = sol.objective["value"] * scale
+    assert value <= bound, measured(f"{case} objective minus the paper's bound", value - bound, 0.0)
+    rc, rep = _verify(path)
+    assert rc == 0, rep
+    assert rep["max_target_residual"] <= 1e-8, measured(f"{case} re-flown terminal residual",
+                                                         rep["max_target_residual"], 1e-8)
+    problem = lt.load_problem(PROBLEMS_DIR / f"{case}.toml")
+    lower, upper = problem.control_lower, problem.control_upper
+    U = np.asarray(sol.control["values"])
+    assert np.all(U >= lower) and np.all(U <= upper)  # the control box is honoured exactly
+
+
+@pytest.mark.slow
+def test_sail_final_angle_matches_table4(planar_solutions, measured):
+    """The paper's angular range 4.3275 rad (Table 4) at the same grid in time."""
+    sol, _ = planar_solutions["sail"]
+    err = abs(sol.free_parameters["final_phi"] - 4.3275)
+    assert err < 2e-3, measured("sail final angle vs Table 4", err, 2e-3)
+
+
+def test_non_convergence_exits_1_and_writes_the_file(tmp_path):
+    text = (PROBLEMS_DIR / "power_T1.741.toml").read_text().replace(
+        "[solver.mlm]\n", "[solver.mlm]\nmax_iterations = 2\n")
+    f = tmp_path / "short.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "lowthrust.cli", "solve", str(f), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 1, r.stdout + r.stderr
+    sol = json.loads((out / "solution.json").read_text())
+    assert sol["status"] == "max_iterations"
+    assert "raise max_iterations" in sol["message"]
