@@ -65,16 +65,17 @@ from ..flight import target_residuals
 from ..models import quat_conj, quat_mul
 from ..problem import Problem
 from .options import Option, make_integrator
-from .pmp import BoundaryProblem, _null_basis, hamiltonian
+from .pmp import BoundaryProblem, hamiltonian
 from .shooting import ShootingResult, batched_newton, newton_gd
 
 EXTRA = {
     "homotopy": Option(True, bool, "continue the target orientation from Lambda0 to +-Lambda* (slerp)"),
     "end_signs": Option("both", str, "ends tried by the homotopy: 'both', 'plus' (+Lambda*) or 'minus'"),
-    "start_scale": Option(3.0, float, "standard deviation of the multi-start's random reduced costates"),
+    "start_scale": Option(1.0, float, "standard deviation of the multi-start's random reduced costates"),
     "polish": Option(True, bool, "polish every extremal in the full 8-costate formulation"),
     "scan_points": Option(17, int, "durations of the J(T), H(T) scan (free duration, no price on time)"),
     "weight_factor": Option(2.0, float, "growth of the price on time per continuation step (minimum time)"),
+    "rk4_steps": Option([], list, "RK4 step counts for the RK4-against-adaptive J table (fixed duration)"),
 }
 ENERGY, WEIGHTED, TIME = "energy", "weighted", "time"
 
@@ -83,10 +84,12 @@ ENERGY, WEIGHTED, TIME = "energy", "weighted", "time"
 # Control laws (2.4), derived from H
 
 
-def switching_vector(model, k):
-    """``n(s, x, lam) = ∂(lam · f)/∂p``; exact for any ``p`` since f is affine in p."""
-    def n(s, x, lam):
-        return jax.grad(lambda p: jnp.dot(lam, model.rhs(s, x, p, k)))(jnp.zeros(model.n_control))
+def switching_vector(model, k=None):
+    """``n(s, x, lam[, k]) = ∂(lam · f)/∂p``; exact for any ``p`` since f is affine in p. The
+    ``k`` passed at call time wins over the one given here."""
+    def n(s, x, lam, k_=None):
+        kk = k if k_ is None else k_
+        return jax.grad(lambda p: jnp.dot(lam, model.rhs(s, x, p, kk)))(jnp.zeros(model.n_control))
 
     return n
 
@@ -95,23 +98,23 @@ def _safe_norm(v):
     return jnp.sqrt(jnp.dot(v, v) + 1e-300)
 
 
-def energy_law(model, k, bound=1.0):
+def energy_law(model, k=None, bound=1.0):
     """``argmax_{|p| <= bound} (-|p|^2 + lam · f)``: ``n/2`` inside the ball, ``bound n/|n|`` outside."""
     n_of = switching_vector(model, k)
 
     def law(s, x, lam, k_=None):
-        n = n_of(s, x, lam)
+        n = n_of(s, x, lam, k_)
         return n / jnp.maximum(2.0, _safe_norm(n) / bound)
 
     return law
 
 
-def time_law(model, k, bound=1.0):
+def time_law(model, k=None, bound=1.0):
     """``argmax_{|p| <= bound} lam · f = bound n / |n|`` (minimum time; independent of lam0)."""
     n_of = switching_vector(model, k)
 
     def law(s, x, lam, k_=None):
-        n = n_of(s, x, lam)
+        n = n_of(s, x, lam, k_)
         return bound * n / _safe_norm(n)
 
     return law
@@ -159,36 +162,6 @@ def slerp(a, b, s):
 
 # --------------------------------------------------------------------------------------------
 # The boundary-value problems
-
-
-class _ExactProjection(BoundaryProblem):
-    """`BoundaryProblem` whose projection transversality has an exact Jacobian (REQUESTS.md #1):
-    ``N^T (w - G^T nu)`` with ``nu = (G G^T)^{-1} G w`` differentiated. Same value as the
-    generic ``N^T w``; to be deleted when pmp.py does this itself."""
-
-    def residual_aux(self, z):
-        n = self.n
-        lam, s_f, lam0, nu = self.split(z)
-        zf, status = self.integrator(self.flow(lam0), self.initial(lam), self.s0, s_f)
-        xf, lamf, Jf = zf[:n], zf[n:2 * n], zf[2 * n]
-        g = self.terminal(s_f, xf)
-        G = jax.jacfwd(self.terminal, argnums=1)(s_f, xf)
-        gs = jax.jacfwd(self.terminal, argnums=0)(s_f, xf)
-        phi_s, phi_x = self._phi_grads(s_f, xf)
-        w = lamf - lam0 * phi_x
-        N = _null_basis(G, n)
-        nu_eff = jnp.linalg.solve(G @ G.T, G @ w)
-        parts = [g, N.T @ (w - G.T @ nu_eff)]
-        if self.free_end:
-            u_f = self.control_law(s_f, xf, lamf, self.k)
-            Hf = self.hamiltonian(lam0)(s_f, xf, lamf, u_f)
-            parts.append(jnp.reshape(Hf + lam0 * phi_s + jnp.dot(nu_eff, gs), (1,)))
-        if self.normalise:
-            parts.append(jnp.reshape(jnp.dot(lam, lam) - 1.0, (1,)))
-        objective = Jf + (self.phi(s_f, xf) if self.phi is not None else 0.0)
-        r = jnp.concatenate(parts)
-        r = jnp.where(status == 0, r, jnp.nan)  # a failed flight is never a small residual
-        return r, {"zf": zf, "objective": objective, "status": status, "s_f": s_f, "nu": nu_eff}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -250,7 +223,7 @@ class Reorientation:
         elif self.kind == TIME:
             def phi(s, x):
                 return s
-        return _ExactProjection(model=self.model, k=k, s0=float(self.problem.s0), x0=self.x0,
+        return BoundaryProblem(model=self.model, k=k, s0=float(self.problem.s0), x0=self.x0,
                                control_law=self.law, terminal=terminal, m=m, end=end,
                                free_end=self.free_end, phi=phi, running_cost=self.kind != TIME,
                                normalise=self.normalise, transversality="projection",
@@ -319,6 +292,32 @@ class Reorientation:
 
         return jax.jit(rj)
 
+    @functools.cached_property
+    def rj_homotopy(self):
+        """jit ``(u, end_q, end, w) -> (r, J)``, ``u = (zr, s)``, target ``slerp(Lambda0, end_q, s)``."""
+        def F(u, end_q, end, w):
+            return self.residual_paper.__wrapped__(u[:-1], slerp(self.quat0, end_q, u[-1]), end, w)[0]
+
+        jac = jax.jacfwd(F)
+        return jax.jit(lambda u, end_q, end, w: (F(u, end_q, end, w), jac(u, end_q, end, w)))
+
+    def homotopy(self, end_q, params: Params, z0=None, progress=None, label="homotopy"):
+        """Extremal for the target ``end_q`` (a sign of Lambda*) by pseudo-arclength continuation of
+        the target orientation from ``Lambda0`` (where zero costates solve the problem: no turn,
+        zero thrust, if c and e are kept), then Newton at ``s = 1``. Returns a ShootingResult or None."""
+        p = params.tree()
+        eq = jnp.asarray(end_q, float)
+
+        def rj(u):
+            r, J = self.rj_homotopy(jnp.asarray(u), eq, p[1], p[2])
+            return r, J, {}
+
+        u0 = np.concatenate([np.zeros(self.n_reduced) if z0 is None else np.asarray(z0, float), [0.0]])
+        u, _ = arclength(rj, u0, progress=progress, label=label, h0=0.1, h_max=1.0)
+        if u is None:
+            return None
+        return self.newton(u[:-1], dataclasses.replace(params, target=np.asarray(end_q)))
+
     # -- solving
     def newton(self, z0, params: Params, formulation="paper", tol=None, max_iter=None, max_step=None):
         p = params.tree()
@@ -375,6 +374,66 @@ def continuation(solve_at, z0, s_from=0.0, s_to=1.0, first_step=0.125, min_step=
                     progress(f"  {label} stopped at s = {s:.4f}: {trial.message}")
                 return None, path
     return res, path
+
+
+def arclength(rj, u0, *, s_to=1.0, h0=0.05, h_min=1e-4, h_max=0.5, max_points=200, tol=1e-11, progress=None,
+              label="arclength", max_norm=1e3, stall_points=12, stall_ds=1e-3):
+    """Pseudo-arclength continuation of ``r(u) = 0``, ``u = (z, s)`` (``s`` last), through folds.
+
+    ``rj(u) -> (r, J, aux)`` with ``J = ∂r/∂u`` (n × (n + 1)). Predictor along the unit tangent
+    (the null vector of J, oriented to keep going), corrector Newton on ``[r(u); t·(u - u_pred)]``.
+    Returns ``(u at s = s_to or None, list of (u, aux) points)``; stops when ``s`` crosses ``s_to``
+    (then lands exactly on it by Newton in z), after ``max_points``, or when ``|z|`` exceeds
+    ``max_norm`` (costates diverging: the target is out of reach along this branch), or when ``s``
+    moved less than ``stall_ds`` over the last ``stall_points`` points.
+    """
+    u = np.asarray(u0, float)
+    r, J, aux = rj(u)
+    t = np.linalg.svd(np.asarray(J))[2][-1]
+    if t[-1] < 0:
+        t = -t
+    h = h0
+    pts = [(u, aux)]
+    while len(pts) < max_points and h >= h_min:
+        up = u + h * t
+        v = up.copy()
+        ok = False
+        for _ in range(8):
+            r, J, aux = rj(v)
+            r, J = np.asarray(r), np.asarray(J)
+            if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
+                break
+            F = np.concatenate([r, [t @ (v - up)]])
+            if np.max(np.abs(r)) <= tol:
+                ok = True
+                break
+            A = np.vstack([J, t])
+            v = v - np.linalg.lstsq(A, F, rcond=None)[0]
+        if not ok:
+            h *= 0.5
+            continue
+        t_new = np.linalg.svd(J)[2][-1]
+        if t_new @ t < 0:
+            t_new = -t_new
+        s_old, s_new = u[-1], v[-1]
+        u, t = v, t_new
+        pts.append((u, aux))
+        if progress:
+            back = " (turning back)" if t[-1] * np.sign(s_to - s_old) < 0 else ""
+            progress(f"  {label}: s = {s_new:.5f}, h = {h:.3g}{back}")
+        if (s_new - s_to) * (s_old - s_to) <= 0 and s_new != s_old:
+            return u, pts
+        if np.max(np.abs(u[:-1])) > max_norm:
+            if progress:
+                progress(f"  {label}: stopped at s = {s_new:.5f}: costates above {max_norm:g} (target out of reach "
+                         "along this branch?)")
+            return None, pts
+        if len(pts) > stall_points and abs(u[-1] - pts[-1 - stall_points][0][-1]) < stall_ds:
+            if progress:
+                progress(f"  {label}: stalled at s = {s_new:.5f} (|z| = {np.max(np.abs(u[:-1])):.3g})")
+            return None, pts
+        h = min(h * 1.5, h_max)
+    return None, pts
 
 
 # --------------------------------------------------------------------------------------------
@@ -442,22 +501,13 @@ def find_energy_extremals(bvp: Reorientation, params: Params, progress=print, in
         if r.converged:
             found.append(Extremal(bvp.kind, params, r, origin="given start"))
     signs = {"both": (1, -1), "plus": (1,), "minus": (-1,)}[opts["end_signs"]]
-    quat0 = np.asarray(bvp.quat0)
     if opts["homotopy"]:
         for sign in signs:
-            end_q = sign * target
-
-            def solve_at(z, s, end_q=end_q):
-                p = dataclasses.replace(params, target=np.asarray(slerp(jnp.asarray(quat0), jnp.asarray(end_q), s)))
-                return bvp.newton(z, p, max_iter=30)
-
-            progress(f"indirect: homotopy of the target orientation Lambda0 -> {'+' if sign > 0 else '-'}Lambda*")
-            res, _ = continuation(solve_at, np.zeros(bvp.n_reduced), 0.0, 1.0, progress=progress,
-                                  label=f"{'+' if sign > 0 else '-'}Lambda*")
-            if res is not None:
-                r = bvp.newton(res.z, params)
-                if r.converged:
-                    found.append(Extremal(bvp.kind, params, r, origin=f"homotopy to {'+' if sign > 0 else '-'}Lambda*"))
+            name = f"{'+' if sign > 0 else '-'}Lambda*"
+            progress(f"indirect: homotopy of the target orientation Lambda0 -> {name} (pseudo-arclength)")
+            res = bvp.homotopy(sign * target, params, progress=progress, label=name)
+            if res is not None and res.converged:
+                found.append(Extremal(bvp.kind, params, res, origin=f"homotopy to {name}"))
     count = opts["multistart"]
     if count > 0:
         rng = np.random.default_rng(opts["seed"])
@@ -521,6 +571,6 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
     return solve_quaternion(problem, init=init, progress=progress, **overrides)
 
 
-__all__ = ["EXTRA", "Extremal", "Params", "Reorientation", "along", "conic_invariant", "continuation",
+__all__ = ["EXTRA", "Extremal", "Params", "Reorientation", "along", "arclength", "conic_invariant", "continuation",
            "dedupe_and_rank", "embed_costates", "energy_law", "find_energy_extremals", "invariants", "polish",
            "reduce_costates", "slerp", "solve", "supports", "switching_vector", "target_sign", "time_law"]
