@@ -37,7 +37,7 @@ def _fmt(v, digits=7):
     return str(v)
 
 
-def run_case(path: Path, out: Path, say=print) -> dict:
+def run_case(path: Path, out: Path, say=print, exact=True) -> dict:
     row = {"case": path.stem, "file": str(path)}
     try:
         problem = load_problem(path)
@@ -85,14 +85,40 @@ def run_case(path: Path, out: Path, say=print) -> dict:
         row["verdict"] = "verified; " + ("at or below published" if below else "above published")
     else:
         row["verdict"] = "verified"
+    if problem.model.name.startswith("mee"):
+        row["revolutions"] = (float(sol.independent["end"]) - problem.s0) / (2 * 3.141592653589793) \
+            if problem.model.independent == "l" else None
     for extra_row in sol.extra.get("report_rows", []):
         row.setdefault("extra_rows", []).append(extra_row)
+    if problem.method == "mlm" and exact and solvers.available(problem, "indirect"):
+        _exact(problem, row, value, case_dir, say)
     return row
+
+
+def _exact(problem, row, mlm_value, case_dir, say):
+    """The indirect (Pontryagin) optimum of the same problem beside the direct result."""
+    say(f"   exact optimum by the indirect method for {row['case']}")
+    t0 = time.perf_counter()
+    try:
+        ind = solvers.solve(problem, "indirect", progress=lambda m: say(f"   {m}"))
+    except Exception as exc:  # report, do not hide the direct result
+        row["exact_verdict"] = f"indirect error: {type(exc).__name__}: {exc}"
+        return
+    ind.save(case_dir / "indirect.json")
+    v = ind.objective["value"] * (_scale(problem) if problem.objective == "final_time" else 1.0)
+    row.update(exact=v if ind.converged else None, gap=(mlm_value - v) if ind.converged else None,
+               exact_status=ind.status, exact_wall=time.perf_counter() - t0)
+    row.setdefault("extra_rows", []).append(
+        f"indirect: {ind.status}, {row.get('label')} = {v:.10g}, re-flown residual "
+        f"{ind.verification.get('max_target_residual', float('nan')):.1e}, {time.perf_counter() - t0:.1f} s; "
+        f"MLM gap {mlm_value - v:+.3e}")
 
 
 COLUMNS = [("case", "case"), ("method", "method"), ("label", "quantity"), ("published", "published"),
            ("value", "lowthrust"), ("difference", "difference"), ("published_free", "published free param"),
-           ("free", "lowthrust free param"), ("residual", "worst target residual (re-flown)"),
+           ("free", "lowthrust free param"), ("revolutions", "revolutions"),
+           ("exact", "exact optimum (indirect)"), ("gap", "lowthrust - exact"),
+           ("residual", "worst target residual (re-flown)"),
            ("published_iterations", "published iterations"), ("iterations", "iterations"),
            ("wall", "wall time [s]"), ("verdict", "verdict")]
 
@@ -103,7 +129,7 @@ def table(rows) -> str:
         cells = []
         for key, _ in COLUMNS:
             v = r.get(key)
-            if key in ("residual", "difference") and isinstance(v, float):
+            if key in ("residual", "difference", "gap") and isinstance(v, float):
                 cells.append(f"{v:.2e}")
             elif key == "wall" and isinstance(v, float):
                 cells.append(f"{v:.1f}")

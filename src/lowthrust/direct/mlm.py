@@ -272,11 +272,10 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         history.append(_row(it, vals, float(np.max(np.abs(vals[1:]))), box, box0, accepted, lp_status, pred_obj,
                             ratio, t_it))
         history[-1]["penalty"] = M
-        if it == 1 or it % 10 == 0 or not accepted:
-            h = history[-1]
-            say(f"it {it:4d}  J = {vals[0]:.10g}  worst = {h['worst_constraint']:.2e}  box = {h['box']:.2e}  "
-                f"{'accepted' if accepted else 'rejected'} (ratio {ratio:.2f})  LP {lp_status}  "
-                f"{h['seconds']:.2f} s")
+        h = history[-1]
+        say(f"it {it:4d}  J = {vals[0]:.10g}  worst = {h['worst_constraint']:.2e}  box = {h['box']:.2e}  "
+            f"{'accepted' if accepted else 'rejected'} (ratio {ratio:.2f})  LP {lp_status}  M = {M:g}  "
+            f"{h['seconds']:.2f} s")
     else:
         message = f"{opts.max_iterations} iterations without meeting the stopping criteria; raise max_iterations"
 
