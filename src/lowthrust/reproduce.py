@@ -80,6 +80,9 @@ def run_case(path: Path, out: Path, say=print, exact=True) -> dict:
     elif not ok_v:
         worst = v.get("max_target_residual", float("nan"))
         row["verdict"] = f"converged but re-flight residual {worst:.1e} > {VERIFIED_TARGET_TOL:g}"
+    elif pub.get("objective_bound") is not None:
+        bound = float(pub["objective_bound"])
+        row["verdict"] = f"verified; {'meets' if value <= bound else 'ABOVE'} the bound {bound:g}"
     elif row.get("difference") is not None:
         below = row["difference"] <= 1e-12 * abs(value) + 1e-12
         row["verdict"] = "verified; " + ("at or below published" if below else "above published")
