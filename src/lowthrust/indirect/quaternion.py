@@ -64,6 +64,7 @@ import numpy as np
 from ..flight import target_residuals
 from ..models import quat_conj, quat_mul
 from ..problem import Problem
+from .continuation import pseudo_arclength
 from .options import Option, make_integrator
 from .pmp import BoundaryProblem, hamiltonian
 from .shooting import ShootingResult, batched_newton, newton_gd
@@ -92,6 +93,10 @@ def switching_vector(model, k=None):
         return jax.grad(lambda p: jnp.dot(lam, model.rhs(s, x, p, kk)))(jnp.zeros(model.n_control))
 
     return n
+
+
+class _Diverged(Exception):
+    pass
 
 
 def _safe_norm(v):
@@ -293,30 +298,69 @@ class Reorientation:
         return jax.jit(rj)
 
     @functools.cached_property
-    def rj_homotopy(self):
-        """jit ``(u, end_q, end, w) -> (r, J)``, ``u = (zr, s)``, target ``slerp(Lambda0, end_q, s)``."""
-        def F(u, end_q, end, w):
-            return self.residual_paper.__wrapped__(u[:-1], slerp(self.quat0, end_q, u[-1]), end, w)[0]
+    def rjp_homotopy(self):
+        """jit ``(z, s, end_q, end, w) -> (r, ∂r/∂z, ∂r/∂s, aux)``, target ``slerp(Lambda0, end_q, s)``."""
+        def F(z, s, end_q, end, w):
+            r, aux = self.residual_paper.__wrapped__(z, slerp(self.quat0, end_q, s), end, w)
+            return r, aux
 
-        jac = jax.jacfwd(F)
-        return jax.jit(lambda u, end_q, end, w: (F(u, end_q, end, w), jac(u, end_q, end, w)))
+        jz = jax.jacfwd(lambda z, s, q, e, w: F(z, s, q, e, w)[0], argnums=0)
+        js = jax.jacfwd(lambda z, s, q, e, w: F(z, s, q, e, w)[0], argnums=1)
 
-    def homotopy(self, end_q, params: Params, z0=None, progress=None, label="homotopy"):
-        """Extremal for the target ``end_q`` (a sign of Lambda*) by pseudo-arclength continuation of
-        the target orientation from ``Lambda0`` (where zero costates solve the problem: no turn,
-        zero thrust, if c and e are kept), then Newton at ``s = 1``. Returns a ShootingResult or None."""
+        def rjp(z, s, end_q, end, w):
+            r, aux = F(z, s, end_q, end, w)
+            return r, jz(z, s, end_q, end, w), js(z, s, end_q, end, w), aux
+
+        return jax.jit(rjp)
+
+    def homotopy(self, end_q, params: Params, z0=None, progress=None, label="homotopy", max_norm=1e3,
+                 max_steps=150):
+        """Extremal for the target ``end_q`` (a sign of Lambda*) by pseudo-arclength continuation
+        (`continuation.pseudo_arclength`) of the target orientation ``slerp(Lambda0, end_q, s)`` from
+        ``s = 0``, where zero costates solve the problem (no turn: coasting keeps c, e, Lambda).
+        Gives up when the costates exceed ``max_norm`` (the target is out of reach along this
+        branch). Returns ``(ShootingResult or None, message)``."""
         p = params.tree()
         eq = jnp.asarray(end_q, float)
 
-        def rj(u):
-            r, J = self.rj_homotopy(jnp.asarray(u), eq, p[1], p[2])
-            return r, J, {}
+        def rjp(z, s):
+            return self.rjp_homotopy(jnp.asarray(z), jnp.asarray(s, float), eq, p[1], p[2])
 
-        u0 = np.concatenate([np.zeros(self.n_reduced) if z0 is None else np.asarray(z0, float), [0.0]])
-        u, _ = arclength(rj, u0, progress=progress, label=label, h0=0.1, h_max=1.0)
-        if u is None:
-            return None
-        return self.newton(u[:-1], dataclasses.replace(params, target=np.asarray(end_q)))
+        def record(z, s, aux):
+            if np.max(np.abs(z)) > max_norm:  # REQUESTS.md #4: a stop callback would say this directly
+                raise _Diverged(f"{label}: costates above {max_norm:g} at s = {s:.5f} (target out of reach "
+                                "along this branch?)")
+            return float(s)
+
+        z0 = np.zeros(self.n_reduced) if z0 is None else np.asarray(z0, float)
+        try:
+            res = pseudo_arclength(rjp, z0, 0.0, 1.0, step=0.1, max_step=1.0, max_steps=max_steps, tol=1e-11,
+                                   record=record, progress=progress, label=label)
+        except _Diverged as exc:
+            if progress:
+                progress(f"  {exc}")
+            return None, str(exc)
+        if not res.reached:
+            if progress:
+                progress(f"  {res.message}")
+            return None, res.message
+        msg = res.message + (f"; {len(res.folds)} fold(s) passed" if res.folds else "")
+        return self.newton(res.z, dataclasses.replace(params, target=np.asarray(end_q))), msg
+
+    @functools.cached_property
+    def rjp_price(self):
+        """jit ``(z, log_w, target, end) -> (r, ∂r/∂z, ∂r/∂log_w, aux)`` (continuation in the price)."""
+        def F(z, lw, target, end):
+            return self.residual_paper.__wrapped__(z, target, end, jnp.exp(lw))
+
+        jz = jax.jacfwd(lambda z, lw, q, e: F(z, lw, q, e)[0], argnums=0)
+        jw = jax.jacfwd(lambda z, lw, q, e: F(z, lw, q, e)[0], argnums=1)
+
+        def rjp(z, lw, target, end):
+            r, aux = F(z, lw, target, end)
+            return r, jz(z, lw, target, end), jw(z, lw, target, end), aux
+
+        return jax.jit(rjp)
 
     # -- solving
     def newton(self, z0, params: Params, formulation="paper", tol=None, max_iter=None, max_step=None):
@@ -342,98 +386,6 @@ class Reorientation:
 def target_sign(xf, target):
     """+1 when ``Lambda(T)`` ends at ``+Lambda*``, -1 at ``-Lambda*``."""
     return 1 if float(np.dot(np.asarray(xf)[4:8], np.asarray(target))) >= 0 else -1
-
-
-# --------------------------------------------------------------------------------------------
-# Continuation
-
-
-def continuation(solve_at, z0, s_from=0.0, s_to=1.0, first_step=0.125, min_step=1e-3, progress=None,
-                 label="homotopy"):
-    """Follow ``solve_at(z_guess, s) -> ShootingResult`` from ``s_from`` to ``s_to`` with a
-    secant predictor and step halving on failure. Returns ``(result at s_to or None, path)``."""
-    s, z = s_from, np.asarray(z0, float)
-    prev = None  # (s, z) of the previous point, for the secant predictor
-    step = first_step * np.sign(s_to - s_from)
-    path = []
-    res = None
-    while (s_to - s) * np.sign(step) > 1e-14:
-        s_new = s + step if abs(s_to - s) > abs(step) else s_to
-        guess = z if prev is None else z + (z - prev[1]) * (s_new - s) / (s - prev[0])
-        trial = solve_at(guess, s_new)
-        if trial.converged:
-            prev, s, z, res = (s, z), s_new, np.asarray(trial.z, float), trial
-            path.append((s, trial))
-            step *= 1.5
-            if progress:
-                progress(f"  {label} s = {s:.4f}: |r| = {trial.residual_norm:.1e} ({trial.iterations} it)")
-        else:
-            step *= 0.5
-            if abs(step) < min_step:
-                if progress:
-                    progress(f"  {label} stopped at s = {s:.4f}: {trial.message}")
-                return None, path
-    return res, path
-
-
-def arclength(rj, u0, *, s_to=1.0, h0=0.05, h_min=1e-4, h_max=0.5, max_points=200, tol=1e-11, progress=None,
-              label="arclength", max_norm=1e3, stall_points=12, stall_ds=1e-3):
-    """Pseudo-arclength continuation of ``r(u) = 0``, ``u = (z, s)`` (``s`` last), through folds.
-
-    ``rj(u) -> (r, J, aux)`` with ``J = ∂r/∂u`` (n × (n + 1)). Predictor along the unit tangent
-    (the null vector of J, oriented to keep going), corrector Newton on ``[r(u); t·(u - u_pred)]``.
-    Returns ``(u at s = s_to or None, list of (u, aux) points)``; stops when ``s`` crosses ``s_to``
-    (then lands exactly on it by Newton in z), after ``max_points``, or when ``|z|`` exceeds
-    ``max_norm`` (costates diverging: the target is out of reach along this branch), or when ``s``
-    moved less than ``stall_ds`` over the last ``stall_points`` points.
-    """
-    u = np.asarray(u0, float)
-    r, J, aux = rj(u)
-    t = np.linalg.svd(np.asarray(J))[2][-1]
-    if t[-1] < 0:
-        t = -t
-    h = h0
-    pts = [(u, aux)]
-    while len(pts) < max_points and h >= h_min:
-        up = u + h * t
-        v = up.copy()
-        ok = False
-        for _ in range(8):
-            r, J, aux = rj(v)
-            r, J = np.asarray(r), np.asarray(J)
-            if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
-                break
-            F = np.concatenate([r, [t @ (v - up)]])
-            if np.max(np.abs(r)) <= tol:
-                ok = True
-                break
-            A = np.vstack([J, t])
-            v = v - np.linalg.lstsq(A, F, rcond=None)[0]
-        if not ok:
-            h *= 0.5
-            continue
-        t_new = np.linalg.svd(J)[2][-1]
-        if t_new @ t < 0:
-            t_new = -t_new
-        s_old, s_new = u[-1], v[-1]
-        u, t = v, t_new
-        pts.append((u, aux))
-        if progress:
-            back = " (turning back)" if t[-1] * np.sign(s_to - s_old) < 0 else ""
-            progress(f"  {label}: s = {s_new:.5f}, h = {h:.3g}{back}")
-        if (s_new - s_to) * (s_old - s_to) <= 0 and s_new != s_old:
-            return u, pts
-        if np.max(np.abs(u[:-1])) > max_norm:
-            if progress:
-                progress(f"  {label}: stopped at s = {s_new:.5f}: costates above {max_norm:g} (target out of reach "
-                         "along this branch?)")
-            return None, pts
-        if len(pts) > stall_points and abs(u[-1] - pts[-1 - stall_points][0][-1]) < stall_ds:
-            if progress:
-                progress(f"  {label}: stalled at s = {s_new:.5f} (|z| = {np.max(np.abs(u[:-1])):.3g})")
-            return None, pts
-        h = min(h * 1.5, h_max)
-    return None, pts
 
 
 # --------------------------------------------------------------------------------------------
@@ -505,7 +457,7 @@ def find_energy_extremals(bvp: Reorientation, params: Params, progress=print, in
         for sign in signs:
             name = f"{'+' if sign > 0 else '-'}Lambda*"
             progress(f"indirect: homotopy of the target orientation Lambda0 -> {name} (pseudo-arclength)")
-            res = bvp.homotopy(sign * target, params, progress=progress, label=name)
+            res, _ = bvp.homotopy(sign * target, params, progress=progress, label=name)
             if res is not None and res.converged:
                 found.append(Extremal(bvp.kind, params, res, origin=f"homotopy to {name}"))
     count = opts["multistart"]
@@ -571,6 +523,6 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
     return solve_quaternion(problem, init=init, progress=progress, **overrides)
 
 
-__all__ = ["EXTRA", "Extremal", "Params", "Reorientation", "along", "arclength", "conic_invariant", "continuation",
+__all__ = ["EXTRA", "Extremal", "Params", "Reorientation", "along", "conic_invariant",
            "dedupe_and_rank", "embed_costates", "energy_law", "find_energy_extremals", "invariants", "polish",
            "reduce_costates", "slerp", "solve", "supports", "switching_vector", "target_sign", "time_law"]

@@ -31,6 +31,7 @@ import numpy as np
 from ..flight import end_guess
 from ..problem import Problem
 from ..solution import verify_solution
+from .continuation import pseudo_arclength
 from .options import read_options
 from .output import build_solution
 from .pmp import FixedIntegrator, hamiltonian
@@ -87,28 +88,31 @@ def end_hamiltonian(bvp: Reorientation, ext: Extremal) -> float:
 
 
 def weighted_from_energy(problem, opts, ext: Extremal, w_target: float, progress=_quiet):
-    """``J + w T`` extremal by continuation in ``w`` (geometric) from ``w0 = H(T0)`` of the fixed-T
-    energy extremal ``ext``, at which ``T0`` is stationary."""
-    from .quaternion import continuation
-
+    """``J + w T`` extremal by pseudo-arclength continuation in ``log w`` from ``w0 = H(T0)`` of the
+    fixed-T energy extremal ``ext`` (at ``w0``, ``T0`` is stationary) to ``w_target``."""
     energy = Reorientation(problem, opts, ENERGY)
     wbvp = Reorientation(problem, opts, WEIGHTED)
     T0 = ext.params.end
     w0 = end_hamiltonian(energy, ext)
-    if not w0 > 0:
+    if not (w0 > 0 and w_target > 0):
         return None
-    target = ext.params.target
+    target = jnp.asarray(ext.params.target, float)
     z0 = np.concatenate([np.asarray(ext.paper.z), [T0]])
     progress(f"indirect: price on time from w0 = H(T0) = {w0:.6g} (T0 = {T0:.6g}) to w = {w_target:.6g}")
 
-    def solve_at(z, s):
-        w = w0 ** (1 - s) * w_target ** s
-        return wbvp.newton(z, Params(target, T0, w), max_iter=30)
+    def rjp(z, lw):
+        return wbvp.rjp_price(jnp.asarray(z), jnp.asarray(lw, float), target, T0)
 
-    res, _ = continuation(solve_at, z0, 0.0, 1.0, progress=progress, label="price")
-    if res is None:
+    res = pseudo_arclength(rjp, z0, float(np.log(w0)), float(np.log(w_target)), step=0.25, max_step=2.0,
+                           max_steps=200, tol=1e-11, progress=progress, label="price")
+    if not res.reached:
+        progress(f"  {res.message}")
         return None
-    out = Extremal(WEIGHTED, Params(target, float(res.z[6]), w_target), res, origin=ext.origin + ", price continuation")
+    params = Params(ext.params.target, float(res.z[6]), w_target)
+    r = wbvp.newton(res.z, params)
+    if not r.converged:
+        return None
+    out = Extremal(WEIGHTED, params, r, origin=ext.origin + ", price continuation")
     return polish(wbvp, out, progress)
 
 
