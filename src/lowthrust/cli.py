@@ -135,7 +135,8 @@ def cmd_plot(args):
 def cmd_reproduce(args):
     from .reproduce import reproduce
 
-    return reproduce(Path(args.problems), Path(args.out), quick=args.quick, only=args.only, say=_say)
+    return reproduce(Path(args.problems), Path(args.out), quick=args.quick, only=args.only, say=_say,
+                     full=args.full)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -172,7 +173,8 @@ def build_parser():
     p.add_argument("--out", default="out")
     p.set_defaults(fn=cmd_plot)
     r = sub.add_parser("reproduce", help="solve every shipped problem and report against the papers")
-    r.add_argument("--quick", action="store_true", help="skip the slow cases (for CI)")
+    r.add_argument("--quick", action="store_true", help="skip the exact (indirect) optimum beside direct results")
+    r.add_argument("--full", action="store_true", help="also run the cases marked slow (the GEO transfers)")
     r.add_argument("--problems", default="problems")
     r.add_argument("--out", default="out/reproduce")
     r.add_argument("--only", nargs="*", help="problem file stems to run")

@@ -142,7 +142,10 @@ def table(rows) -> str:
     return "\n".join(lines)
 
 
-def reproduce(problems: Path, out: Path, quick=False, only=None, say=print) -> int:
+def reproduce(problems: Path, out: Path, quick=False, only=None, say=print, full=False) -> int:
+    """Solve the shipped problems and write the report. By default the cases marked ``slow = true``
+    in their ``[published]`` table are listed but not run (``full`` runs them); ``quick`` also skips
+    the exact (indirect) optimum beside each direct result."""
     files = sorted(problems.glob("*.toml"))
     if only:
         files = [f for f in files if f.stem in only]
@@ -152,14 +155,14 @@ def reproduce(problems: Path, out: Path, quick=False, only=None, say=print) -> i
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for f in files:
-        if quick:
+        if not full and not only:
             try:
                 if load_problem(f).published.get("slow", False):
-                    rows.append({"case": f.stem, "verdict": "skipped in --quick (slow case)"})
+                    rows.append({"case": f.stem, "verdict": "slow case: run with --full or --only"})
                     continue
             except ProblemError:
                 pass
-        rows.append(run_case(f, out, say=say))
+        rows.append(run_case(f, out, say=say, exact=not quick))
     text = "# lowthrust reproduction report\n\n" + table(rows) + "\n"
     extras = [(r["case"], e) for r in rows for e in r.get("extra_rows", [])]
     if extras:
