@@ -79,6 +79,7 @@ EXTRA = {
     "rk4_steps": Option([], list, "RK4 step counts for the RK4-against-adaptive J table (fixed duration)"),
 }
 ENERGY, WEIGHTED, TIME = "energy", "weighted", "time"
+POLISH_ACCEPT = 1e-10  # a polished extremal whose Newton stalls below this residual is kept (issue 4's bar)
 
 
 # --------------------------------------------------------------------------------------------
@@ -481,6 +482,10 @@ def polish(bvp: Reorientation, ext: Extremal, progress=None) -> Extremal:
     """The extremal in the full 8-costate formulation, started from the paper-gauge costates."""
     z0 = bvp.full_from_paper(ext.paper.z, ext.params)
     r = bvp.newton(z0, ext.params, formulation="full")
+    if not r.converged and r.residual_norm <= POLISH_ACCEPT:
+        # Newton stops improving at the round-off floor of the flight (|lam| ~ 10..20): accept it
+        r = dataclasses.replace(r, status="converged", message=r.message + f"; accepted: below {POLISH_ACCEPT:g} "
+                                "(the round-off floor of the flight; the tolerance was not reached)")
     ext.full = r
     if progress:
         progress(f"  polish (full formulation): {r.status}, |r| = {r.residual_norm:.1e}, J = "

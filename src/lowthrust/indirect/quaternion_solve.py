@@ -226,6 +226,10 @@ def feature_rows(problem: Problem, prof: dict) -> list[str]:
         ok = abs(tt - float(pub["near_circular_time"])) <= tol and e[i] <= 0.1
         rows.append(f"near-circular passage: min e = {e[i]:.6f} at t = {tt:.6f}; paper: close to circular at "
                     f"t = {pub['near_circular_time']}: {'holds' if ok else 'differs'} (e <= 0.1 and |dt| <= {tol:g})")
+    i, j = int(np.argmax(e)), int(np.argmin(c))
+    rows.append(f"extremes along the flight: max e = {e[i]:.6f} at t = {t[i]:.4f}, min c = {c[j]:.6f} at "
+                f"t = {t[j]:.4f}, min e = {np.min(e):.6f} at t = {t[int(np.argmin(e))]:.4f}"
+                + (" (a near-rectilinear passage)" if e[i] > 0.99 else ""))
     if "e_max_time" in pub:
         i = int(np.argmax(e))
         ok = e[i] > e[0] and e[i] > 0.9
@@ -407,8 +411,9 @@ def solve_quaternion(problem: Problem, *, init=None, progress=print, **overrides
             feasible = "feasible" if finals[0].end < float(pub["t_star"]) else "infeasible"
             rows.append(f"paper's duration t* = {pub['t_star']} vs minimum time {finals[0].end:.6f}: the paper's "
                         f"duration is {feasible} with |p| <= 1")
-    prof = profile(bvp, best_ext)
-    rows += feature_rows(problem, prof)
+    for i, f in enumerate(finals):
+        frows = feature_rows(problem, profile(bvp, f))
+        rows += [f"extremal {i + 1}: {r}" for r in frows] if len(finals) > 1 else frows
     best.extra["report_rows"] = rows
     best.wall_time = time.perf_counter() - t0
     for s in sols[1:]:
