@@ -133,3 +133,17 @@ def test_non_convergence_exits_1_and_writes_the_file(tmp_path):
     sol = json.loads((out / "solution.json").read_text())
     assert sol["status"] == "max_iterations"
     assert "raise max_iterations" in sol["message"]
+
+
+@pytest.mark.slow
+def test_reproduce_reports_the_case_against_its_bound(tmp_path):
+    """The main job, as a user runs it, on one case: exit 0, a report row that meets the bound."""
+    out = tmp_path / "rep"
+    r = subprocess.run([sys.executable, "-m", "lowthrust.cli", "reproduce", "--only", "power_T9.138", "--quick",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    report = (out / "report.md").read_text()
+    row = next(line for line in report.splitlines() if line.startswith("| power_T9.138"))
+    assert "meets the bound 0.004076" in row
+    assert (out / "power_T9.138" / "solution.json").is_file()
+    assert (out / "power_T9.138" / "solution_convergence.png").is_file()
