@@ -1,8 +1,18 @@
-"""Plots (matplotlib, PNG). Each ``add_*`` takes a solution and an axes and returns the axes;
-``plot_solution`` writes the standard set for a solution into a directory."""
+"""Plots (matplotlib, PNG). Each ``add_*(sol, ax) -> ax`` draws one panel of a solution on a given
+axes and returns it (``add_elements`` takes an array of axes); ``plot_solution`` writes the
+standard set for a solution into a directory."""
 
-from .figures import (add_controls, add_convergence, add_elements, add_trajectory_xy,
-                      add_trajectory_xz, plot_solution)
+from .figures import (
+    add_controls,
+    add_controls_inertial,
+    add_convergence,
+    add_elements,
+    add_objective_history,
+    add_trajectory_xy,
+    add_trajectory_xz,
+    element_panel_count,
+    plot_solution,
+)
 
-__all__ = ["add_controls", "add_convergence", "add_elements", "add_trajectory_xy",
-           "add_trajectory_xz", "plot_solution"]
+__all__ = ["add_controls", "add_controls_inertial", "add_convergence", "add_elements", "add_objective_history",
+           "add_trajectory_xy", "add_trajectory_xz", "element_panel_count", "plot_solution"]

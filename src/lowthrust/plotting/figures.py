@@ -1,7 +1,18 @@
-"""Standard figures of a solution: trajectory (XY, XZ in 3-D), controls, elements, convergence."""
+"""Standard figures of a solution: trajectory (XY, XZ in 3-D), controls, elements, convergence.
+
+Every ``add_*(sol, ax) -> ax`` draws one panel of a `Solution` on a given matplotlib axes (or an
+array of axes for `add_elements`) and returns it; `plot_solution` lays the panels out and writes
+the PNGs. Everything is read from the solution record: the dense trajectory
+(``sol.trajectory["s"]``, ``["states"]``), the control (``sol.control``), the constants, the targets
+and the history. Units shown are the model's own: AU and TU = year/(2 pi) for the planar
+heliocentric models, km and hours for the MEE models, R, V, C, T = R/V for the quaternion model.
+Angles that are controls are shown in degrees.
+"""
 
 from __future__ import annotations
 
+import math
+import tomllib
 from pathlib import Path
 
 import matplotlib
@@ -9,126 +20,529 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from ..models.conversions import mee_to_cartesian, quaternion_state_to_cartesian  # noqa: E402
+from ..models.conversions import mee_to_cartesian, quat_to_matrix, quaternion_state_to_cartesian  # noqa: E402
 
-_INDEP_LABEL = {"t": "time", "l": "true longitude l [rad]"}
+PLANAR = ("polar_power", "solar_sail")
+MEE = ("mee_time", "mee_longitude")
+EARTH_RADIUS_KM = 6378.137
+TU_DAYS = 365.25 / (2.0 * math.pi)  # the planar models' time unit, days
+SOLAR_G_MM_S2 = 5.930  # mu_sun / (1 AU)^2 in mm/s^2: the planar models' acceleration unit
+_GEO_P_KM = 42164.0
+
+_GREEK = {"theta": "θ", "psi": "ψ"}
+_CONTROL_LABELS = {
+    "polar_power": ("a_r (radial)", "a_φ (transverse)"),
+    "solar_sail": ("θ, cone angle from the sun line",),
+    "mee_time": ("θ, in-plane, from the transverse direction", "ψ, out of the orbit plane"),
+    "mee_longitude": ("θ, in-plane, from the transverse direction", "ψ, out of the orbit plane"),
+    "quaternion": ("p1 (radial)", "p2 (transverse)", "p3 (along c)"),
+}
 
 
-def _time_axis(sol):
-    """(values, label) of elapsed time along the dense trajectory, in the model's natural unit."""
-    s = np.asarray(sol.trajectory["s"])
-    y = np.asarray(sol.trajectory["states"])
+# --------------------------------------------------------------------------------------------
+# data along the solution
+
+
+def _dense(sol):
+    """(s, states) of the dense trajectory as arrays."""
+    traj = sol.trajectory or {}
+    if not traj.get("s") or not traj.get("states"):
+        raise ValueError("the solution has no dense trajectory (trajectory.s, trajectory.states) to plot")
+    return np.asarray(traj["s"], float), np.atleast_2d(np.asarray(traj["states"], float))
+
+
+def _time_unit_label(sol):
+    if sol.model in PLANAR:
+        return f"time t [TU = year/2π = {TU_DAYS:.2f} d]"
+    if sol.model in MEE:
+        return "time t [h]"
+    hours = (sol.problem.get("published") or {}).get("time_unit_hours")
+    return f"time t [T = R/V = {hours:.3f} h]" if isinstance(hours, (int, float)) else "time t [T = R/V]"
+
+
+def _to_display_time(sol, s):
+    """Elapsed time in display units at values ``s`` of the independent variable."""
+    s = np.asarray(s, float)
     if sol.model == "mee_longitude":
-        return y[:, 5] / 3600.0, "time [h]"
+        s_d, y = _dense(sol)
+        return np.interp(s, s_d, y[:, 5]) / 3600.0
     if sol.model == "mee_time":
-        return s / 3600.0, "time [h]"
-    unit = "time [year/2π]" if sol.model in ("polar_power", "solar_sail") else "time [T units]"
-    return s, unit
+        return s / 3600.0
+    return s
+
+
+def _time(sol):
+    """(elapsed time along the dense trajectory in display units, axis label)."""
+    s, _ = _dense(sol)
+    return _to_display_time(sol, s), _time_unit_label(sol)
+
+
+def _control_table(sol):
+    nodes = np.asarray(sol.control["nodes"], float)
+    vals = np.asarray(sol.control["values"], float).reshape(len(sol.control["values"]), -1)
+    return nodes, vals
+
+
+def _control_at(sol, s):
+    """Control value at each ``s`` (piecewise constant: the segment's value; samples: linear)."""
+    nodes, vals = _control_table(sol)
+    s = np.asarray(s, float)
+    if sol.control["kind"] == "piecewise_constant":
+        idx = np.clip(np.searchsorted(nodes, s, side="right") - 1, 0, len(vals) - 1)
+        return vals[idx]
+    return np.column_stack([np.interp(s, nodes, vals[:, j]) for j in range(vals.shape[1])])
+
+
+def _problem_table(sol, table):
+    """A table of the problem file the solution carries (``{}`` when absent or unreadable)."""
+    try:
+        return tomllib.loads(sol.problem.get("text") or "").get(table, {})
+    except tomllib.TOMLDecodeError:
+        return {}
+
+
+def _inertial_acceleration(sol):
+    """(a_x, a_y) of the planar models along the dense trajectory, in the inertial frame.
+
+    polar_power: the control (a_r, a_phi) rotated by phi; solar_sail: the sail acceleration of
+    eq. (7), ``a_r = a0 cos^3(theta) / r^2``, ``a_phi = a0 sin(theta) cos^2(theta) / r^2``.
+    """
+    s, y = _dense(sol)
+    u = _control_at(sol, s)
+    r, phi = y[:, 2], y[:, 3]
+    if sol.model == "polar_power":
+        a_r, a_phi = u[:, 0], u[:, 1]
+    else:
+        a0, th = float(sol.constants["a0"]), u[:, 0]
+        a_r = a0 * np.cos(th) ** 3 / r**2
+        a_phi = a0 * np.sin(th) * np.cos(th) ** 2 / r**2
+    c, sn = np.cos(phi), np.sin(phi)
+    return a_r * c - a_phi * sn, a_r * sn + a_phi * c
+
+
+def _mee_positions(p, ex, ey, ix, iy, l):
+    """Positions (n, 3) from arrays of MEE (``mee_to_cartesian`` broadcasts; mu is irrelevant)."""
+    p, ex, ey, ix, iy, l = np.broadcast_arrays(*(np.asarray(v, float) for v in (p, ex, ey, ix, iy, l)))
+    rv, _ = mee_to_cartesian(p, ex, ey, ix, iy, l, 1.0)
+    return np.asarray(rv).T
 
 
 def _cartesian(sol):
-    y = np.asarray(sol.trajectory["states"])
-    s = np.asarray(sol.trajectory["s"])
-    if sol.model in ("polar_power", "solar_sail"):
+    """(positions (n, 3) along the dense trajectory, unit name)."""
+    s, y = _dense(sol)
+    if sol.model in PLANAR:
         r, phi = y[:, 2], y[:, 3]
         return np.column_stack([r * np.cos(phi), r * np.sin(phi), 0 * r]), "AU"
     if sol.model == "mee_longitude":
-        mu = sol.constants["mu"]
-        pts = [mee_to_cartesian(*row[:5], l, mu)[0] for row, l in zip(y, s)]
-        return np.array(pts) / 1e6, "1000 km"
+        return _mee_positions(*y[:, :5].T, s) / 1e6, "10³ km"
     if sol.model == "mee_time":
-        mu = sol.constants["mu"]
-        pts = [mee_to_cartesian(*row[:6], mu)[0] for row in y]
-        return np.array(pts) / 1e6, "1000 km"
-    pts = [quaternion_state_to_cartesian(row)[0] for row in y]
-    return np.array(pts), "R"
+        return _mee_positions(*y[:, :6].T) / 1e6, "10³ km"
+    return np.array([quaternion_state_to_cartesian(row)[0] for row in y]), "R"
 
 
-def add_trajectory_xy(sol, ax):
+def _quaternion_orbit(c, e, lam, n=400):
+    """Points (n, 3) of the closed conic with angular momentum c, eccentricity e (mu = 1),
+    oriented by Lambda (xi1 toward pericentre, xi3 along c)."""
+    nu = np.linspace(0.0, 2.0 * np.pi, n)
+    r = c**2 / (1.0 + e * np.cos(nu))
+    pts = np.column_stack([r * np.cos(nu), r * np.sin(nu), 0 * nu])
+    return pts @ quat_to_matrix(np.asarray(lam, float)).T
+
+
+def _reference_orbits(sol):
+    """[(label, points (n, 3), style)]: the initial and target orbits in the trajectory's units."""
+    out = []
+    tg = sol.targets or {}
+    x0 = np.asarray(sol.initial_state, float)
+    xf = np.asarray(sol.final_state, float)
+    ang = np.linspace(0.0, 2.0 * np.pi, 400)
+    init_style = dict(color="0.45", ls="--", lw=1.0, zorder=2.5)
+    target_style = dict(color="tab:red", ls="--", lw=1.2, zorder=2.5)
+    if sol.model in PLANAR:
+        r0 = float(x0[2])
+        out.append((f"initial orbit r = {r0:g} AU", np.column_stack([r0 * np.cos(ang), r0 * np.sin(ang), 0 * ang]),
+                    init_style))
+        if "r" in tg:
+            r1 = float(tg["r"])
+            out.append((f"target orbit r = {r1:g} AU",
+                        np.column_stack([r1 * np.cos(ang), r1 * np.sin(ang), 0 * ang]), target_style))
+    elif sol.model in MEE:
+        el0 = x0[:5]
+        xi0 = 1.0 + el0[1] * np.cos(ang) + el0[2] * np.sin(ang)
+        if np.all(xi0 > 0):
+            out.append(("initial orbit (osculating)", _mee_positions(*el0, ang) / 1e6, dict(init_style, ls=":")))
+        names = ("p", "ex", "ey", "ix", "iy")
+        el1 = [float(tg[n]) if n in tg else float(xf[i]) for i, n in enumerate(names)]
+        xi1 = 1.0 + el1[1] * np.cos(ang) + el1[2] * np.sin(ang)
+        if any(n in tg for n in names) and np.all(xi1 > 0):
+            geo = (max(abs(v) for v in el1[1:]) < 1e-12 and abs(el1[0] / 1e3 - _GEO_P_KM) < 100.0)
+            label = f"target GEO circle r = {el1[0] / 1e3:.0f} km" if geo else "target orbit"
+            out.append((label, _mee_positions(*el1, ang) / 1e6, target_style))
+    elif sol.model == "quaternion":
+        r, v1, c = x0[0], x0[1], x0[2]
+        e0 = math.sqrt(max(0.0, 1.0 + c**2 * (v1**2 + c**2 / r**2 - 2.0 / r)))
+        if e0 < 1.0:
+            out.append(("initial orbit", _quaternion_orbit(c, e0, x0[4:8]), init_style))
+        if "orientation" in tg:
+            c1 = float(tg.get("c", c))
+            e1 = float(tg.get("e", e0))
+            if e1 < 1.0:
+                out.append(("target orbit (Λ*)", _quaternion_orbit(c1, e1, tg["orientation"]), target_style))
+    return out
+
+
+def _central_body(sol, ax, to_scale=True):
+    if sol.model in MEE and not to_scale:
+        ax.plot(0, 0, "o", color="tab:blue", ms=7, alpha=0.6, label="Earth (centre)", zorder=3)
+    elif sol.model in PLANAR:
+        ax.plot(0, 0, "o", color="gold", mec="darkorange", ms=11, label="Sun", zorder=3)
+    elif sol.model in MEE:
+        ax.add_patch(Circle((0, 0), EARTH_RADIUS_KM / 1e3, color="tab:blue", alpha=0.5, zorder=3,
+                            label="Earth (to scale)"))
+    else:
+        ax.plot(0, 0, "k+", ms=10, mew=1.5, label="centre of attraction", zorder=3)
+
+
+def _legend_below(ax, ncol=2):
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=ncol, fontsize="small", frameon=False)
+
+
+def _legend_right(ax):
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize="small", frameon=False)
+
+
+# --------------------------------------------------------------------------------------------
+# panels
+
+
+def add_trajectory_xy(sol, ax, arrows=True):
+    """XY projection with equal aspect: the path, start and end, the central body, the initial
+    and target orbits dashed and, for the planar models, the thrust direction along the path."""
     xyz, unit = _cartesian(sol)
-    ax.plot(xyz[:, 0], xyz[:, 1], lw=0.8, label="trajectory")
-    ax.plot(xyz[0, 0], xyz[0, 1], "go", label="start")
-    ax.plot(xyz[-1, 0], xyz[-1, 1], "rs", label="end")
-    ax.plot(0, 0, "k*", ms=8, label="central body")
+    for label, pts, style in _reference_orbits(sol):
+        ax.plot(pts[:, 0], pts[:, 1], label=label, **style)
+    ax.plot(xyz[:, 0], xyz[:, 1], color="tab:blue", lw=1.0, label="trajectory")
+    if arrows and sol.model in PLANAR:
+        _thrust_arrows(sol, ax, xyz)
+    ax.plot(xyz[0, 0], xyz[0, 1], "o", color="tab:green", ms=7, label="start", zorder=4)
+    ax.plot(xyz[-1, 0], xyz[-1, 1], "s", color="tab:red", ms=7, label="end", zorder=4)
+    _central_body(sol, ax)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"x [{unit}]")
     ax.set_ylabel(f"y [{unit}]")
-    ax.set_title("Trajectory, XY projection")
-    ax.legend(loc="best", fontsize="small")
+    ax.set_title("Trajectory, XY projection (inertial)")
+    ax.grid(alpha=0.25)
+    _legend_below(ax, ncol=3 if sol.model in PLANAR else 2)
     return ax
+
+
+def _thrust_arrows(sol, ax, xyz, count=18):
+    ax_, ay_ = _inertial_acceleration(sol)
+    mag = np.hypot(ax_, ay_)
+    if not np.any(mag > 0):
+        return
+    idx = np.unique(np.linspace(0, len(xyz) - 1, count).round().astype(int))
+    idx = idx[mag[idx] > 0]
+    extent = np.ptp(xyz[:, :2], axis=0).max() or 1.0
+    scale = 0.12 * extent / mag.max()
+    ax.quiver(xyz[idx, 0], xyz[idx, 1], ax_[idx] * scale, ay_[idx] * scale, angles="xy", scale_units="xy",
+              scale=1.0, color="tab:orange", width=0.0025, headwidth=4, headlength=5, zorder=3,
+              label="thrust acceleration (direction, relative size)")
 
 
 def add_trajectory_xz(sol, ax):
+    """XZ projection; equal aspect unless the orbit is nearly flat, then z is stretched by a
+    stated factor so that the out-of-plane motion can be seen."""
     xyz, unit = _cartesian(sol)
-    ax.plot(xyz[:, 0], xyz[:, 2], lw=0.8, label="trajectory")
-    ax.plot(xyz[0, 0], xyz[0, 2], "go", label="start")
-    ax.plot(xyz[-1, 0], xyz[-1, 2], "rs", label="end")
+    refs = _reference_orbits(sol)
+    for label, pts, style in refs:
+        ax.plot(pts[:, 0], pts[:, 2], label=label, **style)
+    ax.plot(xyz[:, 0], xyz[:, 2], color="tab:blue", lw=1.0, label="trajectory")
+    ax.plot(xyz[0, 0], xyz[0, 2], "o", color="tab:green", ms=7, label="start", zorder=4)
+    ax.plot(xyz[-1, 0], xyz[-1, 2], "s", color="tab:red", ms=7, label="end", zorder=4)
+    allpts = np.concatenate([xyz] + [p for _, p, _ in refs])
+    xext, zext = np.ptp(allpts[:, 0]) or 1.0, np.ptp(allpts[:, 2])
+    stretch = 1
+    if zext < 0.15 * xext:
+        stretch = max(1, int(round(0.4 * xext / max(zext, 1e-12 * xext))))
+        stretch = min(stretch, 1000)
+    _central_body(sol, ax, to_scale=stretch == 1)  # a body drawn to scale would be a stretched ellipse
+    ax.set_aspect(stretch, adjustable="datalim")
     ax.set_xlabel(f"x [{unit}]")
     ax.set_ylabel(f"z [{unit}]")
-    ax.set_title("Trajectory, XZ projection")
-    ax.legend(loc="best", fontsize="small")
+    ax.set_title("Trajectory, XZ projection" + (f" (z stretched ×{stretch})" if stretch > 1 else ""))
+    ax.grid(alpha=0.25)
+    _legend_below(ax)
     return ax
 
 
-def add_controls(sol, ax):
-    nodes = np.asarray(sol.control["nodes"])
-    vals = np.asarray(sol.control["values"]).reshape(len(sol.control["values"]), -1)
-    for j, name in enumerate(sol.control_names):
-        if sol.control["kind"] == "piecewise_constant":
-            ax.step(nodes, np.append(vals[:, j], vals[-1, j]), where="post", label=name)
+def add_controls(sol, ax, which=None):
+    """The model's controls against time: accelerations in their unit, angles in degrees.
+
+    ``which``: indices of the controls to draw (default all). For the MEE models, whose grid is in
+    true longitude, a top axis shows l in revolutions.
+    """
+    nodes, vals = _control_table(sol)
+    which = list(range(vals.shape[1])) if which is None else list(which)
+    t_nodes = _to_display_time(sol, nodes)
+    angles = sol.model in ("solar_sail", *MEE)
+    shown = np.degrees(vals) if angles else vals.copy()
+    if sol.model in MEE:  # theta is unbounded: show it modulo one turn, in (-180, 180]
+        shown[:, 0] = -((-shown[:, 0] + 180.0) % 360.0 - 180.0)
+    labels = _CONTROL_LABELS.get(sol.model, tuple(sol.control_names))
+    pwc = sol.control["kind"] == "piecewise_constant"
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for j in which:
+        label = labels[j] if j < len(labels) else sol.control_names[j]
+        style = dict(lw=1.1, label=label, color=colors[j % len(colors)])
+        if pwc:
+            ax.step(t_nodes, np.append(shown[:, j], shown[-1, j]), where="post", **style)
         else:
-            ax.plot(nodes, vals[:, j], label=name)
-    if sol.model == "quaternion":
-        ax.plot(nodes[: len(vals)] if sol.control["kind"] == "samples" else nodes[:-1],
-                np.linalg.norm(vals, axis=1), "k--", lw=0.8, label="|p|")
-    ax.set_xlabel(_INDEP_LABEL.get(sol.independent["name"], "s"))
-    unit = {"polar_power": "acceleration [solar g at 1 AU]", "quaternion": "p / p_max"}.get(sol.model, "angle [rad]")
-    ax.set_ylabel(unit)
-    ax.set_title("Control")
-    ax.legend(loc="best", fontsize="small")
+            ax.plot(t_nodes, shown[:, j], **style)
+    if sol.model in ("polar_power", "quaternion") and len(which) == vals.shape[1]:
+        mag = np.linalg.norm(vals, axis=1)
+        label = "|a|" if sol.model == "polar_power" else "|p|"
+        if pwc:
+            ax.step(t_nodes, np.append(mag, mag[-1]), where="post", color="k", ls="--", lw=0.9, label=label)
+        else:
+            ax.plot(t_nodes, mag, "k--", lw=0.9, label=label)
+    if sol.model == "solar_sail":
+        for v in (-90.0, 90.0):
+            ax.axhline(v, color="0.4", ls=":", lw=0.9, label="|θ| = 90° (sail edge-on)" if v > 0 else None)
+        box = _problem_table(sol, "control")
+        if "lower" in box and "upper" in box:
+            lo, hi = np.degrees(box["lower"][0]), np.degrees(box["upper"][0])
+            ax.axhline(lo, color="tab:red", ls="--", lw=0.8, label=f"box of the problem file [{lo:.1f}°, {hi:.1f}°]")
+            ax.axhline(hi, color="tab:red", ls="--", lw=0.8)
+    if sol.model in MEE and len(which) == 1 and which[0] == 1:
+        ax.set_ylim(-95, 95)
+    ax.set_xlabel(_time_unit_label(sol))
+    ylabel = {"polar_power": f"acceleration [μ/AU² ≈ {SOLAR_G_MM_S2:.2f} mm/s²]",
+              "quaternion": "thrust acceleration [p_max]"}.get(sol.model)
+    if ylabel is None:
+        ylabel = ", ".join(_GREEK.get(sol.control_names[j], sol.control_names[j]) for j in which) + " [deg]"
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"Control: {_control_title(sol, which)}")
     ax.grid(alpha=0.3)
+    if sol.model in MEE:
+        _longitude_axis(sol, ax)
+    _legend_right(ax)
     return ax
+
+
+def _longitude_axis(sol, ax):
+    """Top axis: true longitude [revolutions] matching the time axis (l(t) is monotonic)."""
+    s, y = _dense(sol)
+    t = _to_display_time(sol, s)
+    l = (s if sol.model == "mee_longitude" else y[:, 5]) / (2.0 * np.pi)
+    if len(t) < 2 or np.any(np.diff(t) <= 0) or np.any(np.diff(l) <= 0):
+        return None
+    top = ax.secondary_xaxis("top", functions=(lambda v: np.interp(v, t, l), lambda v: np.interp(v, l, t)))
+    top.set_xlabel("true longitude l [revolutions]")
+    return top
+
+
+def _control_title(sol, which=None):
+    what = {"polar_power": "thrust acceleration, polar frame", "solar_sail": "sail cone angle",
+            "mee_time": "thrust direction angles", "mee_longitude": "thrust direction angles",
+            "quaternion": "thrust acceleration, orbital frame"}.get(sol.model, "control")
+    if sol.model in MEE and which is not None and len(which) == 1:
+        what = ("in-plane angle θ", "out-of-plane angle ψ")[which[0]]
+    if sol.control["kind"] != "piecewise_constant":
+        return what + " (continuous)"
+    n = len(sol.control["values"])
+    if sol.independent.get("name") == "l":
+        step = (float(sol.independent["end"]) - float(sol.independent["start"])) / max(n, 1)
+        return what + f", piecewise constant in true longitude ({n} steps of {np.degrees(step):.2f}°)"
+    return what + f", piecewise constant ({n} segments)"
+
+
+def add_controls_inertial(sol, ax):
+    """Planar models: thrust (or sail) acceleration a_x, a_y in the inertial frame against time,
+    the form of paper 001's Figures 2 and 4."""
+    if sol.model not in PLANAR:
+        raise ValueError(f"inertial-frame acceleration is drawn for the planar models, not {sol.model!r}")
+    t, tlabel = _time(sol)
+    a_x, a_y = _inertial_acceleration(sol)
+    ax.plot(t, a_x, lw=1.1, label="a_x")
+    ax.plot(t, a_y, lw=1.1, label="a_y")
+    ax.plot(t, np.hypot(a_x, a_y), "k--", lw=0.9, label="|a|")
+    ax.set_xlabel(tlabel)
+    ax.set_ylabel(f"acceleration [μ/AU² ≈ {SOLAR_G_MM_S2:.2f} mm/s²]")
+    what = "Thrust" if sol.model == "polar_power" else "Sail"
+    ax.set_title(f"{what} acceleration in the inertial frame (as paper 001, Figs. 2 and 4)")
+    ax.grid(alpha=0.3)
+    _legend_right(ax)
+    return ax
+
+
+def _element_series(sol):
+    """[(title, y label, values along the trajectory, target value or None)] for add_elements."""
+    _, y = _dense(sol)
+    tg = sol.targets or {}
+    if sol.model in PLANAR:
+        return [
+            ("radius r", "r [AU]", y[:, 2], tg.get("r")),
+            ("radial velocity v_r", "v_r [AU/TU]", y[:, 0], tg.get("v_r")),
+            ("transverse velocity v_φ", "v_φ [AU/TU]", y[:, 1], tg.get("v_phi")),
+            ("polar angle φ", "φ [rad]", y[:, 3], tg.get("phi")),
+        ]
+    if sol.model in MEE:
+        s, _ = _dense(sol)
+        p, ex, ey, ix, iy = y[:, :5].T
+        l = s if sol.model == "mee_longitude" else y[:, 5]
+        c = sol.constants
+        t_s = y[:, 5] if sol.model == "mee_longitude" else s
+        mass = float(c["mass"]) - float(c["thrust"]) / float(c["exhaust_velocity"]) * t_s
+
+        def tgt(name, f=1.0):
+            return float(tg[name]) * f if name in tg else None
+
+        e_t = math.hypot(tg["ex"], tg["ey"]) if "ex" in tg and "ey" in tg else None
+        i_t = math.degrees(2 * math.atan(math.hypot(tg["ix"], tg["iy"]))) if "ix" in tg and "iy" in tg else None
+        return [
+            ("semi-latus rectum p", "p [km]", p / 1e3, tgt("p", 1e-3)),
+            ("eccentricity e = |(ex, ey)|", "e", np.hypot(ex, ey), e_t),
+            ("inclination i = 2 atan|(ix, iy)|", "i [deg]", np.degrees(2 * np.arctan(np.hypot(ix, iy))), i_t),
+            ("ex", "ex", ex, tgt("ex")),
+            ("ey", "ey", ey, tgt("ey")),
+            ("mass m = m0 - (P/c) t", "m [kg]", mass, None),
+            ("ix = tan(i/2) cos Ω", "ix", ix, tgt("ix")),
+            ("iy = tan(i/2) sin Ω", "iy", iy, tgt("iy")),
+            ("true longitude l", "l [revolutions]", l / (2 * np.pi), None),
+        ]
+    if sol.model == "quaternion":
+        r, v1, c = y[:, 0], y[:, 1], y[:, 2]
+        e = np.sqrt(np.maximum(0.0, 1.0 + c**2 * (v1**2 + c**2 / r**2 - 2.0 / r)))
+        lam = y[:, 4:8]
+        lam_t = None
+        if "orientation" in tg:
+            lt = np.asarray(tg["orientation"], float)
+            lt = lt / np.linalg.norm(lt)
+            lam_t = lt if np.dot(lt, lam[-1]) >= 0 else -lt  # ±Lambda* are one orientation
+        return [
+            ("radius r", "r [R]", r, None),
+            ("radial velocity v1", "v1 [V]", v1, None),
+            ("angular momentum c", "c [C = R V]", c, tg.get("c")),
+            ("true anomaly φ", "φ [rad]", y[:, 3], None),
+            ("eccentricity e", "e", e, tg.get("e")),
+        ] + [(f"orientation quaternion Λ{j}", f"Λ{j} (L{j})", lam[:, j], None if lam_t is None else lam_t[j])
+             for j in range(4)]
+    s, _ = _dense(sol)
+    return [(n, n, y[:, i], None) for i, n in enumerate(sol.state_names)]
+
+
+def _sensible_ylim(ax, v, target=None):
+    """No offset notation, and a visible range for a (nearly) constant series: round-off noise
+    of 1e-15 should not fill a panel."""
+    ax.ticklabel_format(axis="y", useOffset=False)
+    vals = np.append(np.asarray(v, float), [] if target is None else [float(target)])
+    vals = vals[np.isfinite(vals)]
+    if not len(vals):
+        return
+    lo, hi = vals.min(), vals.max()
+    mid = 0.5 * (lo + hi)
+    floor = 1e-6 * max(1.0, abs(mid))
+    if hi - lo < floor:
+        half = max(1e-3 * abs(mid), floor) if mid != 0 else 0.05  # 0.05: a scale for dimensionless zeros
+        ax.set_ylim(mid - half, mid + half)
+
+
+def element_panel_count(sol) -> int:
+    """How many panels `add_elements` fills for this solution."""
+    return len(_element_series(sol))
 
 
 def add_elements(sol, axes):
-    """One panel per state (and e for the quaternion model) against time."""
-    t, tlabel = _time_axis(sol)
-    y = np.asarray(sol.trajectory["states"])
-    names = list(sol.state_names)
-    series = [(n, y[:, i]) for i, n in enumerate(names)]
-    if sol.model == "quaternion":
-        r, v1, c = y[:, 0], y[:, 1], y[:, 2]
-        series.insert(4, ("e", np.sqrt(np.maximum(0, 1 + c**2 * (v1**2 + c**2 / r**2 - 2 / r)))))
-    if sol.model.startswith("mee"):
-        series = [(n, v / 1e3 if n == "p" else v) for n, v in series if n not in ("t", "l")]
-        series = [("p [km]" if n == "p" else n, v) for n, v in series]
-        series.append(("e", np.hypot(y[:, 1], y[:, 2])))
-    for ax, (n, v) in zip(np.ravel(axes), series):
-        ax.plot(t, v, lw=0.9)
-        ax.set_ylabel(n)
+    """One panel per element against time (target values dashed); MEE with p in km and the
+    derived e and i [deg], the quaternion model with e. Unused axes are hidden."""
+    t, tlabel = _time(sol)
+    flat = np.ravel(axes)
+    series = _element_series(sol)
+    for ax, (title, ylabel, v, target) in zip(flat, series):
+        ax.plot(t, v, lw=1.0, color="tab:blue")
+        if target is not None:
+            ax.axhline(float(target), color="tab:red", ls="--", lw=0.9)
+            title = f"{title}  (target {float(target):.6g}, dashed)"
+        if ylabel == "e" and np.nanmax(v) > 1.0:
+            ax.axhline(1.0, color="0.3", ls=":", lw=0.9)
+            title += "; e = 1 dotted"
+        ax.set_title(title, fontsize="medium")
+        ax.set_ylabel(ylabel)
         ax.set_xlabel(tlabel)
+        _sensible_ylim(ax, v, target)
         ax.grid(alpha=0.3)
-    for ax in np.ravel(axes)[len(series):]:
+    for ax in flat[len(series):]:
         ax.set_visible(False)
     return axes
 
 
-def add_convergence(sol, ax):
-    h = sol.history
-    it = [r["iteration"] for r in h]
-    ax.semilogy(it, [max(abs(r.get("worst_constraint", 0.0)), 1e-16) for r in h], label="worst constraint")
-    if h and "box" in h[0]:
-        ax.semilogy(it, [r["box"] for r in h], label="box size (relative)")
-    ax2 = ax.twinx()
-    ax2.plot(it, [r["objective"] for r in h], "k-", lw=0.8, label="objective")
-    ax2.set_ylabel(f"objective ({sol.objective['name']})")
+def _objective_scale(sol):
+    """(scale, label) for showing the objective in the published unit (e.g. s -> h, TU -> days)."""
+    pub = sol.problem.get("published") or {}
+    scale = pub.get("objective_scale", 1.0)
+    label = pub.get("objective_label") or sol.objective.get("name", "objective")
+    return (float(scale) if isinstance(scale, (int, float)) else 1.0), str(label)
+
+
+def add_objective_history(sol, ax):
+    """Objective at each iteration, in the published unit, with the published value dashed."""
+    h = sol.history or []
+    scale, label = _objective_scale(sol)
+    pts = [(r["iteration"], r["objective"]) for r in h if isinstance(r.get("objective"), (int, float))]
+    if pts:
+        it, obj = np.array(pts, float).T
+        ax.plot(it, obj * scale, "o-", ms=3, lw=1.0, label=f"objective {label}")
+    pub = (sol.problem.get("published") or {}).get("objective")
+    if isinstance(pub, (int, float)):
+        ax.axhline(pub, color="tab:red", ls="--", lw=0.9, label=f"published {pub:g}")
+    final = sol.objective.get("value")
+    if isinstance(final, (int, float)):
+        ax.axhline(final * scale, color="tab:green", ls=":", lw=0.9, label=f"final {final * scale:.6g}")
     ax.set_xlabel("iteration")
-    ax.set_ylabel("constraint / box")
-    ax.set_title(f"Convergence ({sol.method})")
-    ax.legend(loc="upper right", fontsize="small")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel(label)
+    shown = [line.get_ydata() for line in ax.get_lines()]
+    _sensible_ylim(ax, np.concatenate([np.ravel(np.asarray(v, float)) for v in shown]) if shown else [])
+    ax.set_title(f"Objective ({sol.objective.get('name', '')}) by iteration")
     ax.grid(alpha=0.3)
+    _legend_right(ax)
     return ax
+
+
+def add_convergence(sol, ax):
+    """Worst terminal residual (and the trust box for the MLM) by iteration, log scale;
+    rejected MLM steps marked."""
+    h = sol.history or []
+    it = np.array([r["iteration"] for r in h], float)
+    worst = np.array([max(abs(r.get("worst_constraint", r.get("residual", 0.0)) or 0.0), 1e-16) for r in h])
+    shooting = bool(h) and "residual" in h[0] and "box" not in h[0]
+    ax.semilogy(it, worst, "o-", ms=3, lw=1.0, label="shooting residual |r|" if shooting else "worst terminal residual")
+    if h and "accepted" in h[0]:
+        rej = np.array([not r.get("accepted", True) for r in h])
+        if rej.any():
+            ax.semilogy(it[rej], worst[rej], "x", color="k", ms=6, label="rejected step")
+    if h and "box" in h[0]:
+        ax.semilogy(it, [r["box"] for r in h], lw=1.0, label="trust box (relative)")
+    if h and "predicted_change" in h[0]:
+        pred = np.array([abs(r.get("predicted_change") or 0.0) for r in h])
+        ok = pred > 0
+        if ok.any():
+            ax.semilogy(it[ok], pred[ok], lw=0.8, ls="--", label="|predicted objective change|")
+    ax.set_xlabel("iteration")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel("residual / box (dimensionless)" if h and "box" in h[0] else "residual (dimensionless)")
+    ax.set_title(f"Convergence ({sol.method}, {sol.status}, {sol.iterations} iterations)")
+    ax.grid(alpha=0.3, which="both")
+    _legend_right(ax)
+    return ax
+
+
+# --------------------------------------------------------------------------------------------
+# the standard set
 
 
 def plot_solution(sol, out, prefix="solution") -> list[Path]:
@@ -136,34 +550,48 @@ def plot_solution(sol, out, prefix="solution") -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     title = sol.problem.get("name", sol.model)
+    sub = f"{sol.method or 'flight'}: {sol.status}"
     written = []
-    three_d = sol.model in ("mee_time", "mee_longitude", "quaternion")
-    fig, axs = plt.subplots(1, 2 if three_d else 1, figsize=(12 if three_d else 6.5, 6), squeeze=False)
+
+    three_d = sol.model not in PLANAR
+    fig, axs = plt.subplots(1, 2 if three_d else 1, figsize=(13 if three_d else 7.5, 7.5), squeeze=False,
+                            layout="constrained")
     add_trajectory_xy(sol, axs[0, 0])
     if three_d:
         add_trajectory_xz(sol, axs[0, 1])
-    fig.suptitle(title)
+    fig.suptitle(f"{title}\n({sub})")
     written.append(_save(fig, out / f"{prefix}_trajectory.png"))
-    fig, ax = plt.subplots(figsize=(9, 4.5))
-    add_controls(sol, ax)
+
+    rows = 2 if sol.model in (*PLANAR, *MEE) else 1
+    fig, axs = plt.subplots(rows, 1, figsize=(11, 4.2 * rows), squeeze=False, layout="constrained")
+    if sol.model in MEE:  # as paper 001's Figures 11-14: theta(t) and psi(t) apart
+        add_controls(sol, axs[0, 0], which=[0])
+        add_controls(sol, axs[1, 0], which=[1])
+    else:
+        add_controls(sol, axs[0, 0])
+    if sol.model in PLANAR:
+        add_controls_inertial(sol, axs[1, 0])
     fig.suptitle(title)
     written.append(_save(fig, out / f"{prefix}_controls.png"))
-    n = len(sol.state_names) + 1
-    cols = 3
-    fig, axs = plt.subplots((n + cols - 1) // cols, cols, figsize=(13, 3 * ((n + cols - 1) // cols)), squeeze=False)
+
+    n = element_panel_count(sol)
+    cols = 2 if n == 4 else 3
+    nrows = (n + cols - 1) // cols
+    fig, axs = plt.subplots(nrows, cols, figsize=(5 * cols, 3.2 * nrows), squeeze=False, layout="constrained")
     add_elements(sol, axs)
     fig.suptitle(title + ": state along the trajectory")
     written.append(_save(fig, out / f"{prefix}_elements.png"))
+
     if sol.history:
-        fig, ax = plt.subplots(figsize=(8, 4.5))
-        add_convergence(sol, ax)
+        fig, axs = plt.subplots(2, 1, figsize=(10, 7), layout="constrained")
+        add_objective_history(sol, axs[0])
+        add_convergence(sol, axs[1])
         fig.suptitle(title)
         written.append(_save(fig, out / f"{prefix}_convergence.png"))
     return written
 
 
 def _save(fig, path):
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

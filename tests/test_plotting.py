@@ -1,0 +1,345 @@
+"""Plots as a reader sees them: for every model a flown solution is plotted, each PNG exists and is
+not blank, and every panel has its axis labels, title and legend, the units and reference curves
+the figures promise (initial and target orbits, the GEO circle, angles in degrees, the planar
+controls in the inertial frame, MEE elements in km / hours with e and i derived).
+
+The solutions are flights of a fixed, non-zero control (no optimisation) on the shipped problems,
+one per model, plus a small ``mee_time`` problem written here (no shipped file uses that model).
+The flights skip the DOP853 re-flight of ``fly_problem``: only the plots are under test.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.image as mpimg  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from conftest import PROBLEMS_DIR  # noqa: E402
+from lowthrust.flight import Discretisation, end_guess, segment_capacity  # noqa: E402
+from lowthrust.plotting import (  # noqa: E402
+    add_controls,
+    add_controls_inertial,
+    add_convergence,
+    add_elements,
+    add_objective_history,
+    add_trajectory_xy,
+    add_trajectory_xz,
+    element_panel_count,
+    plot_solution,
+)
+from lowthrust.problem import load_problem  # noqa: E402
+from lowthrust.solution import solution_from_flight  # noqa: E402
+
+MEE_TIME_TOML = """schema = "lowthrust.problem/1"
+name = "mee_time plotting test: 3 N from the GEO-transfer start"
+model = "mee_time"
+source = "tests/test_plotting.py"
+
+[constants]
+mu = 398600470000000.0
+mass = 1500.0
+thrust = 3.0
+exhaust_velocity = 19561.82
+
+[initial]
+t = 0.0
+p = 11625000.0
+ex = 0.75
+ey = 0.0
+ix = 0.0612
+iy = 0.0
+l = 3.141592653589793
+
+[target]
+p = 42165000.0
+ex = 0.0
+ey = 0.0
+ix = 0.0
+iy = 0.0
+
+[objective]
+name = "final_time"
+
+[final]
+free = true
+guess = 72000.0
+
+[control]
+step = 1800.0
+guess = [0.0, 0.0]
+"""
+
+# model -> (problem file, control as a function of the segment midpoints s (independent variable))
+CASES = {
+    "polar_power": ("power_T1.741.toml", lambda s: np.column_stack([0.8 * np.cos(2 * s), 0.3 + 0 * s])),
+    "solar_sail": ("sail.toml", lambda s: np.column_stack([0.6 + 0.2 * np.sin(s)])),
+    "mee_longitude": ("geo_60N.toml", lambda s: np.column_stack([0.5 * np.sin(s), 0.3 * np.cos(s)])),
+    "mee_time": (None, lambda s: np.column_stack([0.4 + 0 * s, 0.2 * np.sin(s / 3600.0)])),
+    "quaternion": ("quaternion_variant1.toml",
+                   lambda s: np.column_stack([0.3 * np.sin(9 * s), 0.5 + 0 * s, 0.6 * np.cos(9 * s)])),
+}
+MODELS = list(CASES)
+PLANAR = ("polar_power", "solar_sail")
+MEE = ("mee_time", "mee_longitude")
+
+
+def _flight(problem, control):
+    end = end_guess(problem)
+    disc = Discretisation(problem, n_segments=segment_capacity(problem, end))
+    nodes = np.asarray(disc.nodes(end))
+    mid = 0.5 * (nodes[:-1] + nodes[1:])
+    U = np.asarray(control(mid), float)[: disc.n]
+    return solution_from_flight(problem, disc, U, end, status="flown", method="fly")
+
+
+@pytest.fixture(scope="module")
+def solutions(tmp_path_factory):
+    out = {}
+    for model, (name, control) in CASES.items():
+        if name is None:
+            path = tmp_path_factory.mktemp("problems") / "mee_time.toml"
+            path.write_text(MEE_TIME_TOML)
+        else:
+            path = PROBLEMS_DIR / name
+        problem = load_problem(path)
+        assert problem.model.name == model
+        out[model] = _flight(problem, control)
+    return out
+
+
+def _with_history(sol, kind):
+    """The solution with a made-up iteration history of the MLM's or the shooting's shape."""
+    if kind == "mlm":
+        h = [{"iteration": i, "objective": 0.5 + 0.3 / i, "worst_constraint": 10.0 ** -i, "box": 1.0 / i,
+              "accepted": i % 3 != 0, "predicted_change": -(10.0 ** -i)} for i in range(1, 9)]
+        method = "mlm"
+    else:
+        h = [{"iteration": i, "residual": 10.0 ** -(2 * i), "worst_constraint": 10.0 ** -(2 * i),
+              "objective": None if i == 0 else 0.5} for i in range(5)]
+        method = "indirect"
+    return dataclasses.replace(sol, history=h, method=method, status="converged", iterations=len(h))
+
+
+def _image_check(path):
+    """(bytes, distinct colours, fraction of non-white pixels) of a PNG."""
+    img = mpimg.imread(path)
+    rgb = np.round(img[..., :3] * 255).astype(np.uint32).reshape(-1, 3)
+    colours = len(np.unique((rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]))
+    inked = float(np.mean(np.any(rgb < 245, axis=1)))
+    return path.stat().st_size, colours, inked, img.shape
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_plot_solution_writes_readable_pngs(solutions, model, tmp_path):
+    sol = solutions[model]
+    paths = plot_solution(sol, tmp_path / model, prefix="case")
+    names = sorted(p.name for p in paths)
+    assert names == ["case_controls.png", "case_elements.png", "case_trajectory.png"], names
+    for p in paths:
+        assert p.is_file(), p
+        size, colours, inked, shape = _image_check(p)
+        assert size > 10_000, f"{p.name}: {size} bytes, expected a real figure (> 10 kB)"
+        assert colours > 16, f"{p.name}: only {colours} distinct colours: blank or nearly blank"
+        assert inked > 0.02, f"{p.name}: only {inked:.1%} of the pixels are not white"
+        assert shape[0] > 400 and shape[1] > 600, f"{p.name}: {shape[:2]} pixels is too small to read"
+
+
+def test_convergence_png_and_default_names(solutions, tmp_path):
+    """With a history there is a fourth PNG; the CLI and reproduce call ``plot_solution(sol, out)``
+    (default prefix) and use the returned paths."""
+    sol = _with_history(solutions["polar_power"], "mlm")
+    out = tmp_path / "new" / "dir"
+    paths = plot_solution(sol, out)
+    assert [p.name for p in paths] == ["solution_trajectory.png", "solution_controls.png", "solution_elements.png",
+                                       "solution_convergence.png"]
+    assert all(p.parent == out and p.is_file() for p in paths)
+    size, colours, inked, _ = _image_check(paths[-1])
+    assert size > 10_000 and colours > 16 and inked > 0.02, (size, colours, inked)
+
+
+@pytest.mark.parametrize("kind", ["mlm", "indirect"])
+def test_convergence_axes(solutions, kind):
+    sol = _with_history(solutions["polar_power"], kind)
+    fig, axs = plt.subplots(2, 1)
+    try:
+        assert add_objective_history(sol, axs[0]) is axs[0]
+        assert add_convergence(sol, axs[1]) is axs[1]
+        for ax in axs:
+            assert ax.get_xlabel() == "iteration" and ax.get_ylabel() and ax.get_title()
+            assert ax.get_legend() is not None
+        assert axs[1].get_yscale() == "log"
+        residual = axs[1].get_lines()[0]
+        expected = [max(r["worst_constraint"], 1e-16) for r in sol.history]
+        np.testing.assert_allclose(residual.get_ydata(), expected)
+        # objective rows with no value (the shooting's first row) are left out, not plotted as 0
+        objective = axs[0].get_lines()[0]
+        assert len(objective.get_xdata()) == sum(r["objective"] is not None for r in sol.history)
+        labels = [line.get_label() for line in axs[1].get_lines()]
+        if kind == "mlm":
+            assert "rejected step" in labels and "trust box (relative)" in labels, labels
+        else:
+            assert labels[0] == "shooting residual |r|", labels
+    finally:
+        plt.close(fig)
+
+
+def _labels(ax):
+    return [line.get_label() for line in ax.get_lines()] + [p.get_label() for p in ax.patches]
+
+
+def _line(ax, prefix):
+    found = [line for line in ax.get_lines() if line.get_label().startswith(prefix)]
+    assert found, f"no line labelled {prefix!r} among {_labels(ax)}"
+    return found[0]
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_trajectory_axes(solutions, model):
+    sol = solutions[model]
+    fig, axs = plt.subplots(1, 2)
+    try:
+        ax = add_trajectory_xy(sol, axs[0])
+        assert ax is axs[0]
+        unit = {"polar_power": "AU", "solar_sail": "AU", "quaternion": "R"}.get(model, "10³ km")
+        assert ax.get_xlabel() == f"x [{unit}]" and ax.get_ylabel() == f"y [{unit}]"
+        assert "XY" in ax.get_title()
+        assert ax.get_aspect() == 1.0, "a trajectory needs equal aspect"
+        assert ax.get_legend() is not None
+        traj = _line(ax, "trajectory")
+        assert len(traj.get_xdata()) == len(sol.trajectory["s"])
+        if model in PLANAR:
+            for prefix, radius in (("initial orbit r = 1", 1.0), ("target orbit r = 1.52", 1.52)):
+                ref = _line(ax, prefix)
+                assert ref.get_linestyle() == "--"
+                np.testing.assert_allclose(np.hypot(ref.get_xdata(), ref.get_ydata()), radius, rtol=1e-12)
+            assert "Sun" in _labels(ax)
+            if model == "polar_power":
+                assert ax.collections, "thrust arrows (quiver) expected on a thrusting planar trajectory"
+        elif model in MEE:
+            geo = _line(ax, "target GEO circle r = 42165 km")
+            assert geo.get_linestyle() == "--"
+            np.testing.assert_allclose(np.hypot(geo.get_xdata(), geo.get_ydata()), 42.165, rtol=1e-12)
+            assert "Earth (to scale)" in _labels(ax)
+        else:
+            target = _line(ax, "target orbit")
+            assert target.get_linestyle() == "--" and len(target.get_xdata()) > 100
+            _line(ax, "initial orbit")
+        if model not in PLANAR:
+            xz = add_trajectory_xz(sol, axs[1])
+            assert xz.get_xlabel() == f"x [{unit}]" and xz.get_ylabel() == f"z [{unit}]"
+            assert "XZ" in xz.get_title() and xz.get_legend() is not None
+            stretched = "stretched" in xz.get_title()
+            assert (xz.get_aspect() == 1.0) != stretched, (xz.get_aspect(), xz.get_title())
+            if model in MEE:  # i = 7 deg: the out-of-plane motion is shown stretched, and says so
+                assert stretched
+    finally:
+        plt.close(fig)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_controls_axes(solutions, model):
+    sol = solutions[model]
+    fig, ax = plt.subplots()
+    try:
+        assert add_controls(sol, ax) is ax
+        assert ax.get_xlabel().startswith("time t [") and ax.get_ylabel() and ax.get_title().startswith("Control")
+        assert ax.get_legend() is not None
+        vals = np.asarray(sol.control["values"], float)
+        first = ax.get_lines()[0]
+        if model in ("solar_sail", *MEE):
+            assert "deg" in ax.get_ylabel(), ax.get_ylabel()
+            np.testing.assert_allclose(first.get_ydata()[:-1], np.degrees(vals[:, 0]), atol=1e-9)
+        else:
+            assert "deg" not in ax.get_ylabel()
+            np.testing.assert_allclose(first.get_ydata()[:-1], vals[:, 0])
+        # the x axis is elapsed time in the label's unit, also for a grid in true longitude
+        t_end = first.get_xdata()[-1]
+        if model == "mee_longitude":
+            assert ax.get_xlabel() == "time t [h]"
+            np.testing.assert_allclose(t_end, sol.final_state[5] / 3600.0, rtol=1e-9)
+        elif model == "mee_time":
+            np.testing.assert_allclose(t_end, sol.independent["end"] / 3600.0, rtol=1e-12)
+        else:
+            np.testing.assert_allclose(t_end, sol.independent["end"], rtol=1e-12)
+    finally:
+        plt.close(fig)
+
+
+@pytest.mark.parametrize("model", PLANAR)
+def test_planar_controls_in_the_inertial_frame(solutions, model):
+    """a_x, a_y (paper 001, Figs. 2 and 4): the polar components rotated by phi, same magnitude."""
+    sol = solutions[model]
+    fig, ax = plt.subplots()
+    try:
+        assert add_controls_inertial(sol, ax) is ax
+        assert ax.get_xlabel() and "acceleration" in ax.get_ylabel() and "inertial" in ax.get_title()
+        ax_line, ay_line = _line(ax, "a_x"), _line(ax, "a_y")
+        a_x, a_y = ax_line.get_ydata(), ay_line.get_ydata()
+        y = np.asarray(sol.trajectory["states"])
+        u0 = np.asarray(sol.control["values"][0], float)
+        if model == "polar_power":
+            # at t = 0, phi = 0: the inertial frame is the polar one
+            np.testing.assert_allclose([a_x[0], a_y[0]], u0, atol=1e-14)
+            nodes = np.asarray(sol.control["nodes"])
+            idx = np.clip(np.searchsorted(nodes, sol.trajectory["s"], side="right") - 1, 0, len(nodes) - 2)
+            mag = np.linalg.norm(np.asarray(sol.control["values"])[idx], axis=1)
+        else:
+            th = u0[0]
+            np.testing.assert_allclose(a_x[0], sol.constants["a0"] * math.cos(th) ** 3, rtol=1e-12)
+            np.testing.assert_allclose(a_y[0], sol.constants["a0"] * math.sin(th) * math.cos(th) ** 2, rtol=1e-12)
+            nodes = np.asarray(sol.control["nodes"])
+            idx = np.clip(np.searchsorted(nodes, sol.trajectory["s"], side="right") - 1, 0, len(nodes) - 2)
+            theta = np.asarray(sol.control["values"])[idx, 0]
+            mag = sol.constants["a0"] * np.cos(theta) ** 2 / y[:, 2] ** 2
+        np.testing.assert_allclose(np.hypot(a_x, a_y), mag, rtol=1e-12)
+    finally:
+        plt.close(fig)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_element_panels(solutions, model):
+    sol = solutions[model]
+    n = element_panel_count(sol)
+    fig, axs = plt.subplots(3, 3)
+    try:
+        add_elements(sol, axs)
+        used = [ax for ax in axs.ravel() if ax.get_visible()]
+        assert len(used) == n
+        assert not any(ax.get_visible() for ax in axs.ravel()[n:])
+        for ax in used:
+            assert ax.get_xlabel() and ax.get_ylabel() and ax.get_title(), (ax.get_xlabel(), ax.get_ylabel())
+        by_label = {ax.get_ylabel(): ax for ax in used}
+        y = np.asarray(sol.trajectory["states"], float)
+        if model in MEE:
+            assert n == 9
+            assert {"p [km]", "e", "i [deg]", "ex", "ey", "ix", "iy", "m [kg]"} <= set(by_label), sorted(by_label)
+            t_h = (y[:, 5] if model == "mee_longitude" else np.asarray(sol.trajectory["s"])) / 3600.0
+            p_line = by_label["p [km]"].get_lines()[0]
+            assert by_label["p [km]"].get_xlabel() == "time t [h]"
+            np.testing.assert_allclose(p_line.get_xdata(), t_h)
+            np.testing.assert_allclose(p_line.get_ydata(), y[:, 0] / 1e3)
+            i_deg = np.degrees(2 * np.arctan(np.hypot(y[:, 3], y[:, 4])))
+            np.testing.assert_allclose(by_label["i [deg]"].get_lines()[0].get_ydata(), i_deg)
+            np.testing.assert_allclose(i_deg[0], 7.0, atol=0.01)  # ix = 0.0612: i = 7 deg
+            np.testing.assert_allclose(by_label["e"].get_lines()[0].get_ydata(), np.hypot(y[:, 1], y[:, 2]))
+            # the GEO target p = 42165 km drawn dashed
+            target = [line for line in by_label["p [km]"].get_lines() if line.get_linestyle() == "--"]
+            assert target and np.allclose(target[0].get_ydata(), 42165.0)
+        elif model == "quaternion":
+            assert n == 9 and "e" in by_label
+            r, v1, c = y[:, 0], y[:, 1], y[:, 2]
+            e = np.sqrt(1 + c**2 * (v1**2 + c**2 / r**2 - 2 / r))
+            np.testing.assert_allclose(by_label["e"].get_lines()[0].get_ydata(), e)
+            assert {f"Λ{j} (L{j})" for j in range(4)} <= set(by_label)
+        else:
+            assert n == 4 and {"r [AU]", "v_r [AU/TU]", "v_φ [AU/TU]", "φ [rad]"} == set(by_label)
+            assert "TU" in by_label["r [AU]"].get_xlabel()
+    finally:
+        plt.close(fig)
