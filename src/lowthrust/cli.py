@@ -41,16 +41,10 @@ def _load_solution(path):
         raise UserError(str(exc)) from None
 
 
-def _write(sol, out: Path, plots=True, name="solution.json"):
-    path = sol.save(out / name)
-    if plots:
-        try:
-            from .plotting import plot_solution
+def _write(sol, out: Path, name="solution.json"):
+    from .reproduce import write_with_plots
 
-            plot_solution(sol, out, prefix=Path(name).stem)
-        except ImportError:
-            pass
-    return path
+    return write_with_plots(sol, out / name)
 
 
 def _summary(sol, path):
@@ -127,7 +121,12 @@ def cmd_plot(args):
     from .plotting import plot_solution
 
     sol = _load_solution(args.solution)
-    for p in plot_solution(sol, Path(args.out)):
+    paths = plot_solution(sol, Path(args.out))
+    if sol.model == "quaternion":
+        from .plotting.quaternion import plot_quaternion
+
+        paths += plot_quaternion(sol, Path(args.out))
+    for p in paths:
         _say(f"wrote {p}")
     return EXIT_OK
 

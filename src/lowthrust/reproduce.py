@@ -61,13 +61,10 @@ def run_case(path: Path, out: Path, say=print, exact=True) -> dict:
         return row
     wall = time.perf_counter() - t0
     case_dir = out / path.stem
-    sol.save(case_dir / "solution.json")
-    try:
-        from .plotting import plot_solution
-
-        plot_solution(sol, case_dir)
-    except ImportError:
-        pass
+    others = sol.extra.pop("_others", None)  # other extremals: written beside, not inside
+    write_with_plots(sol, case_dir / "solution.json")
+    for i, other in enumerate(others if isinstance(others, list) else []):
+        write_with_plots(other, case_dir / f"solution_{i + 2}.json")
     v = sol.verification
     value = sol.objective["value"] * _scale(problem) if problem.objective == "final_time" else sol.objective["value"]
     row.update(value=value, free=_free_parameter(problem, sol), iterations=sol.iterations, wall=wall,
@@ -75,7 +72,12 @@ def run_case(path: Path, out: Path, say=print, exact=True) -> dict:
     if row["published"] is not None:
         row["difference"] = value - float(row["published"])
     ok_v = v.get("ok") and v.get("max_target_residual", 1.0) <= VERIFIED_TARGET_TOL
-    if not sol.converged:
+    expected_exit = pub.get("expect_exit")
+    if expected_exit == 1 and not sol.converged:
+        row["verdict"] = f"expected finding ({sol.status}): {sol.message}"
+    elif expected_exit == 1:
+        row["verdict"] = "NOT CONVERGED (expected a finding of no solution, got one): check the problem"
+    elif not sol.converged:
         row["verdict"] = f"NOT CONVERGED ({sol.status}): {sol.message}"
     elif not ok_v:
         worst = v.get("max_target_residual", float("nan"))
@@ -115,6 +117,22 @@ def _exact(problem, row, mlm_value, case_dir, say):
         f"indirect: {ind.status}, {row.get('label')} = {v:.10g}, re-flown residual "
         f"{ind.verification.get('max_target_residual', float('nan')):.1e}, {time.perf_counter() - t0:.1f} s; "
         f"MLM gap {mlm_value - v:+.3e}")
+
+
+def write_with_plots(sol, path: Path) -> Path:
+    """Save a solution file and its plots beside it (the paper's figure layout for quaternion cases)."""
+    sol.save(path)
+    try:
+        from .plotting import plot_solution
+
+        plot_solution(sol, path.parent, prefix=path.stem)
+        if sol.model == "quaternion":
+            from .plotting.quaternion import plot_quaternion
+
+            plot_quaternion(sol, path.parent, prefix=path.stem)
+    except ImportError:
+        pass
+    return path
 
 
 COLUMNS = [("case", "case"), ("method", "method"), ("label", "quantity"), ("published", "published"),
