@@ -13,9 +13,9 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import PROBLEMS_DIR, require_verifier
 
 import lowthrust as lt
+from conftest import PROBLEMS_DIR, require_verifier
 from lowthrust.direct.mlm import _lp_step, _Problem, solve_mlm
 from lowthrust.flight import Discretisation, end_guess
 from lowthrust.problem import ProblemError
@@ -41,7 +41,7 @@ def test_sensitivities_match_finite_differences(case, measured):
         e = np.zeros_like(z)
         e[i] = h
 
-        def f(c):
+        def f(c, e=e):
             return nlp.value(z + c * e, n_act)
 
         fd = (-f(2) + 8 * f(1) - 8 * f(-1) + f(-2)) / (12 * h)
