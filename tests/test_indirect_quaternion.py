@@ -402,6 +402,6 @@ def test_free_duration_scan_exits_1_with_the_finding(tmp_path):
     assert sol["status"] == "no_stationary_duration"
     scan = sol["extra"]["duration_scan"][0]
     assert all(h > 0 for h in scan["H"]) and all(np.diff(scan["J"]) < 0)
-    assert scan["max_rel_err_dJdT_plus_H"] < 0.05  # 4 points: differences of step ~0.12
+    assert scan["max_rel_err_dJdT_plus_H"] < 1e-3  # central differences of step 1e-3: O(1e-6) expected
     _verify(tmp_path / "o" / "solution.json")
     assert math.isfinite(sol["objective"]["value"])

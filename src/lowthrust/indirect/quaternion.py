@@ -363,6 +363,21 @@ class Reorientation:
 
         return jax.jit(rjp)
 
+    @functools.cached_property
+    def rjp_end(self):
+        """jit ``(z, end, target, w) -> (r, ∂r/∂z, ∂r/∂end, aux)`` (continuation in the duration)."""
+        def F(z, end, target, w):
+            return self.residual_paper.__wrapped__(z, target, end, w)
+
+        jz = jax.jacfwd(lambda z, e, q, w: F(z, e, q, w)[0], argnums=0)
+        je = jax.jacfwd(lambda z, e, q, w: F(z, e, q, w)[0], argnums=1)
+
+        def rjp(z, end, target, w):
+            r, aux = F(z, end, target, w)
+            return r, jz(z, end, target, w), je(z, end, target, w), aux
+
+        return jax.jit(rjp)
+
     # -- solving
     def newton(self, z0, params: Params, formulation="paper", tol=None, max_iter=None, max_step=None):
         p = params.tree()
@@ -402,6 +417,11 @@ class Extremal:
     paper: ShootingResult
     full: ShootingResult | None = None
     origin: str = ""
+    also: list = dataclasses.field(default_factory=list)  # origins of the duplicates found
+
+    @property
+    def found_by(self) -> str:
+        return self.origin + (f" (and {len(self.also)} other start(s))" if self.also else "")
 
     @property
     def result(self) -> ShootingResult:
@@ -431,10 +451,14 @@ def _distinct(a: Extremal, b: Extremal) -> bool:
 
 
 def dedupe_and_rank(extremals):
+    """Distinct extremals by increasing J; a duplicate adds its origin to the one kept."""
     out = []
     for e in sorted(extremals, key=lambda e: e.J):
-        if all(_distinct(e, f) for f in out):
+        same = [f for f in out if not _distinct(e, f)]
+        if not same:
             out.append(e)
+        else:
+            same[0].also.append(e.origin)
     return out
 
 
@@ -451,8 +475,10 @@ def find_energy_extremals(bvp: Reorientation, params: Params, progress=print, in
     target = np.asarray(params.target)
     if init_z is not None:
         r = bvp.newton(init_z, params)
-        if r.converged:
-            found.append(Extremal(bvp.kind, params, r, origin="given start"))
+        if r.converged:  # the user's start converged: no search beyond it
+            progress(f"indirect: converged from the given costates (|r| = {r.residual_norm:.1e})")
+            return [Extremal(bvp.kind, params, r, origin="given start")]
+        progress(f"indirect: the given costates did not converge ({r.message}); searching")
     signs = {"both": (1, -1), "plus": (1,), "minus": (-1,)}[opts["end_signs"]]
     if opts["homotopy"]:
         for sign in signs:

@@ -17,43 +17,50 @@ from __future__ import annotations
 import dataclasses
 import time
 
+import jax.numpy as jnp
 import numpy as np
 
+from .continuation import pseudo_arclength
 from .quaternion import ENERGY, WEIGHTED, Extremal, Params, Reorientation, polish, target_sign
 
 
-def follow_family(bvp: Reorientation, ext: Extremal, durations, progress=None):
-    """Continuation of the fixed-duration extremal ``ext`` through ``durations`` (sorted, one side of
-    ``ext``'s duration). Returns a list of (T, Extremal) for the durations reached."""
+def follow_family(bvp: Reorientation, ext: Extremal, durations, progress=None, fd_step=1e-3):
+    """Pseudo-arclength continuation (`continuation.pseudo_arclength`, stopping at a fold) of the
+    fixed-duration extremal ``ext`` through ``durations`` (sorted, on one side of its duration),
+    landing on each. Returns ``(points, note)``: points are ``(T, Extremal, H(T), dJ/dT)`` with
+    ``dJ/dT`` by central differences of step ``fd_step`` on the family (error O(fd_step^2));
+    ``note`` says why the continuation stopped early ("" if it did not)."""
     from .quaternion_solve import end_hamiltonian
 
     out = []
+    target = jnp.asarray(ext.params.target, float)
     T_prev, z_prev = ext.params.end, np.asarray(ext.paper.z, float)
-    T_pp, z_pp = None, None
+
+    def rjp(z, T):
+        return bvp.rjp_end(jnp.asarray(z), jnp.asarray(T, float), target, 0.0)
+
     for T in durations:
-        sub = [T]
-        while sub:
-            Tt = sub[0]
-            guess = z_prev if T_pp is None else z_prev + (z_prev - z_pp) * (Tt - T_prev) / (T_prev - T_pp)
-            params = dataclasses.replace(ext.params, end=float(Tt))
-            r = bvp.newton(guess, params, max_iter=30)
-            if r.converged:
-                T_pp, z_pp, T_prev, z_prev = T_prev, z_prev, Tt, np.asarray(r.z, float)
-                sub.pop(0)
-                if Tt == T:
-                    e = Extremal(ENERGY, params, r, origin=ext.origin + f", continued to T = {T:.6g}")
-                    out.append((float(T), e, end_hamiltonian(bvp, e)))
-                    if progress:
-                        progress(f"  scan T = {T:.6f}: J = {e.J:.10g}, H(T) = {out[-1][2]:.6g}, "
-                                 f"|r| = {r.residual_norm:.1e}")
-            else:
-                mid = 0.5 * (T_prev + Tt)
-                if abs(Tt - T_prev) < 1e-4 * max(1.0, abs(T)):
-                    if progress:
-                        progress(f"  scan stopped at T = {T_prev:.6f}: {r.message}")
-                    return out
-                sub.insert(0, mid)
-    return out
+        res = pseudo_arclength(rjp, z_prev, float(T_prev), float(T), step=0.02 * abs(T - T_prev) + 1e-3,
+                               max_step=abs(T - T_prev), max_steps=100, tol=1e-11, stop_at_fold=True,
+                               label=f"T {T_prev:.4f} -> {T:.4f}")
+        if not res.reached:
+            note = f"continuation stopped between T = {T_prev:.6f} and {T:.6f}: {res.message}"
+            if progress:
+                progress("  " + note)
+            return out, note
+        params = dataclasses.replace(ext.params, end=float(T))
+        r = bvp.newton(res.z, params, max_iter=10)
+        if not r.converged:
+            return out, f"Newton at T = {T:.6f}: {r.message}"
+        e = Extremal(ENERGY, params, r, origin=ext.origin + f", continued to T = {T:.6g}")
+        Js = [float(bvp.newton(r.z, dataclasses.replace(params, end=float(T) + d), max_iter=10).aux["objective"])
+              for d in (-fd_step, fd_step)]
+        out.append((float(T), e, end_hamiltonian(bvp, e), (Js[1] - Js[0]) / (2 * fd_step)))
+        if progress:
+            progress(f"  scan T = {T:.6f}: J = {e.J:.10g}, H(T) = {out[-1][2]:.6g}, dJ/dT = {out[-1][3]:.6g}, "
+                     f"|r| = {r.residual_norm:.1e}")
+        T_prev, z_prev = float(T), np.asarray(r.z, float)
+    return out, ""
 
 
 def scan_free_duration(problem, opts, energy: Reorientation, exts, progress=print, t_start=None):
@@ -65,15 +72,18 @@ def scan_free_duration(problem, opts, energy: Reorientation, exts, progress=prin
     lo = problem.final.lower if np.isfinite(problem.final.lower) else 0.5 * T0
     hi = problem.final.upper if np.isfinite(problem.final.upper) else 2.0 * T0
     grid = np.linspace(lo, hi, max(3, opts["scan_points"]))
-    families = []
+    families, notes = [], []
     for i, ext in enumerate(exts):
         progress(f"indirect: scan of J(T), H(T) on [{lo:g}, {hi:g}] along extremal {i + 1} "
                  f"({'+' if target_sign(ext.xf, ext.params.target) > 0 else '-'}Lambda*, J(T0) = {ext.J:.10g})")
         h0 = end_hamiltonian(energy, ext)
-        up = follow_family(energy, ext, [T for T in grid if T > T0], progress)
-        down = follow_family(energy, ext, [T for T in grid[::-1] if T < T0], progress)
-        pts = sorted(down + [(T0, ext, h0)] + up, key=lambda p: p[0])
+        Js = [float(energy.newton(ext.paper.z, dataclasses.replace(ext.params, end=T0 + d), max_iter=10)
+                    .aux["objective"]) for d in (-1e-3, 1e-3)]
+        up, note_up = follow_family(energy, ext, [T for T in grid if T > T0], progress)
+        down, note_down = follow_family(energy, ext, [T for T in grid[::-1] if T < T0], progress)
+        pts = sorted(down + [(T0, ext, h0, (Js[1] - Js[0]) / 2e-3)] + up, key=lambda p: p[0])
         families.append(pts)
+        notes.append("; ".join(n for n in (note_down, note_up) if n))
     if not families:
         from .quaternion_solve import _failure
 
@@ -84,14 +94,14 @@ def scan_free_duration(problem, opts, energy: Reorientation, exts, progress=prin
         T = np.array([p[0] for p in pts])
         J = np.array([p[1].J for p in pts])
         H = np.array([p[2] for p in pts])
-        dJ = np.gradient(J, T) if len(T) >= 3 else np.full_like(T, np.nan)
-        # interior central differences are O(dT^2); compare there only
-        err = np.abs(dJ[1:-1] + H[1:-1]) / np.maximum(np.abs(H[1:-1]), 1e-300) if len(T) >= 3 else np.array([np.nan])
+        dJ = np.array([p[3] for p in pts])  # central differences of step 1e-3 on the family
+        err = np.abs(dJ + H) / np.maximum(np.abs(H), 1e-300)
         changes = np.where(np.sign(H[:-1]) * np.sign(H[1:]) < 0)[0]
         scan.append({"family": i + 1, "end_sign": "+Lambda*" if target_sign(pts[0][1].xf, pts[0][1].params.target) > 0
                      else "-Lambda*", "T": T.tolist(), "J": J.tolist(), "H": H.tolist(),
                      "dJdT_differences": dJ.tolist(), "max_rel_err_dJdT_plus_H": float(np.nanmax(err)),
-                     "H_sign_changes_between": [[float(T[j]), float(T[j + 1])] for j in changes]})
+                     "H_sign_changes_between": [[float(T[j]), float(T[j + 1])] for j in changes],
+                     "stopped_early": notes[i]})
         for j in changes:
             stationary.append((i, j, pts))
     rows = [f"the paper's free-duration formulation (min J, H(t*) = 0): scan of {len(grid)} durations on "
@@ -100,8 +110,9 @@ def scan_free_duration(problem, opts, energy: Reorientation, exts, progress=prin
     for s in scan:
         rows.append(f"family {s['family']} ({s['end_sign']}): T {s['T'][0]:.4f}..{s['T'][-1]:.4f}, J from "
                     f"{s['J'][0]:.8g} to {s['J'][-1]:.8g}, H(T) in [{min(s['H']):.6g}, {max(s['H']):.6g}], "
-                    f"dJ/dT = -H to {s['max_rel_err_dJdT_plus_H']:.1e} (central differences), H changes sign: "
-                    f"{'at ' + str(s['H_sign_changes_between']) if s['H_sign_changes_between'] else 'never'}")
+                    f"dJ/dT = -H to {s['max_rel_err_dJdT_plus_H']:.1e} (central differences, step 1e-3), H changes "
+                    f"sign: {'at ' + str(s['H_sign_changes_between']) if s['H_sign_changes_between'] else 'never'}"
+                    + (f"; {s['stopped_early']}" if s["stopped_early"] else ""))
     found = []
     for i, j, pts in stationary:  # a genuine root of H: solve the free-end problem H(T) = 0 from the bracket
         a, b = pts[j], pts[j + 1]

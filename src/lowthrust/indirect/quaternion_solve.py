@@ -87,11 +87,11 @@ def end_hamiltonian(bvp: Reorientation, ext: Extremal) -> float:
 # Free end: price on time, minimum time
 
 
-def weighted_from_energy(problem, opts, ext: Extremal, w_target: float, progress=_quiet):
+def weighted_from_energy(problem, opts, ext: Extremal, w_target: float, progress=_quiet, bvps=None):
     """``J + w T`` extremal by pseudo-arclength continuation in ``log w`` from ``w0 = H(T0)`` of the
-    fixed-T energy extremal ``ext`` (at ``w0``, ``T0`` is stationary) to ``w_target``."""
-    energy = Reorientation(problem, opts, ENERGY)
-    wbvp = Reorientation(problem, opts, WEIGHTED)
+    fixed-T energy extremal ``ext`` (at ``w0``, ``T0`` is stationary) to ``w_target``. ``bvps``:
+    the (energy, weighted) `Reorientation` pair to reuse (their compiled functions)."""
+    energy, wbvp = bvps or (Reorientation(problem, opts, ENERGY), Reorientation(problem, opts, WEIGHTED))
     T0 = ext.params.end
     w0 = end_hamiltonian(energy, ext)
     if not (w0 > 0 and w_target > 0):
@@ -116,14 +116,13 @@ def weighted_from_energy(problem, opts, ext: Extremal, w_target: float, progress
     return polish(wbvp, out, progress)
 
 
-def time_from_energy(problem, opts, ext: Extremal, progress=_quiet, max_steps=60):
+def time_from_energy(problem, opts, ext: Extremal, progress=_quiet, max_steps=60, bvps=None):
     """Minimum-time extremal: continuation in the price ``w`` of ``J + w T`` from ``H(T0)``,
     multiplying by ``weight_factor``; after each step the minimum-time BVP is tried from the
     weighted costates rescaled to ``|lam(0)| = 1`` with ``lam0 = -(1 + w)`` (exact once the
-    weighted extremal is saturated all along)."""
-    energy = Reorientation(problem, opts, ENERGY)
-    wbvp = Reorientation(problem, opts, WEIGHTED)
-    tbvp = Reorientation(problem, opts, TIME)
+    weighted extremal is saturated all along). ``bvps``: the (energy, weighted, time) triple to reuse."""
+    energy, wbvp, tbvp = bvps or (Reorientation(problem, opts, ENERGY), Reorientation(problem, opts, WEIGHTED),
+                                  Reorientation(problem, opts, TIME))
     target = ext.params.target
     T0 = ext.params.end
     w = end_hamiltonian(energy, ext)
@@ -289,7 +288,7 @@ def to_solution(problem: Problem, bvp: Reorientation, ext: Extremal, opts, *, ra
     _, n0, kappa = reduce_costates(bvp.quat0, jnp.asarray(lam8))
     sign = target_sign(ext.xf, p.target)
     info = {
-        "extremal_rank": rank, "extremals_found": count, "origin": ext.origin,
+        "extremal_rank": rank, "extremals_found": count, "origin": ext.origin, "also_found_by": list(ext.also),
         "end_sign": "+Lambda*" if sign > 0 else "-Lambda*",
         "formulation": form,
         "objective_paper_gauge": float(ext.paper.aux["objective"]),
@@ -364,12 +363,14 @@ def solve_quaternion(problem: Problem, *, init=None, progress=print, **overrides
         key = lambda e: e.J  # noqa: E731
     elif mode == "weighted":
         bvp = Reorientation(problem, opts, WEIGHTED)
-        finals = [f for f in (weighted_from_energy(problem, opts, e, problem.time_weight, progress) for e in exts)
-                  if f is not None]
+        finals = [f for f in (weighted_from_energy(problem, opts, e, problem.time_weight, progress, (energy, bvp))
+                              for e in exts) if f is not None]
         key = lambda e: e.J  # noqa: E731  (J + w T)
     else:
         bvp = Reorientation(problem, opts, TIME)
-        finals = [f for f in (time_from_energy(problem, opts, e, progress) for e in exts) if f is not None]
+        triple = (energy, Reorientation(problem, opts, WEIGHTED), bvp)
+        finals = [f for f in (time_from_energy(problem, opts, e, progress, bvps=triple) for e in exts)
+                  if f is not None]
         key = lambda e: e.end  # noqa: E731
     finals = [f for f in finals if f.result.converged]
     finals = sorted(dedupe_and_rank(finals), key=key)
@@ -386,7 +387,7 @@ def solve_quaternion(problem: Problem, *, init=None, progress=print, **overrides
         if "t_star" in pub:
             rows.append(f"paper's t* = {pub['t_star']} (used here as the fixed duration T = {best_ext.end:.6f})")
         for i, (f, s) in enumerate(zip(finals, sols)):
-            rows.append(f"extremal {i + 1} of {len(finals)} ({s.extra['end_sign']}, {f.origin}): J = {f.J:.10g}, "
+            rows.append(f"extremal {i + 1} of {len(finals)} ({s.extra['end_sign']}, {f.found_by}): J = {f.J:.10g}, "
                         f"shooting |r| = {f.result.residual_norm:.1e} ({f.formulation}), H(T) = "
                         f"{s.extra['hamiltonian_end']:.6g} (spread along {s.extra['hamiltonian_spread']:.1e}) so "
                         f"dJ/dT = {-s.extra['hamiltonian_end']:.6g}: T is not a stationary duration")
