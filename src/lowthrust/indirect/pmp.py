@@ -146,18 +146,19 @@ def saturated_energy_law(model: Model, k=None, bound=1.0, lam0=-1.0):
 
 @dataclass(frozen=True)
 class AdaptiveIntegrator:
-    """Adaptive DOP853 (``integrate/adaptive.py``); forward-mode differentiable."""
+    """Adaptive DOP853 (``integrate/adaptive.py``); forward-mode differentiable. The extremal flow
+    is traced once (``single_trace``): compile time matters more here than 1 evaluation in 13."""
 
     rtol: float = 1e-12
     atol: float = 1e-12
     max_steps: int = 200_000
 
     def __call__(self, F, y0, s0, s1):
-        y, info = integrate_adaptive_info(F, y0, s0, s1, self.rtol, self.atol, self.max_steps)
+        y, info = integrate_adaptive_info(F, y0, s0, s1, self.rtol, self.atol, self.max_steps, single_trace=True)
         return y, info.status
 
     def nodes(self, F, y0, nodes):
-        ys, info = integrate_adaptive_nodes(F, y0, nodes, self.rtol, self.atol, self.max_steps)
+        ys, info = integrate_adaptive_nodes(F, y0, nodes, self.rtol, self.atol, self.max_steps, single_trace=True)
         return ys, info.status
 
     def describe(self):
@@ -380,16 +381,19 @@ class BoundaryProblem:
         else:
             parts.append(w - G.T @ nu)
             nu_eff = nu
+        u_f = self.control_law(s_f, xf, lamf, self.k)
+        Hf = self.hamiltonian(lam0)(s_f, xf, lamf, u_f)
+        # the free-end condition; at a fixed end its value is the sensitivity of the optimum to the end
+        end_condition = Hf + lam0 * phi_s + jnp.dot(nu_eff, gs)
         if self.free_end:
-            u_f = self.control_law(s_f, xf, lamf, self.k)
-            Hf = self.hamiltonian(lam0)(s_f, xf, lamf, u_f)
-            parts.append(jnp.reshape(Hf + lam0 * phi_s + jnp.dot(nu_eff, gs), (1,)))
+            parts.append(jnp.reshape(end_condition, (1,)))
         if self.normalise:
             parts.append(jnp.reshape(jnp.dot(lam, lam) - 1.0, (1,)))
         objective = Jf + (self.phi(s_f, xf) if self.phi is not None else 0.0)
         r = jnp.concatenate(parts)
         r = jnp.where(status == 0, r, jnp.nan)  # a failed flight is never a small residual
-        return r, {"zf": zf, "objective": objective, "status": status, "s_f": s_f, "nu": nu_eff}
+        return r, {"zf": zf, "objective": objective, "status": status, "s_f": s_f, "nu": nu_eff, "H_f": Hf,
+                   "end_condition": end_condition}
 
     def residual(self, z):
         return self.residual_aux(z)[0]

@@ -65,23 +65,31 @@ def _rms(v):
     return jnp.sqrt(jnp.mean(v * v))
 
 
-def _stages(f, s, y, h, k0):
-    """The 12 stages with ``k0 = f(s, y)`` given; returns y_new and the 13 slopes.
+# the 13 rows of the stage loop: the 12 stages, then y_new = y + h B K (the 13th evaluation)
+_A13 = np.zeros((_S + 1, _S + 1))
+_A13[:_S, :_S] = _A
+_A13[_S, :_S] = _B
+_C13 = np.concatenate([_C, [1.0]])
 
-    The stages are a ``lax.fori_loop`` (``f`` is traced once, which keeps compile times short
-    when ``f`` is itself a derivative, e.g. an extremal flow)."""
-    A, C, B = jnp.asarray(_A), jnp.asarray(_C), jnp.asarray(_B)
-    K = jnp.zeros((_S + 1,) + y.shape, y.dtype).at[0].set(k0)
+
+def _stages(f, s, y, h, k0=None):
+    """The stages of one step; returns y_new and the 13 slopes (the last is ``f(s + h, y_new)``).
+
+    The stages are one ``lax.fori_loop``, so ``f`` is traced once (compile times stay short when
+    ``f`` is itself a derivative, e.g. an extremal flow). With ``k0 = f(s, y)`` given the loop
+    starts at stage 1; without, stage 0 is evaluated in the loop too (one more evaluation per
+    step, no trace of ``f`` outside the loop)."""
+    A, C, B = jnp.asarray(_A13), jnp.asarray(_C13), jnp.asarray(_B)
+    K = jnp.zeros((_S + 1,) + y.shape, y.dtype)
+    if k0 is not None:
+        K = K.at[0].set(k0)
 
     def stage(i, K):
-        yi = y + h * jnp.tensordot(A[i], K[:_S], axes=1)
-        return K.at[i].set(f(s + C[i] * h, yi))
+        return K.at[i].set(f(s + C[i] * h, y + h * jnp.tensordot(A[i], K, axes=1)))
 
-    K = jax.lax.fori_loop(1, _S, stage, K)
+    K = jax.lax.fori_loop(0 if k0 is None else 1, _S + 1, stage, K)
     y_new = y + h * jnp.tensordot(B, K[:_S], axes=1)
-    k_new = f(s + h, y_new)
-    K = K.at[_S].set(k_new)
-    return y_new, K, k_new
+    return y_new, K, K[_S]
 
 
 def _error_norm(K, h, scale):
@@ -113,18 +121,25 @@ def initial_step(f, s0, y0, f0, s1, rtol, atol):
 
 
 def integrate_adaptive_info(f, y0, s0, s1, rtol=1e-12, atol=1e-12, max_steps=100_000, h0=None,
-                            max_step=jnp.inf):
+                            max_step=jnp.inf, single_trace=False):
     """Integrate ``y' = f(s, y)`` from ``s0`` to ``s1``; returns ``(y, AdaptiveInfo)``.
 
     ``h0`` (optional) is the first step's size (absolute value); by default Hairer's estimate.
+    ``single_trace``: trace ``f`` only once (inside the stage loop), at the price of one more
+    evaluation per step (13 instead of 12); ``h0`` then defaults to ``1e-3 |s1 - s0|`` (the
+    controller adapts it within a few steps). Use it for expensive-to-compile ``f`` (extremal flows).
     """
     y0 = jnp.asarray(y0, float)
     s0 = jnp.asarray(s0, float)
     s1 = jnp.asarray(s1, float)
     atol = jnp.broadcast_to(jnp.asarray(atol, float), y0.shape)
     direction = jnp.where(jax.lax.stop_gradient(s1 - s0) >= 0, 1.0, -1.0)
-    f0 = f(s0, y0)
-    h_abs0 = initial_step(f, s0, y0, f0, s1, rtol, atol) if h0 is None else jnp.asarray(h0, float)
+    if single_trace:
+        f0 = jnp.zeros_like(y0)
+        h_abs0 = 1e-3 * jnp.abs(s1 - s0) if h0 is None else jnp.asarray(h0, float)
+    else:
+        f0 = f(s0, y0)
+        h_abs0 = initial_step(f, s0, y0, f0, s1, rtol, atol) if h0 is None else jnp.asarray(h0, float)
     h_abs0 = jax.lax.stop_gradient(h_abs0)
     tiny = 1e-14
 
@@ -138,7 +153,7 @@ def integrate_adaptive_info(f, y0, s0, s1, rtol=1e-12, atol=1e-12, max_steps=100
         h_abs = jnp.minimum(h_abs, max_step)
         last = jax.lax.stop_gradient(h_abs) >= jax.lax.stop_gradient(remaining)
         h = direction * jnp.where(last, remaining, h_abs)
-        y_new, K, k_new = _stages(f, s, y, h, k)
+        y_new, K, k_new = _stages(f, s, y, h, None if single_trace else k)
         scale = atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(y_new))
         err = jax.lax.stop_gradient(_error_norm(K, h, scale))
         finite = jnp.all(jnp.isfinite(jax.lax.stop_gradient(y_new))) & jnp.isfinite(err)
@@ -165,12 +180,12 @@ def integrate_adaptive_info(f, y0, s0, s1, rtol=1e-12, atol=1e-12, max_steps=100
     return y, AdaptiveInfo(status=status, steps=steps, rejected=rej, s=s, h=h_abs)
 
 
-def integrate_adaptive(f, y0, s0, s1, rtol=1e-12, atol=1e-12, max_steps=100_000, h0=None):
+def integrate_adaptive(f, y0, s0, s1, rtol=1e-12, atol=1e-12, max_steps=100_000, h0=None, single_trace=False):
     """``y(s1)`` of ``y' = f(s, y)``, ``y(s0) = y0`` (see `integrate_adaptive_info` for the status)."""
-    return integrate_adaptive_info(f, y0, s0, s1, rtol, atol, max_steps, h0)[0]
+    return integrate_adaptive_info(f, y0, s0, s1, rtol, atol, max_steps, h0, single_trace=single_trace)[0]
 
 
-def integrate_adaptive_nodes(f, y0, nodes, rtol=1e-12, atol=1e-12, max_steps=100_000):
+def integrate_adaptive_nodes(f, y0, nodes, rtol=1e-12, atol=1e-12, max_steps=100_000, single_trace=False):
     """States at every node (``(len(nodes), n)``, row 0 is ``y0``), integrating node interval by
     node interval (never stepping over a node; the step size carries over). The info is summed
     over the intervals; its status is the worst one."""
@@ -180,12 +195,15 @@ def integrate_adaptive_nodes(f, y0, nodes, rtol=1e-12, atol=1e-12, max_steps=100
     def interval(carry, ab):
         y, h, status, steps, rej = carry
         a, b = ab
-        y1, info = integrate_adaptive_info(f, y, a, b, rtol, atol, max_steps, h0=h)
-        h1 = jnp.where(info.steps > 0, info.h, h)
+        y1, info = integrate_adaptive_info(f, y, a, b, rtol, atol, max_steps, h0=h, single_trace=single_trace)
+        h1 = jnp.where(info.steps > 0, jnp.maximum(info.h, h), h)  # a clipped last step does not shrink h
         return (y1, h1, jnp.maximum(status, info.status), steps + info.steps, rej + info.rejected), y1
 
-    f0 = f(nodes[0], y0)
-    h0 = initial_step(f, nodes[0], y0, f0, nodes[1], rtol, jnp.broadcast_to(jnp.asarray(atol, float), y0.shape))
+    if single_trace:
+        h0 = 1e-3 * jnp.abs(nodes[-1] - nodes[0])
+    else:
+        f0 = f(nodes[0], y0)
+        h0 = initial_step(f, nodes[0], y0, f0, nodes[1], rtol, jnp.broadcast_to(jnp.asarray(atol, float), y0.shape))
     init = (y0, h0, jnp.asarray(0), jnp.asarray(0), jnp.asarray(0))
     (yf, h, status, steps, rej), ys = jax.lax.scan(interval, init, (nodes[:-1], nodes[1:]))
     info = AdaptiveInfo(status=status, steps=steps, rejected=rej, s=nodes[-1], h=h)

@@ -1,0 +1,577 @@
+r"""Minimum-time MEE transfers (paper 001 problem 3) by the maximum principle, both forms.
+
+Variables. The models are in SI; the shooting runs in canonical units: length ``Lu`` = the target
+``p`` (else the initial one), time ``Tu = sqrt(Lu^3 / mu)``, through `pmp.scaled_model` (the
+equations stay the model's own). For ``mee_longitude`` (``l`` independent) the state scale is
+``(Lu, 1, 1, 1, 1, Tu)``; for ``mee_time`` it is ``(Lu, 1, 1, 1, 1, 1)`` with ``t = Tu s``.
+
+Objective ``phi = t_f / Tu`` (``x_t(l_f)`` in the longitude form, ``s_f`` in the time form),
+``L = 0``, normalised costates (``lam0`` an unknown, ``|lam(s0)| = 1``; a normal extremal has
+``lam0 < 0``). Targets ``p, ex, ey, ix, iy`` (from the file) leave ``l`` (time form) or ``t``
+(longitude form) free: transversality gives ``lam_l(t_f) = 0``, resp. ``lam_t(l_f) = lam0``.
+The free end gives ``H(t_f) = -lam0``, resp. ``H(l_f) = 0`` (all by the generic mechanism).
+
+Control law (`direction_law`): the thrust direction ``d`` (unit vector in the tau, r, n frame;
+``theta = atan2(d_r, d_tau)``, ``psi = asin(d_n)``) maximising H. In the time form ``f`` is affine
+in ``d`` and ``d`` is the primer vector ``B^T lam / |B^T lam|``. In the longitude form every rate
+is divided by ``dl/dt``, also affine in ``d``, so ``H = (a·d + b)/(c·d + e)`` with ``e > |c|``; its
+maximum ``h`` over ``|d| = 1`` solves ``|a - h c| = h e - b``, i.e. the larger root of
+``(e^2 - |c|^2) h^2 - 2 (e b - a·c) h + b^2 - |a|^2 = 0``, and ``d = (a - h c)/|a - h c|`` (the
+primer vector of the time form with ``lam_l = -h``). The coefficients ``a, b, c, e`` are read off
+the model's own rhs at the four directions ``±tau, r, n`` — no equation is retyped.
+
+The chain run by `solve` (every option in ``[solver.indirect]``, see `EXTRA`):
+
+1. cold start by a vectorised multi-start when the transfer is short (estimated revolutions by
+   the file's end guess at most ``cold_start_max_revolutions``), else at an easy thrust (the
+   acceleration ``continuation_start_acceleration``, 0.04 m/s^2 = 60 N on 1500 kg);
+2. continuation in thrust to the file's thrust with the final longitude prescribed along the way
+   (``l_f - l0`` scaled like ``1/thrust``) and then released: pseudo-arclength in the homotopy
+   parameter with fold detection (a sign change of the parameter's tangent component is logged
+   and the step is refused, never crossed silently);
+3. global search over revolution counts at the file's thrust: the fixed-``l_f`` minimum-time
+   family traced over ``l_f`` (pseudo-arclength, folds logged) across
+   ``search_revolutions`` revolutions each side; every zero of ``H(l_f)`` is a stationary point of
+   ``t_f(l_f)``, polished by the free-``l_f`` shooting and classified (minimum / maximum);
+4. the shortest transfer is the solution; the others are returned in ``extra["_others"]``, the
+   table in ``extra["global_search"]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..flight import end_guess, target_residuals
+from ..problem import Problem
+from ..solution import verify_solution
+from .continuation import ContinuationResult, pseudo_arclength
+from .options import Option, make_integrator, read_options
+from .output import build_solution
+from .pmp import BoundaryProblem, scaled_model
+from .shooting import ShootingResult, newton_gd
+
+EXTRA = {
+    "cold_start_max_revolutions": Option(3.0, float, "cold start (multi-start) only when the end guess "
+                                         "is at most this many revolutions; else continuation"),
+    "continuation_start_acceleration": Option(0.04, float, "initial thrust acceleration [m/s^2] of the "
+                                              "thrust continuation (0.04 = 60 N on 1500 kg)"),
+    "continuation_step": Option(0.05, float, "first step of the thrust continuation (fraction of the path)"),
+    "continuation_rtol": Option(1e-9, float, "integration tolerance (rtol = atol) along continuations; every "
+                                "point kept is polished at rtol/atol"),
+    "continuation_corrector_tolerance": Option(1e-8, float, "residual tolerance of the continuation corrector"),
+    "continuation_end_exponent": Option(1.0, float, "the fixed end along the thrust continuation: "
+                                        "l_f - l0 proportional to thrust^-exponent (1: to the revolutions "
+                                        "the time grows by; generous, the end search then comes down)"),
+    "continuation_max_steps": Option(400, int, "step budget of one continuation"),
+    "global_search": Option(True, bool, "trace t_f(l_f) over revolution counts and return the shortest"),
+    "search_revolutions": Option(12.0, float, "revolutions of the end search below the continued end (it stops "
+                                 "earlier at a fold: too few revolutions for the thrust)"),
+    "search_revolutions_above": Option(1.0, float, "revolutions of the end search above the continued end"),
+    "search_step": Option(0.25, float, "first step of the l_f continuation [rad]"),
+    "start_scale_lf": Option(1.0, float, "multi-start: spread of the l_f guesses (fraction of the guess's span)"),
+}
+
+
+def _direction_basis():
+    # control angles (theta, psi) of the directions +tau, -tau, +r, +n
+    return jnp.array([[0.0, 0.0], [math.pi, 0.0], [0.5 * math.pi, 0.0], [0.0, 0.5 * math.pi]])
+
+
+def direction_law(model):
+    """The H-maximising thrust direction for an MEE model (either form; see the module docstring)."""
+    lform = model.independent == "l"
+    E = _direction_basis()
+
+    def law(s, x, lam, k):
+        F = jax.vmap(lambda u: model.rhs(s, x, u, k))(E)  # (4, n): the rates at the 4 directions
+        hv = F @ lam
+        if lform:
+            den = 1.0 / F[:, 5]  # dl/dt
+            num = hv * den  # lam · dx/dt
+        else:
+            den = jnp.ones(4)
+            num = hv
+        b = 0.5 * (num[0] + num[1])
+        a = jnp.stack([0.5 * (num[0] - num[1]), num[2] - b, num[3] - b])
+        e = 0.5 * (den[0] + den[1])
+        c = jnp.stack([0.5 * (den[0] - den[1]), den[2] - e, den[3] - e])
+        qa = e * e - jnp.dot(c, c)
+        qb = e * b - jnp.dot(a, c)
+        disc = jnp.maximum(qb * qb - qa * (b * b - jnp.dot(a, a)), 0.0)
+        h = (qb + jnp.sqrt(disc)) / qa
+        d = a - h * c
+        theta = jnp.arctan2(d[1], d[0])
+        psi = jnp.arctan2(d[2], jnp.sqrt(d[0] ** 2 + d[1] ** 2))
+        return jnp.stack([theta, psi])
+
+    return law
+
+
+class MeeTransfer:
+    """The BVPs of one MEE minimum-time problem file as jitted functions of ``(z, p, roff)``.
+
+    ``p = (thrust, end, tau)``: the thrust [N], the end (scaled independent variable; ignored when
+    the end is free) and the Newton-homotopy parameter ``tau``: the residual is
+    ``r(z) - (1 - tau) roff`` (``tau = 1``: the problem itself; ``roff = r(z0)`` makes ``z0`` the
+    solution at ``tau = 0``). ``free`` (static) says whether the end is an unknown:
+    ``z = (lam(6), s_f, lam0)``, else ``z = (lam(6), lam0)``.
+    """
+
+    def __init__(self, problem: Problem, opts: dict):
+        self.problem, self.opts = problem, opts
+        model = problem.model
+        self.lform = model.independent == "l"
+        k = np.asarray(problem.k, float)
+        mu = k[0]
+        Lu = float(problem.targets.get("p", problem.x0[0]))
+        Tu = math.sqrt(Lu**3 / mu)
+        self.Lu, self.Tu = Lu, Tu
+        self.D = np.array([Lu, 1, 1, 1, 1, Tu if self.lform else 1.0])
+        self.S = 1.0 if self.lform else Tu
+        self.smodel = scaled_model(model, self.D, self.S)
+        self.k = jnp.asarray(k)
+        self.thrust = float(k[2])
+        self.mass = float(k[1])
+        self.x0 = jnp.asarray(problem.x0 / self.D)
+        self.s0 = float(problem.s0 / self.S)
+        self.law = direction_law(self.smodel)
+        self.integrator = make_integrator(opts)
+        self.coarse_integrator = make_integrator({**opts, "rtol": opts["continuation_rtol"],
+                                                  "atol": opts["continuation_rtol"]})
+        self.m = len(problem.targets)
+        self._jit = {}
+        D = jnp.asarray(self.D)
+        self._g = lambda s, x: target_residuals(problem, D * x, self.k)
+        self.phi = (lambda s, x: x[5]) if self.lform else (lambda s, x: s)
+
+    # -- the generic problem, buildable inside a trace (every parameter may be a tracer)
+    def bp(self, p, free, coarse=False) -> BoundaryProblem:
+        thrust, end = p[0], p[1]
+        k = self.k.at[2].set(thrust)
+        return BoundaryProblem(model=self.smodel, k=k, s0=self.s0, x0=self.x0, control_law=self.law,
+                               terminal=self._g, m=self.m, end=end, free_end=free, phi=self.phi,
+                               running_cost=False, normalise=True, transversality=self.opts["transversality"],
+                               integrator=self.coarse_integrator if coarse else self.integrator)
+
+    def functions(self, free, coarse=False):
+        """``(res, rjp)``, jitted: ``res(z, p, gstar) -> (r, aux)`` and
+        ``rjp(z, p, gstar) -> (r, Jz, Jp, aux)`` with ``Jp = ∂r/∂p`` (forward mode)."""
+        if (free, coarse) in self._jit:
+            return self._jit[free, coarse]
+        nz = 8 if free else 7
+
+        def full(zp, roff):
+            p = zp[nz:]
+            r, aux = self.bp(p, free, coarse).residual_aux(zp[:nz])
+            r = r - (1.0 - p[2]) * roff
+            return r, (r, aux)
+
+        jfull = jax.jacfwd(full, has_aux=True)
+
+        def rjp(z, p, gstar):
+            J, (r, aux) = jfull(jnp.concatenate([z, p]), gstar)
+            return r, J[:, :nz], J[:, nz:], aux
+
+        def res(z, p, roff):
+            r, aux = self.bp(p, free, coarse).residual_aux(z)
+            return r - (1.0 - p[2]) * roff, aux
+
+        out = (jax.jit(res), jax.jit(rjp))
+        self._jit[free, coarse] = out
+        return out
+
+    def p(self, thrust=None, end=0.0, tau=1.0):
+        return jnp.array([self.thrust if thrust is None else thrust, end, tau], float)
+
+    def zero_offset(self, free=True):
+        return jnp.zeros(8 if free else 7)
+
+    def shoot(self, z0, p, gstar=None, free=True, tol=None, max_iter=None, progress=None) -> ShootingResult:
+        res, rjp = self.functions(free)
+        gstar = self.zero_offset(free) if gstar is None else gstar
+        p = jnp.asarray(p, float)
+
+        def rj(z):
+            r, Jz, Jp, aux = rjp(jnp.asarray(z), p, gstar)
+            return r, Jz, aux
+
+        def res_(z):
+            return res(jnp.asarray(z), p, gstar)
+
+        return newton_gd(rj, z0, residual=res_, tol=tol or self.opts["tolerance"],
+                         max_iter=max_iter or self.opts["max_iterations"], progress=progress)
+
+    def continuation(self, z0, path, dpath, free, gstar=None, *, step, label, stop_at_fold=False, record=None,
+                     progress=None, max_step=None, tol=None) -> ContinuationResult:
+        """Pseudo-arclength along ``p = path(sigma)``, sigma from 0 to 1 (``dpath`` its derivative), at the
+        continuation tolerance (``continuation_rtol``)."""
+        _, rjp = self.functions(free, coarse=True)
+        gstar = self.zero_offset(free) if gstar is None else gstar
+
+        def F(z, sigma):
+            r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.asarray(path(sigma), float), gstar)
+            return np.asarray(r), np.asarray(Jz), np.asarray(Jp) @ np.asarray(dpath(sigma)), aux
+
+        return pseudo_arclength(F, z0, 0.0, 1.0, step=step, max_step=max_step,
+                                tol=tol or self.opts["continuation_corrector_tolerance"],
+                                max_steps=self.opts["continuation_max_steps"], stop_at_fold=stop_at_fold,
+                                record=record, progress=progress, label=label)
+
+    # -- layout and units
+    @staticmethod
+    def to_free(z_fixed, end):
+        return np.concatenate([np.asarray(z_fixed)[:6], [end], np.asarray(z_fixed)[6:]])
+
+    @staticmethod
+    def to_fixed(z_free):
+        return np.concatenate([np.asarray(z_free)[:6], np.asarray(z_free)[7:]])
+
+    def hours(self, aux):
+        return float(aux["objective"]) * self.Tu / 3600.0
+
+    def revolutions(self, end):
+        """Revolutions of the transfer: ``(l_f - l0) / 2 pi`` (longitude form)."""
+        return (float(end) - self.s0) / (2 * math.pi)
+
+    def admissible(self, r: ShootingResult, free=True) -> bool:
+        lam0 = float(r.z[7] if free else r.z[6])
+        return r.converged and lam0 < 0 and (not free or float(r.z[6]) > self.s0)
+
+    def end_guess(self, thrust):
+        """The file's rule for the end (e.g. ``l_k = 0.1689 / a0 + l0``) at ``thrust``, scaled."""
+        prob = self.problem
+        if thrust != self.thrust:
+            prob = dataclasses.replace(prob, constants=dict(prob.constants, thrust=float(thrust)))
+        return float(end_guess(prob)) / self.S
+
+    def signed_starts(self, count, seed):
+        """Random unit costates with the signs of ``-∂t_f/∂x`` where they are known: ``lam_p > 0``
+        (a larger p shortens the transfer), ``lam_e, lam_i`` opposite to the initial
+        eccentricity / inclination components, ``lam_t < 0`` (longitude form); the rest free."""
+        rng = np.random.default_rng(seed)
+        x0 = np.asarray(self.problem.x0)
+        out = []
+        for _ in range(count):
+            lam = rng.standard_normal(6)
+            lam[0] = abs(lam[0])
+            for j in (1, 2, 3, 4):
+                if abs(x0[j]) > 1e-12:
+                    lam[j] = -np.sign(x0[j]) * abs(lam[j])
+                else:
+                    lam[j] *= 0.3
+            if self.lform:
+                lam[5] = -abs(lam[5])
+            out.append(lam / np.linalg.norm(lam))
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# The chain
+
+
+def cold_start(tr: MeeTransfer, thrust, progress, starts=None) -> list[ShootingResult]:
+    """Newton homotopy from flown extremals: for each start ``lam`` (`MeeTransfer.signed_starts`),
+    with the end at the file's guess and ``lam0 = lam_t(l_f)``, the residual ``r(z) - (1 - tau)
+    r(z0)`` of the free-end problem is solved by ``z0`` at ``tau = 0``; pseudo-arclength continues
+    ``tau`` to 1 (through folds of ``tau``, logged: an artificial homotopy, not a physical family).
+    Returns the normal extremals found (the first success ends it)."""
+    opts = tr.opts
+    res_free, _ = tr.functions(True)
+    e0 = tr.end_guess(thrust)
+    found = []
+    lams = starts if starts is not None else tr.signed_starts(opts["multistart"], opts["seed"])
+    progress(f"indirect/mee: cold start at {thrust:g} N, end guess {e0:.4f}: Newton homotopy from up to "
+             f"{len(lams)} flown extremals")
+    p0 = tr.p(thrust, 0.0, 1.0)
+    for i, lam in enumerate(lams):
+        z = np.concatenate([lam, [e0, -0.5]])
+        r, aux = res_free(jnp.asarray(z), p0, tr.zero_offset())
+        if int(aux["status"]) != 0:
+            progress(f"  start {i}: the flight fails (escapes or the step budget ends); next")
+            continue
+        zf = np.asarray(aux["zf"])
+        lam0 = zf[6 + 5] if tr.lform else -float(aux["H_f"])
+        if lam0 >= 0:
+            progress(f"  start {i}: lam0 = {lam0:.3g} >= 0 (not a minimum-time extremal); next")
+            continue
+        z = np.concatenate([lam, [e0, lam0]])
+        roff = res_free(jnp.asarray(z), p0, tr.zero_offset())[0]
+
+        def path(sig):
+            return np.array([thrust, 0.0, sig])
+
+        cont = tr.continuation(z, path, lambda s: np.array([0.0, 0.0, 1.0]), True, roff,
+                               step=0.05, label=f"start {i} Newton homotopy", progress=progress)
+        if not cont.reached:
+            progress(f"  start {i}: {cont.message}")
+            continue
+        r = tr.shoot(cont.z, tr.p(thrust))
+        if tr.admissible(r):
+            progress(f"  start {i}: t_f = {tr.hours(r.aux):.6f} h, end = {r.z[6]:.6f}, |r| = {r.residual_norm:.1e}")
+            found.append(r)
+            break
+        progress(f"  start {i}: reached tau = 1 but {r.status}, lam0 = {r.z[7]:.3g}; next")
+    return found
+
+
+def search_ends(tr: MeeTransfer, thrust, z_fixed, end0, below, above, progress, max_extrema=None, step=None):
+    """Trace the fixed-end family from ``end0`` down to ``end0 - below`` and up to ``end0 + above``
+    (pseudo-arclength in the end; a fold stops a direction and is logged: the family turns back,
+    e.g. too few revolutions for the thrust) and polish every zero of the end condition (a
+    stationary end of ``t_f(l_f)``) by the free-end shooting at the full tolerance.
+
+    Returns ``(stationary points sorted by t_f, the traced path ordered by the end, the folds)``;
+    each point is a dict with end, hours, revolutions, kind ("minimum" / "maximum"), admissible,
+    and the `ShootingResult` under "result"."""
+    step = step or tr.opts["search_step"]
+
+    def record(z, sigma, aux):
+        return {"end": float(aux["s_f"]), "hours": tr.hours(aux), "E": float(aux["end_condition"]),
+                "z": np.asarray(z).copy(), "lam0": float(z[6])}
+
+    paths, folds = [], []
+    for a, b in ((end0, end0 + above), (end0, max(end0 - below, tr.s0 + 0.1))):
+        span = b - a
+        if abs(span) < 1e-9:
+            paths.append([])
+            continue
+
+        def path(sig, a=a, span=span):
+            return np.array([thrust, a + sig * span, 1.0])
+
+        def dpath(sig, span=span):
+            return np.array([0.0, span, 0.0])
+
+        cont = tr.continuation(z_fixed, path, dpath, False, step=step / abs(span), max_step=4 * step / abs(span),
+                               label=f"end continuation {a:.3f} -> {b:.3f}", record=record, progress=progress,
+                               stop_at_fold=True)
+        progress(f"  {cont.message}; {len(cont.path)} points")
+        folds += [{"end": float(path(f["tau"])[1]), "revolutions": tr.revolutions(path(f["tau"])[1])}
+                  for f in cont.folds]
+        paths.append(cont.path)
+    path_all = paths[1][::-1] + paths[0][1:]
+    extrema = []
+    for a, b in zip(path_all[:-1], path_all[1:]):
+        if not (a["E"] == 0 or np.sign(a["E"]) != np.sign(b["E"])):
+            continue
+        w = a["E"] / (a["E"] - b["E"]) if a["E"] != b["E"] else 0.0
+        zg = (1 - w) * a["z"] + w * b["z"]
+        eg = (1 - w) * a["end"] + w * b["end"]
+        r = tr.shoot(tr.to_free(zg, eg), tr.p(thrust))
+        if not r.converged:
+            progress(f"  stationary end near {eg:.5f}: polishing failed ({r.message})")
+            continue
+        if any(abs(float(r.z[6]) - e["end"]) < 1e-7 for e in extrema):
+            continue
+        # dJ/ds_f = E / lam0 (pmp): a minimum where it changes from negative to positive
+        lo, hi = (a, b) if a["end"] < b["end"] else (b, a)
+        d_lo, d_hi = lo["E"] / lo["lam0"], hi["E"] / hi["lam0"]
+        kind = "minimum" if d_lo < 0 < d_hi else ("maximum" if d_lo > 0 > d_hi else "inflection")
+        entry = {"end": float(r.z[6]), "hours": tr.hours(r.aux), "revolutions": tr.revolutions(r.z[6]),
+                 "kind": kind, "admissible": tr.admissible(r), "result": r}
+        extrema.append(entry)
+        progress(f"  stationary end {entry['end']:.6f} ({entry['revolutions']:.3f} rev): t_f = "
+                 f"{entry['hours']:.6f} h, {kind}")
+        if max_extrema and sum(e["kind"] == "minimum" and e["admissible"] for e in extrema) >= max_extrema:
+            break
+    extrema.sort(key=lambda e: e["hours"])
+    return extrema, path_all, folds
+
+
+def thrust_continuation(tr: MeeTransfer, z_free, P0, P1, progress):
+    """From the free-end extremal ``z_free`` at thrust ``P0`` to thrust ``P1`` with the end fixed
+    along ``l_f - l0 = (e0 - l0) (P0 / P)^kappa`` (log-thrust parameter, ``kappa`` the option
+    ``continuation_end_exponent``), pseudo-arclength with folds refused (a fold stops it: never a
+    jump to another family). The end reached is ``path(1)[1]``."""
+    e0 = float(z_free[6])
+    s0 = tr.s0
+    kappa = tr.opts["continuation_end_exponent"]
+    lr = math.log(P1 / P0)
+    e1 = s0 + (e0 - s0) * (P0 / P1) ** kappa
+
+    def path(sig):
+        P = P0 * math.exp(sig * lr)
+        return np.array([P, s0 + (e0 - s0) * (P0 / P) ** kappa, 1.0])
+
+    def dpath(sig):
+        P = P0 * math.exp(sig * lr)
+        e = s0 + (e0 - s0) * (P0 / P) ** kappa
+        return np.array([P * lr, -(e - s0) * kappa * lr, 0.0])
+
+    def record(z, sig, aux):
+        q = path(sig)
+        return {"sigma": float(sig), "thrust": float(q[0]), "end": float(q[1]), "hours": tr.hours(aux),
+                "E": float(aux["end_condition"])}
+
+    progress(f"indirect/mee: thrust continuation {P0:g} N -> {P1:g} N, end {e0:.4f} -> {e1:.4f} "
+             f"(kappa = {kappa:.4f})")
+    cont = tr.continuation(tr.to_fixed(z_free), path, dpath, False, step=tr.opts["continuation_step"],
+                           label="thrust continuation", stop_at_fold=True, record=record, progress=progress)
+    for pt in cont.path[:: max(1, len(cont.path) // 12)]:
+        progress(f"    thrust {pt['thrust']:8.4f} N  end {pt['end']:9.4f}  t_f {pt['hours']:10.4f} h")
+    cont.end = e1
+    return cont
+
+
+__all__ = ["EXTRA", "MeeTransfer", "cold_start", "direction_law", "search_ends", "solve", "supports"]
+
+
+def supports(problem: Problem) -> bool:
+    return problem.model.name in ("mee_longitude", "mee_time") and problem.objective == "final_time" \
+        and problem.final.free
+
+
+def longitude_problem(problem: Problem) -> Problem:
+    """The ``mee_longitude`` twin of a ``mee_time`` problem (same data; l independent, t a state)."""
+    from ..models import MEE_LONGITUDE
+    from ..problem.spec import FinalSpec
+
+    x0 = np.asarray(problem.x0, float)
+    f = problem.final
+    final = f if f.guess_inverse_acceleration is not None else FinalSpec(free=True, guess_inverse_acceleration=0.1689)
+    return dataclasses.replace(problem, model=MEE_LONGITUDE, s0=float(x0[5]),
+                               x0=np.concatenate([x0[:5], [problem.s0]]), final=final)
+
+
+def time_problem(problem: Problem, t_f_guess: float) -> Problem:
+    """The ``mee_time`` twin of a ``mee_longitude`` problem (end guess: the given final time)."""
+    from ..models import MEE_TIME
+    from ..problem.spec import FinalSpec
+
+    x0 = np.asarray(problem.x0, float)
+    return dataclasses.replace(problem, model=MEE_TIME, s0=float(x0[5]), x0=np.concatenate([x0[:5], [problem.s0]]),
+                               final=FinalSpec(free=True, guess=float(t_f_guess)))
+
+
+def solve(problem: Problem, *, init=None, progress=print, **overrides):
+    """The whole chain (module docstring) with the file's options; returns the shortest transfer."""
+    t_start = time.perf_counter()
+    say = progress or (lambda *a: None)
+    opts = read_options(problem, EXTRA, overrides)
+    lprob = problem if problem.model.name == "mee_longitude" else longitude_problem(problem)
+    tr = MeeTransfer(lprob, opts)
+    P1 = tr.thrust
+    e1 = tr.end_guess(P1)
+    revs = tr.revolutions(e1)
+    log = {"thrust": P1, "end_guess": e1, "revolutions_guess": revs}
+    found = []
+    given = (init.extra.get("shooting_unknowns") if init is not None else None) or []
+    if len(given) == 8 and init.model == lprob.model.name:
+        say("indirect/mee: starting from the given solution's shooting unknowns")
+        r = tr.shoot(np.asarray(given), tr.p(P1))
+        found = [r] if tr.admissible(r) else []
+    if not found and revs <= opts["cold_start_max_revolutions"]:
+        found = cold_start(tr, P1, say)
+        log["chain"] = "cold start"
+    if not found:
+        P0 = opts["continuation_start_acceleration"] * tr.mass
+        if revs <= opts["cold_start_max_revolutions"] or P0 <= P1:
+            P0 = max(P0, 2.0 * P1)
+        start = cold_start(tr, P0, say)
+        if not start:
+            return _failure(problem, tr, "no extremal found by the cold start at the easy thrust "
+                            f"{P0:g} N: raise [solver.indirect] multistart", t_start)
+        cont = thrust_continuation(tr, start[0].z, P0, P1, say)
+        e1 = cont.end
+        log["chain"] = f"cold start at {P0:g} N, thrust continuation to {P1:g} N"
+        log["thrust_continuation"] = {"status": cont.status, "message": cont.message, "steps": cont.steps,
+                                      "rejected": cont.rejected, "folds": [f["tau"] for f in cont.folds],
+                                      "path": [{k: v for k, v in pt.items()} for pt in cont.path]}
+        if not cont.reached:
+            return _failure(problem, tr, cont.message, t_start)
+        z_fixed = cont.z
+        below = opts["search_revolutions"] * 2 * math.pi
+        above = opts["search_revolutions_above"] * 2 * math.pi
+        extrema, path, folds = search_ends(tr, P1, z_fixed, e1, below, above, say,
+                                           max_extrema=None if opts["global_search"] else 1)
+        log["end_folds"] = folds
+        log["end_path"] = [{k: v for k, v in pt.items() if k != "z"} for pt in path]
+        log["stationary_ends"] = [{k: v for k, v in e.items() if k not in ("result", "path")} for e in extrema]
+        found = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
+        if not found:
+            return _failure(problem, tr, "the end search found no minimum along the traced family", t_start)
+    elif opts["global_search"] and found:
+        z = found[0].z
+        extrema, path, folds = search_ends(tr, P1, tr.to_fixed(z), float(z[6]),
+                                           opts["search_revolutions"] * 2 * math.pi,
+                                           opts["search_revolutions_above"] * 2 * math.pi, say)
+        log["end_folds"] = folds
+        log["end_path"] = [{k: v for k, v in pt.items() if k != "z"} for pt in path]
+        log["stationary_ends"] = [{k: v for k, v in e.items() if k not in ("result", "path")} for e in extrema]
+        more = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
+        found = more or found
+    found.sort(key=lambda r: float(r.aux["objective"]))
+    bp = tr.bp(tr.p(P1), True)
+    sols = []
+    for rank, r in enumerate(found):
+        sol = build_solution(lprob, bp, r, state_scale=tr.D, s_scale=tr.S, control_tol=opts["control_tolerance"],
+                             n_max=opts["max_samples"], angle_controls=(0,), wall_time=time.perf_counter() - t_start,
+                             message=r.message, extra={"extremal_rank": rank + 1, "chain": log if rank == 0 else {},
+                                                       "revolutions": tr.revolutions(r.z[6]),
+                                                       "final_time_hours": tr.hours(r.aux)})
+        sols.append(sol)
+    best = sols[0]
+    # the other form: cross-check (longitude file) or the answer itself (time file)
+    cross = _other_form(problem, lprob, tr, found[0], best, opts, say)
+    if problem.model.name == "mee_time":
+        if cross is None:
+            return _failure(problem, tr, "the time-form shooting from the longitude-form extremal failed", t_start)
+        best, sols = cross, [cross]
+    else:
+        if cross is not None:
+            best.extra["time_form_check"] = {"final_time_hours": cross.extra["final_time_hours"],
+                                             "relative_difference": abs(cross.objective["value"] -
+                                                                        best.objective["value"]) /
+                                             best.objective["value"],
+                                             "residual": cross.extra["shooting_residual_norm"]}
+    for other in sols[1:]:
+        other.verification = verify_solution(other)
+    best.extra["_others"] = sols[1:]
+    best.wall_time = time.perf_counter() - t_start
+    say(f"indirect/mee: shortest t_f = {best.extra['final_time_hours']:.6f} h "
+        f"({best.extra['revolutions']:.3f} revolutions); {len(sols)} minima")
+    return best
+
+
+def _other_form(problem, lprob, tr, r, sol_l, opts, say):
+    tprob = time_problem(lprob, float(sol_l.final_state[5]))
+    tt = MeeTransfer(tprob, opts)
+    H0 = float(sol_l.trajectory["hamiltonian"][0]) * (-float(r.z[7]))  # undo the lam0 = -1 rescaling
+    lam = np.concatenate([np.asarray(r.z[:5]), [-H0]])
+    c = 1.0 / np.linalg.norm(lam)
+    z_t = np.concatenate([c * lam, [float(sol_l.final_state[5]) / tt.Tu], [c * float(r.z[7])]])
+    rt = tt.shoot(z_t, tt.p(tt.thrust))
+    say(f"indirect/mee: time form from the longitude-form extremal: {rt.status}, |r| = {rt.residual_norm:.1e}, "
+        f"t_f = {tt.hours(rt.aux):.9f} h")
+    if not tt.admissible(rt):
+        return None
+    bp = tt.bp(tt.p(tt.thrust), True)
+    return build_solution(tprob, bp, rt, state_scale=tt.D, s_scale=tt.S, control_tol=opts["control_tolerance"],
+                          n_max=opts["max_samples"], angle_controls=(0,), message=rt.message,
+                          extra={"final_time_hours": tt.hours(rt.aux), "revolutions": sol_l.extra["revolutions"],
+                                 "form": "time (mee_time), from the longitude-form extremal"})
+
+
+def _failure(problem, tr, message, t_start):
+    from ..solution import Solution
+
+    x0 = np.asarray(problem.x0, float)
+    return Solution(model=problem.model.name, constants=dict(problem.constants),
+                    independent={"name": problem.model.independent, "start": float(problem.s0),
+                                 "end": float(problem.s0) + 1.0},
+                    state_names=list(problem.model.state_names), control_names=list(problem.model.control_names),
+                    initial_state=x0.tolist(), final_state=x0.tolist(),
+                    control={"kind": "piecewise_constant", "nodes": [float(problem.s0), float(problem.s0) + 1.0],
+                             "values": [np.asarray(problem.control_guess).tolist()]},
+                    objective={"name": problem.objective, "value": 0.0},
+                    targets={q: float(v) for q, v in problem.targets.items()},
+                    status="not_converged", message=message, method="indirect",
+                    wall_time=time.perf_counter() - t_start)
+
+
