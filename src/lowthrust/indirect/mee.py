@@ -211,14 +211,18 @@ class MeeTransfer:
                      progress=None, max_step=None, tol=None) -> ContinuationResult:
         """Pseudo-arclength along ``p = path(sigma)``, sigma from 0 to 1 (``dpath`` its derivative), at the
         continuation tolerance (``continuation_rtol``)."""
-        _, rjp = self.functions(free, coarse=True)
+        res, rjp = self.functions(free, coarse=True)
         gstar = self.zero_offset(free) if gstar is None else gstar
 
         def F(z, sigma):
             r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.asarray(path(sigma), float), gstar)
             return np.asarray(r), np.asarray(Jz), np.asarray(Jp) @ np.asarray(dpath(sigma)), aux
 
-        return pseudo_arclength(F, z0, 0.0, 1.0, step=step, max_step=max_step,
+        def R(z, sigma):
+            r, aux = res(jnp.asarray(z), jnp.asarray(path(sigma), float), gstar)
+            return np.asarray(r), aux
+
+        return pseudo_arclength(F, z0, 0.0, 1.0, res=R, step=step, max_step=max_step,
                                 tol=tol or self.opts["continuation_corrector_tolerance"],
                                 max_steps=self.opts["continuation_max_steps"], stop_at_fold=stop_at_fold,
                                 record=record, progress=progress, label=label)
@@ -415,6 +419,7 @@ def thrust_continuation(tr: MeeTransfer, z_free, P0, P1, progress):
                            label="thrust continuation", stop_at_fold=True, record=record, progress=progress)
     for pt in cont.path[:: max(1, len(cont.path) // 12)]:
         progress(f"    thrust {pt['thrust']:8.4f} N  end {pt['end']:9.4f}  t_f {pt['hours']:10.4f} h")
+    progress(f"  {cont.message} ({cont.steps} steps, {cont.rejected} refused)")
     cont.end = e1
     return cont
 
@@ -554,7 +559,7 @@ def _other_form(problem, lprob, tr, r, sol_l, opts, say):
     bp = tt.bp(tt.p(tt.thrust), True)
     return build_solution(tprob, bp, rt, state_scale=tt.D, s_scale=tt.S, control_tol=opts["control_tolerance"],
                           n_max=opts["max_samples"], angle_controls=(0,), message=rt.message,
-                          extra={"final_time_hours": tt.hours(rt.aux), "revolutions": sol_l.extra["revolutions"],
+                          extra={"final_time_hours": tt.hours(rt.aux), "revolutions": tr.revolutions(r.z[6]),
                                  "form": "time (mee_time), from the longitude-form extremal"})
 
 
@@ -570,6 +575,8 @@ def _failure(problem, tr, message, t_start):
                     control={"kind": "piecewise_constant", "nodes": [float(problem.s0), float(problem.s0) + 1.0],
                              "values": [np.asarray(problem.control_guess).tolist()]},
                     objective={"name": problem.objective, "value": 0.0},
+                    trajectory={"s": [float(problem.s0), float(problem.s0) + 1.0],
+                                "states": [x0.tolist(), x0.tolist()]},
                     targets={q: float(v) for q, v in problem.targets.items()},
                     status="not_converged", message=message, method="indirect",
                     wall_time=time.perf_counter() - t_start)

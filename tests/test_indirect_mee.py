@@ -1,0 +1,156 @@
+"""Minimum-time MEE transfers by the maximum principle (paper 001 problem 3) and the continuation
+machinery. The 60 N transfer (problems/geo_60N.toml: geo_3N_14deg.toml with 60 N) is the quick
+case; the 3 N chain is a slow reproduction."""
+
+import dataclasses
+import importlib.util
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import lowthrust
+from lowthrust import load_problem
+from lowthrust.indirect import mee
+from lowthrust.indirect.continuation import pseudo_arclength
+from lowthrust.indirect.options import read_options
+from lowthrust.indirect.output import build_solution
+
+VERIFY = Path(__file__).resolve().parents[2] / "shared" / "verify" / "verify_solution.py"
+QUIET = dict(progress=lambda *a: None)
+# the 60 N extremal found by lowthrust's own cold start (Newton homotopy from signed random
+# costates, seed 0): (lam(6), l_f, lam0) in the scaled longitude form; used as a warm start here
+Z60 = np.array([-0.57089158, -0.75976974, -0.27201497, -0.07900713, 0.02870431, -0.12559671, 9.71413962,
+                -0.13194088])
+T60_HOURS = 14.800364469  # its final time (both forms agree to 1e-12 relative)
+
+
+def _verifier():
+    spec = importlib.util.spec_from_file_location("shared_verify_solution", VERIFY)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def transfer60():
+    problem = load_problem("problems/geo_60N.toml")
+    opts = read_options(problem, mee.EXTRA)
+    tr = mee.MeeTransfer(problem, opts)
+    r = tr.shoot(Z60, tr.p())
+    return problem, opts, tr, r
+
+
+@pytest.mark.parametrize("form", ["mee_longitude", "mee_time"])
+def test_direction_law_maximises_H(form, transfer60):
+    # the closed form (primer vector; linear-fractional in the longitude form) against brute force
+    # over a 0.5 deg grid of (theta, psi) on the model's own H; the law must be at least as good
+    problem, opts, tr, _ = transfer60
+    if form == "mee_time":
+        tr = mee.MeeTransfer(mee.time_problem(problem, 50000.0), opts)
+    rng = np.random.default_rng(2)
+    th, ps = np.meshgrid(np.linspace(-np.pi, np.pi, 721), np.linspace(-np.pi / 2, np.pi / 2, 361))
+    U = jnp.asarray(np.stack([th.ravel(), ps.ravel()], 1))
+    H = jax.jit(jax.vmap(lambda u, x, lam, s: jnp.dot(lam, tr.smodel.rhs(s, x, u, tr.k)),
+                         in_axes=(0, None, None, None)))
+    x = tr.x0
+    for _ in range(6):
+        lam = jnp.asarray(rng.standard_normal(6))
+        s = float(rng.uniform(0, 6))
+        u = tr.law(s, x, lam, tr.k)
+        h_law = float(jnp.dot(lam, tr.smodel.rhs(s, x, u, tr.k)))
+        h_grid = float(jnp.max(H(U, x, lam, s)))
+        assert h_law >= h_grid - 1e-12 * max(1.0, abs(h_grid))
+        assert h_law - h_grid < 1e-4 * max(1.0, abs(h_grid))  # and not more than the grid's resolution
+
+
+def test_60N_extremal(transfer60):
+    problem, opts, tr, r = transfer60
+    assert r.converged and r.residual_norm < 1e-12
+    assert abs(tr.hours(r.aux) - T60_HOURS) < 1e-6
+    assert float(r.z[7]) < 0  # normal extremal
+    assert abs(float(r.aux["H_f"])) < 1e-12  # the free end: H(l_f) = 0
+    # Newton from a perturbed guess returns to it
+    again = tr.shoot(Z60 * (1 + 0.02 * np.sin(np.arange(8))), tr.p())
+    assert again.converged
+    np.testing.assert_allclose(again.z, r.z, atol=1e-8)
+
+
+def test_60N_solution_file_verified_and_time_form_agrees(transfer60, tmp_path):
+    problem, opts, tr, r = transfer60
+    bp = tr.bp(tr.p(), True)
+    sol = build_solution(problem, bp, r, state_scale=tr.D, s_scale=tr.S, angle_controls=(0,))
+    assert sol.converged
+    path = sol.save(tmp_path / "geo60.json")
+    rep = _verifier().check(json.loads(path.read_text()), 1e-12)
+    assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, rep
+    # the same transfer with time as the independent variable (mee_time), from the converted
+    # costates: the two final times agree to 1e-9 relative (both shot to 1e-12)
+    other = mee._other_form(problem, problem, tr, r, sol, opts, lambda *a: None)
+    assert other is not None and other.converged
+    assert abs(other.objective["value"] - sol.objective["value"]) < 1e-9 * sol.objective["value"]
+
+
+def test_end_condition_is_the_sensitivity(transfer60):
+    # dJ/ds_f = E / lam0 at a fixed end (pmp): central differences of fixed-end solves at
+    # l_f = 10.2 +- 1e-4 (J to ~1e-12, truncation ~1e-8 J''')
+    problem, opts, tr, r = transfer60
+    zf = tr.to_fixed(r.z)
+    out = {}
+    for e in (10.2 - 1e-4, 10.2, 10.2 + 1e-4):
+        s = tr.shoot(zf, tr.p(end=e), free=False)
+        assert s.converged
+        out[e] = s
+        zf = s.z
+    dJ = (float(out[10.2 + 1e-4].aux["objective"]) - float(out[10.2 - 1e-4].aux["objective"])) / 2e-4
+    mid = out[10.2]
+    predicted = float(mid.aux["end_condition"]) / float(mid.z[6])
+    assert abs(dJ - predicted) < 1e-6 * max(1.0, abs(predicted))
+
+
+def test_pseudo_arclength_detects_a_fold():
+    # r(z, tau) = z^2 + tau^2 - 1 from (z, tau) = (-1, 0) towards tau = 2: the circle turns back at
+    # tau = 1; the continuation must report the fold there, not jump
+    def rjp(z, tau):
+        return np.array([z[0] ** 2 + tau**2 - 1]), np.array([[2 * z[0]]]), np.array([2 * tau]), {}
+
+    out = pseudo_arclength(rjp, np.array([-1.0]), 0.0, 2.0, step=0.05, stop_at_fold=True, tol=1e-12)
+    assert out.status == "fold"
+    assert abs(out.folds[0]["tau"] - 1.0) < 0.05
+    # and it lands exactly on the end when there is no fold
+    out = pseudo_arclength(rjp, np.array([-1.0]), 0.0, 0.8, step=0.05, tol=1e-12)
+    assert out.reached and abs(out.z[0] + 0.6) < 1e-10
+
+
+def test_options_are_checked(tmp_path):
+    text = Path("problems/geo_60N.toml").read_text() + "\n[solver.indirect]\nsearch_revs = 3.0\n"
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(lowthrust.ProblemError, match=r"solver\.indirect\.search_revs: unknown option"):
+        read_options(load_problem(p), mee.EXTRA)
+
+
+def test_another_thrust_needs_no_code_change(transfer60):
+    # the end guess and the thrust come from the file: the same code at 45 N (a copy of the file
+    # with another thrust) continues from the 60 N extremal (end moved like 1/thrust) to a
+    # converged transfer
+    problem, opts, tr, r = transfer60
+    p45 = dataclasses.replace(problem, constants=dict(problem.constants, thrust=45.0))
+    tr45 = mee.MeeTransfer(p45, opts)
+    assert tr45.thrust == 45.0 and tr45.end_guess(45.0) > tr.end_guess(60.0)
+    cont = mee.thrust_continuation(tr, r.z, 60.0, 45.0, lambda *a: None)
+    assert cont.reached and not cont.folds
+    s45 = tr45.shoot(tr.to_free(cont.z, cont.end), tr45.p())
+    assert s45.converged and tr45.hours(s45.aux) > T60_HOURS  # less thrust, longer transfer
+
+
+@pytest.mark.slow
+def test_60N_cold_start_chain():
+    # the whole chain from a cold start: Newton homotopy from signed random costates, end search
+    sol = lowthrust.solve(load_problem("problems/geo_60N.toml"), "indirect", **QUIET)
+    assert sol.converged
+    assert abs(sol.extra["final_time_hours"] - T60_HOURS) < 1e-6
+    assert sol.extra["time_form_check"]["relative_difference"] < 1e-9
