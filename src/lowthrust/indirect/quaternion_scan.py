@@ -25,9 +25,10 @@ from .quaternion import ENERGY, WEIGHTED, Extremal, Params, Reorientation, polis
 
 
 def follow_family(bvp: Reorientation, ext: Extremal, durations, progress=None, fd_step=1e-3):
-    """Pseudo-arclength continuation (`continuation.pseudo_arclength`, stopping at a fold) of the
-    fixed-duration extremal ``ext`` through ``durations`` (sorted, on one side of its duration),
-    landing on each. Returns ``(points, note)``: points are ``(T, Extremal, H(T), dJ/dT)`` with
+    """Continuation of the fixed-duration extremal ``ext`` through ``durations`` (sorted, on one side
+    of its duration): Newton from a secant predictor, and where that fails pseudo-arclength
+    (`continuation.pseudo_arclength`, stopping at a fold) to the next duration. Returns
+    ``(points, note)``: points are ``(T, Extremal, H(T), dJ/dT)`` with
     ``dJ/dT`` by central differences of step ``fd_step`` on the family (error O(fd_step^2));
     ``note`` says why the continuation stopped early ("" if it did not)."""
     from .quaternion_solve import end_hamiltonian
@@ -39,17 +40,24 @@ def follow_family(bvp: Reorientation, ext: Extremal, durations, progress=None, f
     def rjp(z, T):
         return bvp.rjp_end(jnp.asarray(z), jnp.asarray(T, float), target, 0.0)
 
+    T_pp, z_pp = None, None
     for T in durations:
-        res = pseudo_arclength(rjp, z_prev, float(T_prev), float(T), step=0.02 * abs(T - T_prev) + 1e-3,
-                               max_step=abs(T - T_prev), max_steps=100, tol=1e-11, stop_at_fold=True,
-                               label=f"T {T_prev:.4f} -> {T:.4f}")
-        if not res.reached:
-            note = f"continuation stopped between T = {T_prev:.6f} and {T:.6f}: {res.message}"
-            if progress:
-                progress("  " + note)
-            return out, note
         params = dataclasses.replace(ext.params, end=float(T))
-        r = bvp.newton(res.z, params, max_iter=10)
+        # a Newton step from the secant predictor first (cheap); pseudo-arclength (which sees folds)
+        # when that fails
+        guess = z_prev if T_pp is None else z_prev + (z_prev - z_pp) * (T - T_prev) / (T_prev - T_pp)
+        r = bvp.newton(guess, params, max_iter=20)
+        if not r.converged:
+            size = 1.0 + float(np.max(np.abs(z_prev)))
+            res = pseudo_arclength(rjp, z_prev, float(T_prev), float(T), step=0.05 * size, max_step=2.0 * size,
+                                   max_steps=300, tol=1e-11, stop_at_fold=True,
+                                   label=f"T {T_prev:.4f} -> {T:.4f}")
+            if not res.reached:
+                note = f"continuation stopped between T = {T_prev:.6f} and {T:.6f}: {res.message}"
+                if progress:
+                    progress("  " + note)
+                return out, note
+            r = bvp.newton(res.z, params, max_iter=10)
         if not r.converged:
             return out, f"Newton at T = {T:.6f}: {r.message}"
         e = Extremal(ENERGY, params, r, origin=ext.origin + f", continued to T = {T:.6g}")
@@ -59,7 +67,7 @@ def follow_family(bvp: Reorientation, ext: Extremal, durations, progress=None, f
         if progress:
             progress(f"  scan T = {T:.6f}: J = {e.J:.10g}, H(T) = {out[-1][2]:.6g}, dJ/dT = {out[-1][3]:.6g}, "
                      f"|r| = {r.residual_norm:.1e}")
-        T_prev, z_prev = float(T), np.asarray(r.z, float)
+        T_pp, z_pp, T_prev, z_prev = T_prev, z_prev, float(T), np.asarray(r.z, float)
     return out, ""
 
 

@@ -116,48 +116,66 @@ def weighted_from_energy(problem, opts, ext: Extremal, w_target: float, progress
     return polish(wbvp, out, progress)
 
 
-def time_from_energy(problem, opts, ext: Extremal, progress=_quiet, max_steps=60, bvps=None):
-    """Minimum-time extremal: continuation in the price ``w`` of ``J + w T`` from ``H(T0)``,
-    multiplying by ``weight_factor``; after each step the minimum-time BVP is tried from the
-    weighted costates rescaled to ``|lam(0)| = 1`` with ``lam0 = -(1 + w)`` (exact once the
-    weighted extremal is saturated all along). ``bvps``: the (energy, weighted, time) triple to reuse."""
+class _Found(Exception):
+    pass
+
+
+def time_from_energy(problem, opts, ext: Extremal, progress=_quiet, max_steps=200, bvps=None):
+    """Minimum-time extremals from the energy extremal ``ext``: pseudo-arclength continuation
+    (`continuation.pseudo_arclength`, through folds) of the ``J + w T`` extremal in ``log w`` from
+    ``w0 = H(T0)``; at accepted points (``w`` at least ``weight_factor`` times the last try) the
+    minimum-time BVP is tried from the weighted costates rescaled to ``|lam(0)| = 1`` with
+    ``lam0 = -(1 + w)``, which is exact once the weighted extremal is saturated all along. A
+    minimum-time extremal ending at the other sign of Lambda* than ``ext`` belongs to another
+    family: it is kept and the continuation goes on. Returns a list (possibly empty).
+    ``bvps``: the (energy, weighted, time) triple to reuse."""
     energy, wbvp, tbvp = bvps or (Reorientation(problem, opts, ENERGY), Reorientation(problem, opts, WEIGHTED),
                                   Reorientation(problem, opts, TIME))
     target = ext.params.target
+    tq = jnp.asarray(target, float)
     T0 = ext.params.end
-    w = end_hamiltonian(energy, ext)
-    if not w > 0:
-        return None
-    z = np.concatenate([np.asarray(ext.paper.z), [T0]])
-    prev = None
-    log_step = np.log(opts["weight_factor"])
-    progress(f"indirect: minimum time by continuation in the price on time from w = H(T0) = {w:.6g}")
-    for _ in range(max_steps):
-        # try the minimum-time problem from the current weighted extremal
+    sign = target_sign(ext.xf, target)
+    w0 = end_hamiltonian(energy, ext)
+    if not w0 > 0:
+        return []
+    found = []
+    state = {"w_try": w0}
+    progress(f"indirect: minimum time by continuation in the price on time from w = H(T0) = {w0:.6g}")
+
+    def attempt(z, lw, aux):
+        w = float(np.exp(lw))
+        if w < state["w_try"]:
+            return lw
+        state["w_try"] = w * opts["weight_factor"]
         lam8 = np.asarray(tbvp.embed(jnp.asarray(np.concatenate([z[:6], [z[6], -1.0]]))))[:8]
         scale = float(np.linalg.norm(lam8))
         zt = np.concatenate([z[:6] / scale, [z[6], -(1.0 + w) / scale]])
         rt = tbvp.newton(zt, Params(target, z[6], w), max_iter=25)
         if rt.converged and float(rt.z[7]) < 0 and float(rt.z[6]) > 0:
-            progress(f"  minimum-time BVP converged from w = {w:.6g}: T = {float(rt.z[6]):.12g}")
-            out = Extremal(TIME, Params(target, float(rt.z[6]), w), rt, origin=ext.origin + ", price continuation")
-            return polish(tbvp, out, progress)
-        # one more price step (secant predictor in log w, step halving on failure)
-        while True:
-            w_new = w * np.exp(log_step)
-            guess = z if prev is None else z + (z - prev[1]) * (np.log(w_new) - np.log(w)) / (np.log(w) - prev[0])
-            r = wbvp.newton(guess, Params(target, z[6], w_new), max_iter=30)
-            if r.converged and float(r.z[6]) > 0:
-                prev = (np.log(w), z)
-                w, z = w_new, np.asarray(r.z, float)
-                progress(f"  price w = {w:.6g}: T = {z[6]:.10g}")
-                log_step = min(log_step * 1.5, 2.0)
-                break
-            log_step *= 0.5
-            if log_step < 1e-3:
-                progress(f"  price continuation stopped at w = {w:.6g}: {r.message}")
-                return None
-    return None
+            T = float(rt.z[6])
+            same = target_sign(np.asarray(rt.aux["zf"])[:8], target) == sign
+            progress(f"  minimum-time BVP converged from w = {w:.6g} (T(w) = {z[6]:.6g}): T = {T:.12g}"
+                     + ("" if same else " (ends at the other sign of Lambda*: another family; kept)"))
+            if same or all(abs(T - f.end) > 1e-9 for f in found):
+                origin = ext.origin + f", price continuation to w = {w:.4g}"
+                out = Extremal(TIME, Params(target, T, w), rt, origin=origin)
+                found.append(polish(tbvp, out, progress))
+            if same:
+                raise _Found
+            state["w_try"] = 4.0 * w  # the same jump is likely from nearby prices
+        return lw
+
+    def rjp(z, lw):
+        return wbvp.rjp_price(jnp.asarray(z), jnp.asarray(lw, float), tq, T0)
+
+    z0 = np.concatenate([np.asarray(ext.paper.z), [T0]])
+    try:
+        res = pseudo_arclength(rjp, z0, float(np.log(w0)), float(np.log(w0) + np.log(1e6)), step=0.25, max_step=2.0,
+                               max_steps=max_steps, tol=1e-11, record=attempt, label="price")
+        progress(f"  price continuation ended without a minimum-time extremal of this family: {res.message}")
+    except _Found:
+        pass
+    return found
 
 
 # --------------------------------------------------------------------------------------------
@@ -369,8 +387,7 @@ def solve_quaternion(problem: Problem, *, init=None, progress=print, **overrides
     else:
         bvp = Reorientation(problem, opts, TIME)
         triple = (energy, Reorientation(problem, opts, WEIGHTED), bvp)
-        finals = [f for f in (time_from_energy(problem, opts, e, progress, bvps=triple) for e in exts)
-                  if f is not None]
+        finals = [f for e in exts for f in time_from_energy(problem, opts, e, progress, bvps=triple)]
         key = lambda e: e.end  # noqa: E731
     finals = [f for f in finals if f.result.converged]
     finals = sorted(dedupe_and_rank(finals), key=key)
