@@ -187,8 +187,10 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
         control={"kind": "piecewise_constant", "nodes": nodes.tolist(), "values": U.tolist()},
         # the file's objective is what the verifier recomputes: the energy integral alone (a price
         # on time, J + w T, is reported in `extra`), or the final time
-        objective={"name": problem.objective,
-                   "value": float(states[-1, -1]) if problem.objective == "energy" else float(J)},
+        # (a minimum-time quaternion problem keeps the energy objective in the file, which is the only
+        # one the schema knows for that model; its final time is `independent.end`)
+        objective=({"name": problem.objective, "value": float(J)} if problem.objective in model.objectives
+                   and problem.objective != "energy" else {"name": "energy", "value": float(states[-1, -1])}),
         targets={k: (np.asarray(v).tolist() if k == "orientation" else float(v)) for k, v in problem.targets.items()},
         status=status,
         message=message,
