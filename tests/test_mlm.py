@@ -147,3 +147,21 @@ def test_reproduce_reports_the_case_against_its_bound(tmp_path):
     assert "meets the bound 0.004076" in row
     assert (out / "power_T9.138" / "solution.json").is_file()
     assert (out / "power_T9.138" / "solution_convergence.png").is_file()
+
+
+@pytest.mark.slow
+def test_mlm_on_quaternion_variant1_is_within_its_discretisation_error_of_the_indirect_J(measured):
+    """Issue 4's cross-check: the direct method from zero thrust, |p| <= 1 kept in every iterate.
+    Piecewise-constant controls are a subset of the admissible ones, so the direct J cannot lie below
+    the indirect optimum 0.1100260931 (docs/quaternion.md); on 130 segments its excess is O(h^2),
+    estimated at 6.1e-6 there, so 2e-5 is a bound with margin."""
+    from lowthrust.indirect import solve_indirect
+
+    problem = lt.load_problem(PROBLEMS_DIR / "quaternion_variant1.toml")
+    direct = solve_mlm(problem, progress=None)
+    assert direct.converged, direct.message
+    U = np.asarray(direct.control["values"])
+    assert np.all(np.linalg.norm(U, axis=1) <= 1.0 + 1e-12) and np.all(np.abs(U) <= 1.0)
+    exact = solve_indirect(problem, progress=None)
+    gap = direct.objective["value"] - exact.objective["value"]
+    assert -1e-9 <= gap <= 2e-5, measured("MLM J minus indirect J, quaternion variant 1", gap, 2e-5)

@@ -97,7 +97,23 @@ def run_case(path: Path, out: Path, say=print, exact=True) -> dict:
         row.setdefault("extra_rows", []).append(extra_row)
     if problem.method == "mlm" and exact and solvers.available(problem, "indirect"):
         _exact(problem, row, value, case_dir, say)
+    if pub.get("cross_check") == "mlm" and problem.method != "mlm":
+        _cross_check_direct(problem, row, sol, case_dir, say)
     return row
+
+
+def _cross_check_direct(problem, row, sol, case_dir, say):
+    """The direct method on the same problem from the file's initial guess, beside the indirect J."""
+    say(f"   cross-check by the direct method (MLM) for {row['case']}")
+    t0 = time.perf_counter()
+    d = solvers.solve(problem, "mlm", progress=None)
+    d.save(case_dir / "mlm.json")
+    gap = d.objective["value"] - sol.objective["value"]
+    row.setdefault("extra_rows", []).append(
+        f"direct method (MLM, {d.problem.get('segments')} segments, from the file's guess): {d.status}, "
+        f"J = {d.objective['value']:.10g} against the indirect J = {sol.objective['value']:.10g}: difference "
+        f"{gap:+.3e} (the direct J lies above the optimum by the grid's discretisation error), re-flown residual "
+        f"{d.verification.get('max_target_residual', float('nan')):.1e}, {time.perf_counter() - t0:.1f} s")
 
 
 def _exact(problem, row, mlm_value, case_dir, say):
