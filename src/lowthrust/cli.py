@@ -172,7 +172,7 @@ def build_parser():
     p.add_argument("--out", default="out")
     p.set_defaults(fn=cmd_plot)
     r = sub.add_parser("reproduce", help="solve every shipped problem and report against the papers")
-    r.add_argument("--quick", action="store_true", help="skip the exact (indirect) optimum beside direct results")
+    r.add_argument("--quick", action="store_true", help="skip the cross-checks by the other method")
     r.add_argument("--full", action="store_true", help="also run the cases marked slow (the GEO transfers)")
     r.add_argument("--problems", default="problems")
     r.add_argument("--out", default="out/reproduce")

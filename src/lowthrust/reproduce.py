@@ -97,7 +97,7 @@ def run_case(path: Path, out: Path, say=print, exact=True) -> dict:
         row.setdefault("extra_rows", []).append(extra_row)
     if problem.method == "mlm" and exact and solvers.available(problem, "indirect"):
         _exact(problem, row, value, case_dir, say)
-    if pub.get("cross_check") == "mlm" and problem.method != "mlm":
+    if exact and pub.get("cross_check") == "mlm" and problem.method != "mlm":
         _cross_check_direct(problem, row, sol, case_dir, say)
     return row
 
