@@ -65,10 +65,12 @@ EXTRA = {
     "continuation_rtol": Option(1e-9, float, "integration tolerance (rtol = atol) along continuations; every "
                                 "point kept is polished at rtol/atol"),
     "continuation_corrector_tolerance": Option(1e-8, float, "residual tolerance of the continuation corrector"),
-    "continuation_end_exponent": Option(1.0, float, "the fixed end along the thrust continuation: "
-                                        "l_f - l0 proportional to thrust^-exponent (1: to the revolutions "
-                                        "the time grows by; generous, the end search then comes down)"),
-    "continuation_max_steps": Option(400, int, "step budget of one continuation"),
+    "continuation_end_exponent": Option(0.9, float, "the fixed end along the thrust continuation: "
+                                        "l_f - l0 proportional to thrust^-exponent. On the GEO transfer "
+                                        "60 N -> 3 N: 0.85 folds at 4.75 N (too few revolutions for the "
+                                        "thrust), 1.0 wanders through extremals that waste revolutions, "
+                                        "0.9 reaches 3 N (1485 steps); on a fold it is retried once +0.05"),
+    "continuation_max_steps": Option(3000, int, "step budget of one continuation"),
     "global_search": Option(True, bool, "trace t_f(l_f) over revolution counts and return the shortest"),
     "search_revolutions": Option(12.0, float, "revolutions of the end search below the continued end (it stops "
                                  "earlier at a fold: too few revolutions for the thrust)"),
@@ -388,14 +390,14 @@ def search_ends(tr: MeeTransfer, thrust, z_fixed, end0, below, above, progress, 
     return extrema, path_all, folds
 
 
-def thrust_continuation(tr: MeeTransfer, z_free, P0, P1, progress):
+def thrust_continuation(tr: MeeTransfer, z_free, P0, P1, progress, kappa=None):
     """From the free-end extremal ``z_free`` at thrust ``P0`` to thrust ``P1`` with the end fixed
     along ``l_f - l0 = (e0 - l0) (P0 / P)^kappa`` (log-thrust parameter, ``kappa`` the option
     ``continuation_end_exponent``), pseudo-arclength with folds refused (a fold stops it: never a
     jump to another family). The end reached is ``path(1)[1]``."""
     e0 = float(z_free[6])
     s0 = tr.s0
-    kappa = tr.opts["continuation_end_exponent"]
+    kappa = tr.opts["continuation_end_exponent"] if kappa is None else kappa
     lr = math.log(P1 / P0)
     e1 = s0 + (e0 - s0) * (P0 / P1) ** kappa
 
@@ -454,6 +456,33 @@ def time_problem(problem: Problem, t_f_guess: float) -> Problem:
                                final=FinalSpec(free=True, guess=float(t_f_guess)))
 
 
+def search_table(problem, tr, extrema, path, folds, say):
+    """The global search as data (and printed): every stationary final longitude with its time,
+    revolutions and kind; the folds; the traced t_f(l_f); and, for each published time of the
+    file (``[published]`` numbers whose key ends in ``hours``), the nearest stationary point and
+    whether the published value is a minimum."""
+    rows = [{"final_longitude": e["end"], "final_time_hours": e["hours"], "revolutions": e["revolutions"],
+             "kind": e["kind"], "normal": e["admissible"]} for e in sorted(extrema, key=lambda e: e["end"])]
+    say("indirect/mee: stationary points of t_f(l_f)")
+    say("    l_f [rad]     revolutions   t_f [h]        kind")
+    for r in rows:
+        say(f"    {r['final_longitude']:10.6f}   {r['revolutions']:9.4f}   {r['final_time_hours']:12.6f}   {r['kind']}")
+    for f in folds:
+        say(f"    fold of the family at l_f = {f['end']:.6f} ({f['revolutions']:.4f} revolutions)")
+    published = []
+    for key, value in (problem.published or {}).items():
+        if key.endswith("hours") and isinstance(value, (int, float)) and rows:
+            near = min(rows, key=lambda r: abs(r["final_time_hours"] - value))
+            verdict = (f"the {near['kind']} at l_f = {near['final_longitude']:.4f}"
+                       if abs(near["final_time_hours"] - value) < 0.01 else "not a stationary point found")
+            shorter = min((r["final_time_hours"] for r in rows if r["kind"] == "minimum"), default=None)
+            published.append({"key": key, "hours": float(value), "matches": verdict,
+                              "shortest_minimum_hours": shorter})
+            say(f"    published {key} = {value} h: {verdict}")
+    return {"stationary": rows, "folds": folds,
+            "path": [{k: v for k, v in pt.items() if k != "z"} for pt in path], "published": published}
+
+
 def solve(problem: Problem, *, init=None, progress=print, **overrides):
     """The whole chain (module docstring) with the file's options; returns the shortest transfer."""
     t_start = time.perf_counter()
@@ -483,6 +512,10 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
             return _failure(problem, tr, "no extremal found by the cold start at the easy thrust "
                             f"{P0:g} N: raise [solver.indirect] multistart", t_start)
         cont = thrust_continuation(tr, start[0].z, P0, P1, say)
+        if not cont.reached:  # one retry with a more generous end (more revolutions)
+            kappa = opts["continuation_end_exponent"] + 0.05
+            say(f"indirect/mee: {cont.message}; retrying with the end exponent {kappa:g}")
+            cont = thrust_continuation(tr, start[0].z, P0, P1, say, kappa=kappa)
         e1 = cont.end
         log["chain"] = f"cold start at {P0:g} N, thrust continuation to {P1:g} N"
         log["thrust_continuation"] = {"status": cont.status, "message": cont.message, "steps": cont.steps,
@@ -495,9 +528,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         above = opts["search_revolutions_above"] * 2 * math.pi
         extrema, path, folds = search_ends(tr, P1, z_fixed, e1, below, above, say,
                                            max_extrema=None if opts["global_search"] else 1)
-        log["end_folds"] = folds
-        log["end_path"] = [{k: v for k, v in pt.items() if k != "z"} for pt in path]
-        log["stationary_ends"] = [{k: v for k, v in e.items() if k not in ("result", "path")} for e in extrema]
+        log["global_search"] = search_table(problem, tr, extrema, path, folds, say)
         found = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
         if not found:
             return _failure(problem, tr, "the end search found no minimum along the traced family", t_start)
@@ -506,20 +537,20 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         extrema, path, folds = search_ends(tr, P1, tr.to_fixed(z), float(z[6]),
                                            opts["search_revolutions"] * 2 * math.pi,
                                            opts["search_revolutions_above"] * 2 * math.pi, say)
-        log["end_folds"] = folds
-        log["end_path"] = [{k: v for k, v in pt.items() if k != "z"} for pt in path]
-        log["stationary_ends"] = [{k: v for k, v in e.items() if k not in ("result", "path")} for e in extrema]
+        log["global_search"] = search_table(problem, tr, extrema, path, folds, say)
         more = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
         found = more or found
     found.sort(key=lambda r: float(r.aux["objective"]))
     bp = tr.bp(tr.p(P1), True)
     sols = []
     for rank, r in enumerate(found):
+        extra = {"extremal_rank": rank + 1, "revolutions": tr.revolutions(r.z[6]), "final_time_hours": tr.hours(r.aux)}
+        if rank == 0:
+            extra["chain"] = {k: v for k, v in log.items() if k != "global_search"}
+            extra["global_search"] = log.get("global_search", {})
         sol = build_solution(lprob, bp, r, state_scale=tr.D, s_scale=tr.S, control_tol=opts["control_tolerance"],
                              n_max=opts["max_samples"], angle_controls=(0,), wall_time=time.perf_counter() - t_start,
-                             message=r.message, extra={"extremal_rank": rank + 1, "chain": log if rank == 0 else {},
-                                                       "revolutions": tr.revolutions(r.z[6]),
-                                                       "final_time_hours": tr.hours(r.aux)})
+                             message=r.message, extra=extra)
         sols.append(sol)
     best = sols[0]
     # the other form: cross-check (longitude file) or the answer itself (time file)
