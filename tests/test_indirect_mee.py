@@ -154,3 +154,47 @@ def test_60N_cold_start_chain():
     assert sol.converged
     assert abs(sol.extra["final_time_hours"] - T60_HOURS) < 1e-6
     assert sol.extra["time_form_check"]["relative_difference"] < 1e-9
+
+
+# 3 N (problems/geo_3N_14deg.toml): stationary points found by lowthrust's chain (cold start at
+# 60 N, thrust continuation, end search; `lowthrust solve problems/geo_3N_14deg.toml --method
+# indirect`), stored as (lam(6), l_f, lam0), scaled longitude form
+Z3_MIN = np.array([0.9087235603639173, 0.37420437048018157, 0.004388088171170114, -0.18475604034955626,
+                   0.004164570355770531, -0.004602884244047029, 98.37579231776833, -0.005178293118937025])
+Z3_MAX = np.array([0.947781656782739, 0.06779597762761908, -0.0030986113019674313, -0.3113653694056681,
+                   0.006836133147157054, -0.010435952812975628, 102.6438175168641, -0.011394415434007347])
+
+
+@pytest.fixture(scope="module")
+def transfer3():
+    problem = load_problem("problems/geo_3N_14deg.toml")
+    opts = read_options(problem, mee.EXTRA)
+    return problem, opts, mee.MeeTransfer(problem, opts)
+
+
+@pytest.mark.slow
+def test_3N_shorter_than_the_published_285_77(transfer3, tmp_path):
+    problem, opts, tr = transfer3
+    r = tr.shoot(Z3_MIN, tr.p())
+    assert r.converged and r.residual_norm < 1e-10 and tr.admissible(r)
+    hours = tr.hours(r.aux)
+    # REFERENCE.md: a 3 N transfer strictly shorter than CGN 2003's 285.77 h exists
+    assert hours < 285.77 - 3.0
+    assert abs(hours - 281.974655) < 1e-5
+    sol = build_solution(problem, tr.bp(tr.p(), True), r, state_scale=tr.D, s_scale=tr.S, angle_controls=(0,))
+    path = sol.save(tmp_path / "geo3.json")
+    rep = _verifier().check(json.loads(path.read_text()), 1e-12)
+    assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, rep
+
+
+@pytest.mark.slow
+def test_3N_285_77_is_a_maximum_over_the_final_longitude(transfer3):
+    # REFERENCE.md: 285.77 h is a Pontryagin extremal but not a minimiser. The free-end extremal at
+    # l_f = 102.644 has t_f = 285.7707 h (the published value to its 5 digits), and fixed-end
+    # solutions on either side (l_f +- 0.3 rad) are shorter: a local maximum of t_f(l_f)
+    problem, opts, tr = transfer3
+    r = tr.shoot(Z3_MAX, tr.p())
+    assert r.converged and abs(tr.hours(r.aux) - 285.77) < 0.005
+    for de in (-0.3, 0.3):
+        s = tr.shoot(tr.to_fixed(r.z), tr.p(end=float(r.z[6]) + de), free=False)
+        assert s.converged and tr.hours(s.aux) < tr.hours(r.aux) - 0.01
