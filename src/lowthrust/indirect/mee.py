@@ -22,19 +22,30 @@ the model's own rhs at the four directions ``±tau, r, n`` — no equation is re
 
 The chain run by `solve` (every option in ``[solver.indirect]``, see `EXTRA`):
 
-1. cold start by a vectorised multi-start when the transfer is short (estimated revolutions by
-   the file's end guess at most ``cold_start_max_revolutions``), else at an easy thrust (the
-   acceleration ``continuation_start_acceleration``, 0.04 m/s^2 = 60 N on 1500 kg);
-2. continuation in thrust to the file's thrust with the final longitude prescribed along the way
-   (``l_f - l0`` scaled like ``1/thrust``) and then released: pseudo-arclength in the homotopy
-   parameter with fold detection (a sign change of the parameter's tangent component is logged
-   and the step is refused, never crossed silently);
+1. cold start where the transfer is short (the file's end guess is at most
+   ``cold_start_max_revolutions``), else at an easy thrust (the acceleration
+   ``continuation_start_acceleration``, 0.04 m/s^2 = 60 N on 1500 kg): a Newton homotopy
+   ``r(z) - (1 - tau) r(z0)`` from flown extremals ``z0`` with signed random costates
+   (`MeeTransfer.signed_starts`, ``multistart`` of them, ``seed``), continued in ``tau`` to 1;
+2. continuation in thrust down to the file's thrust with the final longitude *fixed* along the way,
+   ``l_f - l0`` proportional to ``thrust^-continuation_end_exponent`` (pseudo-arclength in log
+   thrust; a fold stops it and is reported, never crossed into another family; one retry with a
+   larger exponent);
 3. global search over revolution counts at the file's thrust: the fixed-``l_f`` minimum-time
-   family traced over ``l_f`` (pseudo-arclength, folds logged) across
-   ``search_revolutions`` revolutions each side; every zero of ``H(l_f)`` is a stationary point of
-   ``t_f(l_f)``, polished by the free-``l_f`` shooting and classified (minimum / maximum);
-4. the shortest transfer is the solution; the others are returned in ``extra["_others"]``, the
-   table in ``extra["global_search"]``.
+   family traced over ``l_f`` (``search_revolutions`` below, ``search_revolutions_above`` above;
+   a fold of the family ends a direction); every zero of the end condition ``E(l_f)``
+   (``dt_f/dl_f = E / lam0``) is polished by the free-``l_f`` shooting at the full tolerance and
+   classified minimum / maximum; `search_table` lists them with the folds and says which published
+   times (``[published]`` keys ending in ``hours``) are minima;
+4. the shortest minimum is the solution, the other minima go to ``extra["_others"]``; the same
+   transfer is shot again in the time form (``mee_time``) as a cross-check
+   (``extra["time_form_check"]``) or, for a ``mee_time`` file, as the answer.
+
+Measured on ``problems/geo_3N_14deg.toml`` (``lowthrust solve ... --method indirect``, 540 s): 60 N
+cold start 14.800364 h (1.046 rev); 1485 continuation steps to 3 N; minima 283.3256 h (l_f =
+95.266, the paper's own l_k), 281.9747 h (l_f = 98.376, 15.157 rev, the shortest) and 283.7874 h
+(l_f = 104.668); maxima 284.1628 h and 285.7707 h (l_f = 102.644: CGN 2003's 285.77 h is this
+maximum); the family folds at l_f = 93.29 (14.35 rev).
 """
 
 from __future__ import annotations
@@ -76,7 +87,8 @@ EXTRA = {
                                  "earlier at a fold: too few revolutions for the thrust)"),
     "search_revolutions_above": Option(1.0, float, "revolutions of the end search above the continued end"),
     "search_step": Option(0.25, float, "first step of the l_f continuation [rad]"),
-    "start_scale_lf": Option(1.0, float, "multi-start: spread of the l_f guesses (fraction of the guess's span)"),
+    "end_guess_inverse_acceleration": Option(0.1689, float, "a mee_time file's end guess for the longitude "
+                                             "form: l_f = coefficient / a0 + l0 (paper 001's rule)"),
 }
 
 
@@ -434,14 +446,17 @@ def supports(problem: Problem) -> bool:
         and problem.final.free
 
 
-def longitude_problem(problem: Problem) -> Problem:
+def longitude_problem(problem: Problem, opts: dict | None = None) -> Problem:
     """The ``mee_longitude`` twin of a ``mee_time`` problem (same data; l independent, t a state)."""
     from ..models import MEE_LONGITUDE
     from ..problem.spec import FinalSpec
 
     x0 = np.asarray(problem.x0, float)
     f = problem.final
-    final = f if f.guess_inverse_acceleration is not None else FinalSpec(free=True, guess_inverse_acceleration=0.1689)
+    coef = f.guess_inverse_acceleration
+    if coef is None:  # the file gives its end in time: the longitude form takes the paper's rule
+        coef = (opts or {}).get("end_guess_inverse_acceleration", EXTRA["end_guess_inverse_acceleration"].default)
+    final = FinalSpec(free=True, guess_inverse_acceleration=coef)
     return dataclasses.replace(problem, model=MEE_LONGITUDE, s0=float(x0[5]),
                                x0=np.concatenate([x0[:5], [problem.s0]]), final=final)
 
@@ -488,7 +503,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
     t_start = time.perf_counter()
     say = progress or (lambda *a: None)
     opts = read_options(problem, EXTRA, overrides)
-    lprob = problem if problem.model.name == "mee_longitude" else longitude_problem(problem)
+    lprob = problem if problem.model.name == "mee_longitude" else longitude_problem(problem, opts)
     tr = MeeTransfer(lprob, opts)
     P1 = tr.thrust
     e1 = tr.end_guess(P1)
