@@ -146,6 +146,10 @@ def write_with_plots(sol, path: Path) -> Path:
             from .plotting.quaternion import plot_quaternion
 
             plot_quaternion(sol, path.parent, prefix=path.stem)
+        if sol.extra.get("global_search"):  # t_f against revolutions, with the minima and maxima found
+            from .indirect.search_plot import plot_global_search
+
+            plot_global_search(sol, path.parent / f"{path.stem}_global_search.png")
     except ImportError:
         pass
     return path
