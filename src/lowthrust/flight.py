@@ -235,12 +235,5 @@ def regrid(nodes_old, values_old, nodes_new) -> np.ndarray:
     return np.asarray(values_old, float)[idx]
 
 
-def finite_or_raise(name, value):
-    a = np.asarray(value)
-    if not np.all(np.isfinite(a)):
-        raise FloatingPointError(f"{name} is not finite")
-    return a
-
-
-__all__ = ["Discretisation", "end_guess", "finite_or_raise", "initial_controls", "regrid",
+__all__ = ["Discretisation", "end_guess", "initial_controls", "regrid",
            "segment_capacity", "segment_count", "target_names", "target_residuals"]
