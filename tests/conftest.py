@@ -23,6 +23,33 @@ PROBLEM_FILES = sorted(PROBLEMS_DIR.glob("*.toml"))
 SHARED = (REPO / ".." / "shared").resolve()
 VERIFIER = SHARED / "verify" / "verify_solution.py"
 
+# A minimal valid problem file; tests derive malformed ones from it.
+MINIMAL_POWER_TOML = """schema = "lowthrust.problem/1"
+name = "test"
+model = "polar_power"
+source = "test"
+
+[initial]
+t = 0.0
+v_r = 0.0
+v_phi = 1.0
+r = 1.0
+phi = 0.0
+
+[target]
+r = 1.52
+
+[objective]
+name = "energy"
+
+[final]
+value = 1.0
+
+[control]
+step = 0.1
+guess = [0.0, 0.0]
+"""
+
 _MEASURED: list[tuple[str, str, float, float]] = []
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import PROBLEM_FILES, VERIFIER, require_verifier
+from conftest import MINIMAL_POWER_TOML, PROBLEM_FILES, VERIFIER, require_verifier
 from lowthrust.cli import main
 
 # Agreement the issue asks for between a written solution and the independent re-flight. Our
@@ -30,31 +30,8 @@ from lowthrust.cli import main
 # differences are 1e-15..5e-11 (the largest on the GEO guess, which escapes on a hyperbola).
 AGREEMENT = 1e-9
 
-BAD_PROBLEM = """schema = "lowthrust.problem/1"
-name = "bad"
-model = "polar_power"
-source = "test"
-
-[initial]
-t = 0.0
-v_r = 0.0
-v_phi = 1.0
-r = 1.0
-phi = 0.0
-
-[target]
-r = 1.52
-
-[objective]
-name = "energy"
-
-[final]
-value = 1.0
-
-[control]
-step = 0.1
-stpe = 0.1
-"""
+BAD_PROBLEM = MINIMAL_POWER_TOML.replace('name = "test"', 'name = "bad"').replace(
+    "guess = [0.0, 0.0]\n", "stpe = 0.1\n")
 
 
 def _run_main(argv):

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import PROBLEM_FILES
+from conftest import MINIMAL_POWER_TOML, PROBLEM_FILES
 from lowthrust.problem import ProblemError, load_problem
 
 # ---------------------------------------------------------------- the shipped files
@@ -91,31 +91,7 @@ def test_quaternion_files_use_the_corrected_lambda0():
 
 # ---------------------------------------------------------------- malformed files
 
-POWER = """schema = "lowthrust.problem/1"
-name = "test"
-model = "polar_power"
-source = "test"
-
-[initial]
-t = 0.0
-v_r = 0.0
-v_phi = 1.0
-r = 1.0
-phi = 0.0
-
-[target]
-r = 1.52
-
-[objective]
-name = "energy"
-
-[final]
-value = 1.0
-
-[control]
-step = 0.1
-guess = [0.0, 0.0]
-"""
+POWER = MINIMAL_POWER_TOML
 
 GEO = """schema = "lowthrust.problem/1"
 name = "test"
