@@ -50,6 +50,27 @@ def test_sensitivities_match_finite_differences(case, measured):
     assert worst < 1e-5, measured(f"{case} relative gradient error vs central differences", worst, 1e-5)
 
 
+@pytest.mark.parametrize("case", ["power_T1.741", "sail", "geo_3N_14deg", "quaternion_variant1"])
+def test_transition_matrix_jacobian_equals_reverse_mode(case, measured):
+    """The fast sensitivities (per-segment Jacobians by one vmap, chained backwards) are the same
+    derivative as reverse-mode AD through the whole flight, idle segments beyond the end included:
+    the two differ only by round-off."""
+    p = lt.load_problem(PROBLEMS_DIR / f"{case}.toml")
+    disc = Discretisation(p)
+    nlp = _Problem(p, disc)
+    rng = np.random.default_rng(2)
+    n_act = disc.flown(end_guess(p)) - (2 if nlp.free else 0)
+    U = np.clip(rng.normal(0.0, 0.2, (disc.n, nlp.m)), p.control_lower, p.control_upper)
+    z = np.concatenate([U.ravel(), [end_guess(p) * 0.97] if nlp.free else []])
+    v1, J1 = nlp.value_and_jac(z, n_act)
+    v2, J2 = nlp.value_and_jacrev(z, n_act)
+    scale = np.max(np.abs(J2), axis=1, keepdims=True)
+    worst = float(np.max(np.abs(J1 - J2) / scale))
+    assert np.array_equal(v1, v2)
+    assert worst < 1e-10, measured(f"{case} transition-matrix vs reverse-mode Jacobian (relative to row max)",
+                                   worst, 1e-10)
+
+
 def test_lp_step_stays_in_box_and_bounds():
     rng = np.random.default_rng(0)
     A = rng.normal(size=(3, 20))

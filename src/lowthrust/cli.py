@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+from .flight import NotFlyable
+
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
 
 
@@ -189,6 +191,9 @@ def main(argv=None) -> int:
     except UserError as exc:
         print(f"lowthrust: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except NotFlyable as exc:  # a guess or a given control that escapes: nothing finite to write
+        print(f"lowthrust: {exc}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     except KeyboardInterrupt:
         print(f"lowthrust: interrupted after {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         return 130

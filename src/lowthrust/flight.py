@@ -1,15 +1,24 @@
 """The discretisation every direct computation flies: a problem plus a control grid.
 
-Controls are piecewise constant on ``n_act = round((end - start) / step)`` equal segments of the
-independent variable: the grid scales with the end, so the actual step is ``(end - start) / n_act``,
-within half a step over the whole range of the file's ``step``. For a fixed ``n_act`` the map flown
-is a smooth function of the free end (no segment boundary is crossed when the end moves; a fixed
-step with a shorter last segment would put a kink in the constraints at every node, which traps an
-LP method at the nodes). When the end moves far enough that ``round`` gives another count, the
-solver regrids the controls. The segment array is sized once for the largest end allowed
-(``HEADROOM`` times the guessed range, or the file's ``final.upper``); the ``N - n_act`` unused
-segments have zero length, so shapes are static and nothing recompiles. Solution files keep only
-the flown segments.
+Controls are piecewise constant on ``n_act = round((end - start) / step)`` segments of the
+independent variable, on one of two grids (``[control] grid`` in the problem file):
+
+- ``scaled`` (default): equal segments that stretch with the end; the actual step is
+  ``(end - start) / n_act``, within half a step over the whole range of the file's step.
+- ``fixed``: nodes at ``start + k step``; the last flown segment ends at the end, between half and
+  one and a half steps long. Use it when the controls are tied to the independent variable itself,
+  as thrust angles are to the true longitude in an MEE transfer: on a scaled grid a change of
+  ``l_k`` by ``dl`` shifts segment ``k`` by ``k dl / n`` against the orbit, so every control is
+  de-phased and the end can only creep (measured on the 3 N GEO transfer: stalled at ``l_k`` 83-92
+  with ``ex`` 3e-2..0.17 on the scaled grid; converged in ~230 iterations on the fixed one).
+
+On either grid, for a fixed ``n_act`` the map flown is a smooth function of the free end (no node
+is crossed as the end moves; a grid whose last segment shrinks to zero would put a kink in the
+constraints at every node, which traps an LP method there). When the end moves far enough that
+``round`` gives another count, the solver regrids the controls (same values along the same
+trajectory). The segment array is sized once for the largest end allowed (``HEADROOM`` times the
+guessed range, or the file's ``final.upper``); the ``N - n_act`` unused segments have zero length,
+so shapes are static and nothing recompiles. Solution files keep only the flown segments.
 
 Everything here is a pure JAX function of ``(U, end)``; the direct method differentiates exactly
 these functions, so its gradients are those of the discrete map flown.
@@ -26,6 +35,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .integrate import TABLEAUS, dense_segments, fly_segments
+from .integrate.fixed import integrate_fixed
 from .models import quat_conj, quat_mul
 from .models.mee import thrust_acceleration
 from .problem import Problem, ProblemError
@@ -81,6 +91,21 @@ def _first_crossing(problem: Problem, quantity: str, value: float) -> float:
     return float(sol.t_events[0][0])
 
 
+class NotFlyable(RuntimeError):
+    """A control that cannot be flown to the end (the state becomes non-finite on the way, e.g. an
+    MEE orbit escaping with ``xi = 1 + ex cos l + ey sin l`` reaching zero)."""
+
+
+def flyable_until(disc: Discretisation, U, end, n_act=None) -> float | None:
+    """``None`` if ``U`` flies to ``end``; else the last node up to which every state is finite."""
+    ys = np.asarray(disc.fly(U, end, n_act))
+    ok = np.all(np.isfinite(ys), axis=1)
+    if ok.all():
+        return None
+    nodes = np.asarray(disc.nodes(end, n_act))
+    return float(nodes[max(int(np.argmin(ok)) - 1, 0)])
+
+
 def target_residuals(problem: Problem, x, k):
     """Terminal residuals as one vector, each scaled as the verifier measures it:
     ``(q - target) / max(1, |target|)``; ``orientation`` gives the three components of
@@ -126,7 +151,7 @@ class Discretisation:
         return min(self.n, segment_count(self.problem, float(end)))
 
     def nodes(self, end, n_act=None):
-        return _nodes(self.s0, self.n, end, self.flown(end) if n_act is None else n_act)
+        return _nodes(self.s0, self.n, end, self.flown(end) if n_act is None else n_act, self.problem.grid, self.h)
 
     @property
     def max_end(self) -> float:
@@ -147,6 +172,11 @@ class Discretisation:
         """The pair (objective(U, end, n_act), residuals(U, end, n_act)), pure JAX, unjitted."""
         return self._compiled["objective_fn"], self._compiled["residual_fn"]
 
+    def outputs_and_jacobian(self):
+        """``(U, end, n_act) -> (G, dG/dU.ravel(), dG/dend)`` with ``G = (objective, residuals)``,
+        pure JAX, unjitted (transition matrices per segment; see ``_make_functions``)."""
+        return self._compiled["outputs_and_jacobian"]
+
     def evaluate(self, U, end, n_act=None):
         """Objective, residuals, final augmented state: one jitted call."""
         return self._compiled["evaluate"](*self._args(U, end, n_act))
@@ -165,12 +195,16 @@ def _make_functions(problem: Problem, n: int):
     tab = TABLEAUS[problem.scheme]
     substeps = problem.substeps
     w = problem.time_weight
+    grid, step = problem.grid, float(problem.step)
+
+    def grid_nodes(end, n_act):
+        return _nodes(s0, n, end, n_act, grid, step)
 
     def rhs(s, y, u):
         return model.augmented_rhs(s, y, u, k)
 
     def fly(U, end, n_act):
-        return fly_segments(rhs, y0, _nodes(s0, n, end, n_act), U, substeps, tab)
+        return fly_segments(rhs, y0, grid_nodes(end, n_act), U, substeps, tab)
 
     def final(U, end, n_act):
         return fly(U, end, n_act)[-1]
@@ -193,13 +227,42 @@ def _make_functions(problem: Problem, n: int):
         return objective_of(yf, end), target_residuals(problem, yf[:-1], k), yf
 
     def dense(U, end, n_act):
-        return dense_segments(rhs, y0, _nodes(s0, n, end, n_act), U, substeps, tab)
+        return dense_segments(rhs, y0, grid_nodes(end, n_act), U, substeps, tab)
 
     def finalize(yf, end):
         return objective_of(yf, end), target_residuals(problem, yf[:-1], k)
 
+    def outputs_of(yf, end):
+        return jnp.concatenate([jnp.reshape(objective_of(yf, end), (1,)), target_residuals(problem, yf[:-1], k)])
+
+    def segment_map(y, u, a, b):
+        return integrate_fixed(lambda s, yy: rhs(s, yy, u), y, a, b, substeps, tab)
+
+    def outputs_and_jacobian(U, end, n_act):
+        """``G = (J, residuals)`` and ``dG/d(U.ravel(), end)`` of the flown map, by transition
+        matrices: every segment's Jacobian with respect to its entry state, its control and its two
+        nodes is independent of the others given the node states, so one ``vmap`` of ``jacfwd``
+        computes them all at once; a backward scan of small matrix products chains them. The same
+        derivative as ``jacrev`` through the whole flight (checked in tests), without its long
+        sequential reverse pass."""
+        nodes = grid_nodes(end, n_act)
+        ys = fly_segments(rhs, y0, nodes, U, substeps, tab)
+        jac_seg = jax.vmap(jax.jacfwd(segment_map, argnums=(0, 1, 2, 3)))
+        Phi, B, Da, Db = jac_seg(ys[:-1], U, nodes[:-1], nodes[1:])
+        dnode = _node_derivative(n, n_act, grid)
+        G, (C, Ge) = outputs_of(ys[-1], end), jax.jacfwd(outputs_of, argnums=(0, 1))(ys[-1], end)
+
+        def back(L, seg):
+            phi, b, da, db, wa, wb = seg
+            return L @ phi, (L @ b, L @ (da * wa + db * wb))
+
+        _, (dU, dE) = jax.lax.scan(back, C, (Phi, B, Da, Db, dnode[:-1], dnode[1:]), reverse=True)
+        jac_U = jnp.transpose(dU, (1, 0, 2)).reshape(G.shape[0], -1)
+        return G, jac_U, Ge + jnp.sum(dE, axis=0)
+
     return dict(fly=jax.jit(fly), dense=jax.jit(dense), evaluate=jax.jit(evaluate), finalize=jax.jit(finalize),
-                objective_fn=objective_fn, residual_fn=residual_fn)
+                objective_fn=objective_fn, residual_fn=residual_fn, outputs=outputs_of,
+                outputs_and_jacobian=outputs_and_jacobian)
 
 
 @functools.lru_cache(maxsize=32)
@@ -217,9 +280,24 @@ def _compiled(problem: Problem, n: int):
     return _compiled_cached(key, n)
 
 
-def _nodes(s0, n, end, n_act):
-    """``n_act`` equal segments from s0 to end, then ``n - n_act`` zero-length ones at the end."""
-    return s0 + (end - s0) * jnp.minimum(jnp.arange(n + 1) / n_act, 1.0)
+def _nodes(s0, n, end, n_act, grid="scaled", step=None):
+    """``n_act`` segments from s0 to end, then ``n - n_act`` zero-length ones at the end.
+
+    ``scaled``: equal segments of ``(end - s0) / n_act``. ``fixed``: nodes at ``s0 + k step`` and the
+    last flown segment ends at ``end`` (between half and one and a half steps long, since
+    ``n_act = round((end - s0) / step)``)."""
+    k = jnp.arange(n + 1)
+    if grid == "fixed":
+        return jnp.where(k < n_act, s0 + step * k, end)
+    return s0 + (end - s0) * jnp.minimum(k / n_act, 1.0)
+
+
+def _node_derivative(n, n_act, grid="scaled"):
+    """d node_k / d end of ``_nodes``."""
+    k = jnp.arange(n + 1)
+    if grid == "fixed":
+        return jnp.where(k < n_act, 0.0, 1.0)
+    return jnp.minimum(k / n_act, 1.0)
 
 
 def initial_controls(problem: Problem, n: int) -> np.ndarray:
@@ -235,5 +313,5 @@ def regrid(nodes_old, values_old, nodes_new) -> np.ndarray:
     return np.asarray(values_old, float)[idx]
 
 
-__all__ = ["Discretisation", "end_guess", "initial_controls", "regrid",
+__all__ = ["Discretisation", "NotFlyable", "end_guess", "flyable_until", "initial_controls", "regrid",
            "segment_capacity", "segment_count", "target_names", "target_residuals"]

@@ -41,7 +41,8 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.optimize import linprog
 
-from ..flight import Discretisation, end_guess, initial_controls, regrid, segment_capacity, target_names
+from ..flight import (Discretisation, NotFlyable, end_guess, flyable_until, initial_controls, regrid,
+                      segment_capacity, target_names)
 from ..problem import Problem, load_problem
 from ..solution import Solution, solution_from_flight
 from .options import MLMOptions
@@ -82,9 +83,17 @@ class _Problem:
             U, end = split(z)
             return jnp.concatenate([jnp.reshape(obj(U, end, n_act), (1,)), res(U, end, n_act)])
 
+        sens = disc.outputs_and_jacobian()
+
+        def value_and_jac(z, n_act):
+            U, end = split(z)
+            G, jac_U, jac_end = sens(U, end, n_act)
+            return G, (jnp.concatenate([jac_U, jac_end[:, None]], axis=1) if free else jac_U)
+
         self.split = split
         self._value = jax.jit(outputs)
-        self._value_and_jac = jax.jit(lambda z, n_act: (outputs(z, n_act), jax.jacrev(outputs)(z, n_act)))
+        self._value_and_jac = jax.jit(value_and_jac)
+        self._value_and_jacrev = jax.jit(lambda z, n_act: (outputs(z, n_act), jax.jacrev(outputs)(z, n_act)))
 
     def end(self, z) -> float:
         return float(z[-1]) if self.free else float(self.problem.final.value)
@@ -93,7 +102,13 @@ class _Problem:
         return np.asarray(self._value(jnp.asarray(z), jnp.int32(n_act)))
 
     def value_and_jac(self, z, n_act):
+        """Outputs and their Jacobian by per-segment transition matrices (the fast path)."""
         v, j = self._value_and_jac(jnp.asarray(z), jnp.int32(n_act))
+        return np.asarray(v), np.asarray(j)
+
+    def value_and_jacrev(self, z, n_act):
+        """The same by reverse-mode AD through the whole flight (the reference in tests)."""
+        v, j = self._value_and_jacrev(jnp.asarray(z), jnp.int32(n_act))
         return np.asarray(v), np.asarray(j)
 
     def regrid(self, z, n_old, n_new, *per_variable):
@@ -136,6 +151,8 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         first = Path(problem.path).parent / opts.warm_start
         say(f"stage 1 (the file's warm_start): solving {first}")
         init = solve_mlm(load_problem(first), progress=progress)
+        say(f"stage 1: {init.status}, objective {init.objective['value']:.10g}, end {init.independent['end']:.6g}, "
+            f"{init.iterations} iterations, {init.wall_time:.1f} s")
         if not init.converged:
             say(f"stage 1 did not converge ({init.status}); continuing from what it has")
         say(f"stage 2: {problem.name}")
@@ -156,12 +173,26 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     box0 = np.concatenate([np.full(n * m, opts.box), [opts.box_free * (end0 - problem.s0)] if free else []])
     box = box0.copy()
 
+    reach = flyable_until(disc, U0, end0, n_act)
+    if reach is not None and free and reach > problem.s0:
+        # the guess escapes before the end (a zero-angle MEE guess raises the energy until the orbit
+        # opens): start from the longest end it does fly to, with a margin of a tenth of the range
+        end1 = problem.s0 + 0.9 * (reach - problem.s0)
+        say(f"the initial guess does not fly to {end0:.6g} (non-finite after {reach:.6g}); starting from "
+            f"end = {end1:.6g} instead")
+        n_new = disc.flown(end1)
+        z[-1] = end1
+        z, box0 = nlp.regrid(z, n_act, n_new, box0)
+        box0[-1] = opts.box_free * (end1 - problem.s0)
+        box, n_act = box0.copy(), n_new
+        reach = flyable_until(disc, nlp.split(z)[0], end1, n_act)
+    if reach is not None:
+        raise NotFlyable(f"{problem.path}: the initial guess does not fly: the state becomes non-finite after "
+                         f"{problem.model.independent} = {reach:.6g}; give another control guess"
+                         + ("" if free else " or a shorter final value"))
     t_compile = time.perf_counter()
     vals, jac = nlp.value_and_jac(z, n_act)
     t_compile = time.perf_counter() - t_compile
-    if not np.all(np.isfinite(vals)) or not np.all(np.isfinite(jac)):
-        return _finish(problem, disc, nlp, z, n_act, "nonfinite", "the initial guess does not fly (non-finite state); "
-                       "give another guess or a shorter free end", 0, [], t_start, opts, {})
     sJ = abs(vals[0]) if abs(vals[0]) > 0 else 1.0
     M = opts.penalty
 
@@ -169,6 +200,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         return v[0] / sJ + M * np.sum(np.abs(v[1:]))
 
     history, prev_d, restarts = [], np.zeros_like(z), 0
+    names = target_names(problem)
     status, message, it = "max_iterations", "", 0
     pred_obj = np.inf
     times = {"flight_and_sensitivities": t_compile, "lp": 0.0, "trial_flights": 0.0}
@@ -273,7 +305,12 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
                             ratio, t_it))
         history[-1]["penalty"] = M
         h = history[-1]
-        say(f"it {it:4d}  J = {vals[0]:.10g}  worst = {h['worst_constraint']:.2e}  box = {h['box']:.2e}  "
+        if free:
+            h["end"] = nlp.end(z)
+        worst_name = names[int(np.argmax(np.abs(vals[1:])))]
+        end_text = f"  end = {h['end']:.6g}" if free else ""
+        say(f"it {it:4d}  J = {vals[0]:.10g}  worst = {h['worst_constraint']:.2e} ({worst_name}){end_text}  "
+            f"box = {h['box']:.2e}  "
             f"{'accepted' if accepted else 'rejected'} (ratio {ratio:.2f})  LP {lp_status}  M = {M:g}  "
             f"{h['seconds']:.2f} s")
     else:

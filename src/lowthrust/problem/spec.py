@@ -91,6 +91,9 @@ class Problem:
     solver: dict[str, dict]
     published: dict
     text: str = field(repr=False, default="")
+    #: "scaled": n equal segments that stretch with a free end; "fixed": nodes at start + k step,
+    #: the last segment absorbing the remainder (see lowthrust.flight)
+    grid: str = "scaled"
     scales: dict = field(default_factory=dict)  # derived from [dimensional] (see expand_dimensional)
 
     @property
@@ -344,6 +347,7 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
                           f"{list(model.control_lower)}..{list(model.control_upper)}")
     if np.any(guess < lower) or np.any(guess > upper):
         ctr.fail("guess", f"the initial control {guess.tolist()} lies outside the box")
+    grid = ctr.string("grid", "scaled", choices=("scaled", "fixed"))
     ctr.done()
 
     # integrator
@@ -365,7 +369,7 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
         constants=constants, s0=s0, x0=x0, targets=targets, objective=objective,
         time_weight=time_weight, final=final, step=step, control_guess=guess,
         control_lower=lower, control_upper=upper, scheme=scheme, substeps=substeps,
-        solver=solver, published=top.table_of("published", {}), text=text, scales=scales,
+        solver=solver, published=top.table_of("published", {}), text=text, scales=scales, grid=grid,
     )
 
 

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..flight import NotFlyable
+
 SCHEMA = "lowthrust.solution/1"
 
 
@@ -159,6 +161,11 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
     k = int(n_act) if n_act is not None else disc.flown(end)
     # one flight, dense: node states, the final state, objective and residuals all come from it
     dense = np.asarray(disc.dense(U, end, k))[:k]  # (k, substeps + 1, n + 1); zero-length segments dropped
+    if not np.all(np.isfinite(dense)):
+        bad = int(np.argmin(np.all(np.isfinite(dense), axis=(1, 2))))
+        s_bad = float(np.asarray(disc.nodes(end, k))[bad])
+        raise NotFlyable(f"the control does not fly to {problem.model.independent} = {end:.6g}: the state becomes "
+                         f"non-finite in segment {bad + 1} of {k} (from {problem.model.independent} = {s_bad:.6g})")
     nodes = np.asarray(disc.nodes(end, k))[: k + 1]
     states = np.concatenate([dense[:, 0, :], dense[-1:, -1, :]])
     J, res = disc.finalize(states[-1], end)
