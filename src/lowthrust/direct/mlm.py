@@ -41,8 +41,16 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.optimize import linprog
 
-from ..flight import (Discretisation, NotFlyable, end_guess, flyable_until, initial_controls, regrid,
-                      segment_capacity, target_names)
+from ..flight import (
+    Discretisation,
+    NotFlyable,
+    end_guess,
+    flyable_until,
+    initial_controls,
+    regrid,
+    segment_capacity,
+    target_names,
+)
 from ..problem import Problem, load_problem
 from ..solution import Solution, solution_from_flight
 from .options import MLMOptions
