@@ -66,7 +66,7 @@ def test_transition_matrix_jacobian_equals_reverse_mode(case, measured):
     v2, J2 = nlp.value_and_jacrev(z, n_act)
     scale = np.max(np.abs(J2), axis=1, keepdims=True)
     worst = float(np.max(np.abs(J1 - J2) / scale))
-    assert np.array_equal(v1, v2)
+    assert np.allclose(v1, v2, rtol=1e-13, atol=1e-15)  # the same flight (compiled twice)
     assert worst < 1e-10, measured(f"{case} transition-matrix vs reverse-mode Jacobian (relative to row max)",
                                    worst, 1e-10)
 
