@@ -8,6 +8,9 @@ ratio of the two wall times. For a free end SLSQP keeps the initial segment coun
 with the end), while the MLM regrids to keep the file's step: the objective values are reported
 side by side.
 
+A two-stage file (``warm_start``, the 1 deg GEO case) times its first stage on its own and then
+the refinement from it, which is what the issue's speed target is about.
+
     python benchmarks/mlm_speed.py [--cases power_T1.741 sail ...] [--slsqp-maxiter 300]
 """
 
@@ -22,10 +25,11 @@ from scipy.optimize import minimize
 
 import lowthrust as lt
 from lowthrust.direct.mlm import _Problem, solve_mlm
+from lowthrust.direct.options import MLMOptions
 from lowthrust.flight import Discretisation, end_guess, initial_controls, segment_capacity
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT = ["power_T1.741", "power_T9.138", "sail", "geo_3N_14deg"]
+DEFAULT = ["power_T1.741", "power_T9.138", "sail", "geo_3N_14deg", "geo_3N_1deg"]
 
 
 def slsqp(problem, maxiter):
@@ -64,20 +68,34 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="*", default=DEFAULT)
     ap.add_argument("--slsqp-maxiter", type=int, default=300)
+    ap.add_argument("--slsqp-max-variables", type=int, default=1000,
+                    help="skip the SLSQP baseline above this many variables (its QP is dense)")
     args = ap.parse_args(argv)
     rows = []
     for case in args.cases:
         problem = lt.load_problem(ROOT / "problems" / f"{case}.toml")
+        init = None
+        warm = MLMOptions.from_problem(problem).warm_start
+        if warm:  # a two-stage file: time the stage it refines separately, then the refinement alone
+            t0 = time.perf_counter()
+            init = solve_mlm(lt.load_problem(ROOT / "problems" / warm), progress=None)
+            print(f"{case}: stage 1 ({warm}) {init.status} in {init.iterations} it, "
+                  f"{time.perf_counter() - t0:.1f} s (compile included)", flush=True)
         t0 = time.perf_counter()
-        first = solve_mlm(problem, progress=None)
+        first = solve_mlm(problem, init=init, progress=None)
         wall_first = time.perf_counter() - t0
         t0 = time.perf_counter()
-        sol = solve_mlm(problem, progress=None)
+        sol = solve_mlm(problem, init=init, progress=None)
         wall = time.perf_counter() - t0
         tm = sol.extra["timing"]
         it = max(sol.iterations, 1)
         rest = wall - tm["flight_and_sensitivities"] - tm["lp"] - tm["trial_flights"]
-        base = slsqp(problem, args.slsqp_maxiter)
+        n_var = sol.problem["segments"] * problem.model.n_control
+        if n_var > args.slsqp_max_variables or init is not None:
+            base = {"wall": float("nan"), "iterations": 0, "objective": float("nan"), "worst": float("nan"),
+                    "message": f"skipped ({n_var} variables{', warm start' if init is not None else ''})"}
+        else:
+            base = slsqp(problem, args.slsqp_maxiter)
         rows.append((case, sol, wall_first, wall, it, tm, rest, base))
         print(f"{case}: MLM {sol.status} J = {sol.objective['value']:.10g} in {sol.iterations} it, first "
               f"{wall_first:.1f} s (compile included), second {wall:.1f} s; SLSQP {base['message']} "

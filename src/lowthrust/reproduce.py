@@ -37,7 +37,7 @@ def _fmt(v, digits=7):
     return str(v)
 
 
-def run_case(path: Path, out: Path, say=print, exact=True) -> dict:
+def run_case(path: Path, out: Path, say=print, exact=True, full=False) -> dict:
     row = {"case": path.stem, "file": str(path)}
     try:
         problem = load_problem(path)
@@ -96,7 +96,12 @@ def run_case(path: Path, out: Path, say=print, exact=True) -> dict:
     for extra_row in sol.extra.get("report_rows", []):
         row.setdefault("extra_rows", []).append(extra_row)
     if problem.method == "mlm" and exact and solvers.available(problem, "indirect"):
-        _exact(problem, row, value, case_dir, say)
+        if pub.get("exact_slow", False) and not full:
+            # the indirect chain of a 3 N GEO transfer (continuation + search) takes ~10 minutes
+            row.setdefault("extra_rows", []).append("exact optimum (indirect): a slow chain for this file; "
+                                                    "run `lowthrust reproduce --full` for it")
+        else:
+            _exact(problem, row, value, case_dir, say)
     if exact and pub.get("cross_check") == "mlm" and problem.method != "mlm":
         _cross_check_direct(problem, row, sol, case_dir, say)
     return row
@@ -182,8 +187,9 @@ def table(rows) -> str:
 
 def reproduce(problems: Path, out: Path, quick=False, only=None, say=print, full=False) -> int:
     """Solve the shipped problems and write the report. By default the cases marked ``slow = true``
-    in their ``[published]`` table are listed but not run (``full`` runs them); ``quick`` also skips
-    the exact (indirect) optimum beside each direct result."""
+    in their ``[published]`` table are listed but not run (``full`` runs them), and the exact optimum
+    of a file marked ``exact_slow = true`` is not computed; ``quick`` also skips the exact
+    (indirect) optimum beside each direct result."""
     files = sorted(problems.glob("*.toml"))
     if only:
         files = [f for f in files if f.stem in only]
@@ -200,7 +206,7 @@ def reproduce(problems: Path, out: Path, quick=False, only=None, say=print, full
                     continue
             except ProblemError:
                 pass
-        rows.append(run_case(f, out, say=say, exact=not quick))
+        rows.append(run_case(f, out, say=say, exact=not quick, full=full))
     text = "# lowthrust reproduction report\n\n" + table(rows) + "\n"
     extras = [(r["case"], e) for r in rows for e in r.get("extra_rows", [])]
     if extras:
