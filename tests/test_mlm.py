@@ -186,3 +186,45 @@ def test_mlm_on_quaternion_variant1_is_within_its_discretisation_error_of_the_in
     exact = solve_indirect(problem, progress=None)
     gap = direct.objective["value"] - exact.objective["value"]
     assert -1e-9 <= gap <= 2e-5, measured("MLM J minus indirect J, quaternion variant 1", gap, 2e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["power_T1.741", "sail"])
+def test_discrete_adjoint_seeds_the_indirect_method(planar_solutions, case, measured):
+    """Warm start direct -> indirect: the MLM solution's discrete-adjoint costates (chained transition
+    matrices, multipliers from the stationarity condition) approximate the continuous costates to the
+    grid's O(h^2) (steps 0.01 and 0.08: 1e-4..1e-3), close enough that Newton converges at once."""
+    sol, _ = planar_solutions[case]
+    est = sol.extra["costate_estimate"]
+    assert est["stationarity_residual"] < 1e-2, est["stationarity_residual"]
+    p = lt.load_problem(PROBLEMS_DIR / f"{case}.toml")
+    ind = lt.solve(p, "indirect", init=sol, progress=None)
+    assert ind.converged and ind.iterations <= 3, (ind.status, ind.iterations)
+    lam_direct = np.asarray(est["values"][0])
+    lam_exact = np.asarray(ind.extra["shooting_unknowns"][:4])
+    if p.model.name == "solar_sail":  # normalised costates: compare directions
+        lam_direct = lam_direct / np.linalg.norm(lam_direct)
+    err = float(np.max(np.abs(lam_direct - lam_exact)) / np.max(np.abs(lam_exact)))
+    assert err < 1e-3, measured(f"{case} discrete-adjoint lam(0) vs the indirect extremal's (relative)", err, 1e-3)
+    assert ind.objective["value"] <= sol.objective["value"] + 1e-12  # the exact optimum lies below the grid's
+
+
+@pytest.mark.slow
+def test_geo_from_the_trivial_guess_then_indirect_from_its_costates(tmp_path, measured):
+    """Issue 3's GEO case from the paper's trivial guess on the fixed grid, accepted by the shared
+    verifier and below Table 5's 287.511 h; then issue 5's warm start: the indirect shooting from the
+    MLM's discrete-adjoint costates converges to the continuous extremal next to it (283.3256 h at
+    l_f = 95.266, the one the indirect global search lists; the 14 deg grid costs ~0.4 h)."""
+    p = lt.load_problem(PROBLEMS_DIR / "geo_3N_14deg.toml")
+    sol = solve_mlm(p, progress=None)
+    assert sol.converged, sol.message
+    path = sol.save(tmp_path / "mlm.json")
+    code, rep = _verify(path)
+    assert code == 0, rep
+    hours = sol.objective["value"] / 3600
+    assert hours < 287.511, hours
+    ind = lt.solve(p, "indirect", init=sol, progress=None, global_search=False)
+    assert ind.converged, ind.message
+    gap = hours - ind.extra["final_time_hours"]
+    assert 0 < gap < 1.0, measured("GEO 14 deg MLM minus the extremal shot from its costates [h]", gap, 1.0)
+    assert abs(ind.independent["end"] - sol.independent["end"]) < 0.05

@@ -153,7 +153,7 @@ def build_parser():
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a problem file")
     s.add_argument("problem")
-    s.add_argument("--method", choices=("mlm", "indirect"), help="default: the problem file's method")
+    s.add_argument("--method", choices=("mlm", "indirect", "qlaw"), help="default: the problem file's method")
     s.add_argument("--init", help="a solution file to start from (regridded if needed)")
     s.add_argument("--out", default="out", help="output directory (default: out)")
     s.set_defaults(fn=cmd_solve)

@@ -177,6 +177,10 @@ class Discretisation:
         pure JAX, unjitted (transition matrices per segment; see ``_make_functions``)."""
         return self._compiled["outputs_and_jacobian"]
 
+    def node_adjoints(self, U, end, n_act=None):
+        """``(G, dG/dy_k)`` at every node, jitted (see ``_make_functions``)."""
+        return self._compiled["node_adjoints"](*self._args(U, end, n_act))
+
     def evaluate(self, U, end, n_act=None):
         """Objective, residuals, final augmented state: one jitted call."""
         return self._compiled["evaluate"](*self._args(U, end, n_act))
@@ -238,13 +242,13 @@ def _make_functions(problem: Problem, n: int):
     def segment_map(y, u, a, b):
         return integrate_fixed(lambda s, yy: rhs(s, yy, u), y, a, b, substeps, tab)
 
-    def outputs_and_jacobian(U, end, n_act):
-        """``G = (J, residuals)`` and ``dG/d(U.ravel(), end)`` of the flown map, by transition
-        matrices: every segment's Jacobian with respect to its entry state, its control and its two
-        nodes is independent of the others given the node states, so one ``vmap`` of ``jacfwd``
-        computes them all at once; a backward scan of small matrix products chains them. The same
-        derivative as ``jacrev`` through the whole flight (checked in tests), without its long
-        sequential reverse pass."""
+    def backward(U, end, n_act):
+        """``G = (J, residuals)``, ``dG/dy_k`` at every node and ``dG/dU``, ``dG/dend`` of the flown
+        map, by transition matrices: every segment's Jacobian with respect to its entry state, its
+        control and its two nodes is independent of the others given the node states, so one
+        ``vmap`` of ``jacfwd`` computes them all at once; a backward scan of small matrix products
+        chains them. The same derivative as ``jacrev`` through the whole flight (checked in tests),
+        without its long sequential reverse pass."""
         nodes = grid_nodes(end, n_act)
         ys = fly_segments(rhs, y0, nodes, U, substeps, tab)
         jac_seg = jax.vmap(jax.jacfwd(segment_map, argnums=(0, 1, 2, 3)))
@@ -254,15 +258,23 @@ def _make_functions(problem: Problem, n: int):
 
         def back(L, seg):
             phi, b, da, db, wa, wb = seg
-            return L @ phi, (L @ b, L @ (da * wa + db * wb))
+            return L @ phi, (L @ phi, L @ b, L @ (da * wa + db * wb))
 
-        _, (dU, dE) = jax.lax.scan(back, C, (Phi, B, Da, Db, dnode[:-1], dnode[1:]), reverse=True)
-        jac_U = jnp.transpose(dU, (1, 0, 2)).reshape(G.shape[0], -1)
-        return G, jac_U, Ge + jnp.sum(dE, axis=0)
+        _, (Ls, dU, dE) = jax.lax.scan(back, C, (Phi, B, Da, Db, dnode[:-1], dnode[1:]), reverse=True)
+        return G, jnp.concatenate([Ls, C[None]], axis=0), dU, Ge + jnp.sum(dE, axis=0)
+
+    def outputs_and_jacobian(U, end, n_act):
+        G, _, dU, dE = backward(U, end, n_act)
+        return G, jnp.transpose(dU, (1, 0, 2)).reshape(G.shape[0], -1), dE
+
+    def node_adjoints(U, end, n_act):
+        """``G`` and ``dG/dy_k`` at every node ``k = 0..N``, shape ``(N + 1, len(G), n + 1)``."""
+        G, Ls, _, _ = backward(U, end, n_act)
+        return G, Ls
 
     return dict(fly=jax.jit(fly), dense=jax.jit(dense), evaluate=jax.jit(evaluate), finalize=jax.jit(finalize),
                 objective_fn=objective_fn, residual_fn=residual_fn, outputs=outputs_of,
-                outputs_and_jacobian=outputs_and_jacobian)
+                outputs_and_jacobian=outputs_and_jacobian, node_adjoints=jax.jit(node_adjoints))
 
 
 @functools.lru_cache(maxsize=32)

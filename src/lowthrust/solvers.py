@@ -49,7 +49,7 @@ def _load_builtin():
     """Import the methods (each registers itself); a method not yet built is simply absent."""
     import importlib
 
-    for mod in ("lowthrust.direct", "lowthrust.indirect"):
+    for mod in ("lowthrust.direct", "lowthrust.indirect", "lowthrust.guidance"):
         try:
             importlib.import_module(mod)
         except ModuleNotFoundError as exc:

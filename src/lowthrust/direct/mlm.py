@@ -53,6 +53,7 @@ from ..flight import (
 )
 from ..problem import Problem, load_problem
 from ..solution import Solution, solution_from_flight
+from .adjoint import costate_estimate
 from .options import MLMOptions
 
 # HiGHS statuses through scipy.optimize.linprog, mapped once (scipy's own codes).
@@ -342,8 +343,12 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
             message += f"; after polishing the worst residual is {worst:.1e}"
     elif status == "box_collapsed":
         message += (f"; not stationary: with the initial box the LP still predicts a change of {stationarity:.1e}")
+    _, jac = nlp.value_and_jac(z, n_act)
+    U_final, end_final = nlp.split(jnp.asarray(z))
+    costates = costate_estimate(problem, disc, np.asarray(U_final), float(end_final), n_act, jac, z, lower, upper)
     return _finish(problem, disc, nlp, z, n_act, status, message, it, history, t_start, opts,
-                   {"timing": {**times, "first_flight_with_compile": t_compile}, "polish": polish,
+                   {"costate_estimate": costates,
+                    "timing": {**times, "first_flight_with_compile": t_compile}, "polish": polish,
                     "stopping": {"predicted_objective_change": abs(pred_obj),
                                  "stationarity_initial_box": stationarity, "box_resets": restarts,
                                  "epsilon": opts.epsilon,

@@ -242,6 +242,16 @@ class MeeTransfer:
                                 record=record, progress=progress, label=label)
 
     # -- layout and units
+    def unknowns_from_costates(self, estimate: dict, end: float) -> np.ndarray:
+        """Shooting unknowns ``(lam(s0), l_f, lam0)`` from a costate estimate (``extra["costate_estimate"]``
+        of a direct solution or a guidance law: SI, ``lam0 = -1`` for the final time in seconds). In
+        canonical units the objective is ``t_f / Tu`` and the state ``x / D``, so ``lam_c = lam D / Tu``;
+        then normalised to ``|lam_c(s0)| = 1``."""
+        lam = np.asarray(estimate["values"][0], float) * self.D / self.Tu
+        lam0 = float(estimate.get("objective_multiplier", -1.0))
+        c = 1.0 / np.linalg.norm(lam)
+        return np.concatenate([c * lam, [end / self.S], [c * lam0]])
+
     @staticmethod
     def to_free(z_fixed, end):
         return np.concatenate([np.asarray(z_fixed)[:6], [end], np.asarray(z_fixed)[6:]])
@@ -515,6 +525,18 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         say("indirect/mee: starting from the given solution's shooting unknowns")
         r = tr.shoot(np.asarray(given), tr.p(P1))
         found = [r] if tr.admissible(r) else []
+    estimate = init.extra.get("costate_estimate") if init is not None else None
+    if not found and estimate and init.model == lprob.model.name:
+        z0 = tr.unknowns_from_costates(estimate, float(init.independent["end"]))
+        say(f"indirect/mee: starting from the costate estimate of the given solution ({estimate.get('source')}, "
+            f"stationarity residual {estimate.get('stationarity_residual', float('nan')):.1e})")
+        r = tr.shoot(z0, tr.p(P1))
+        ok = tr.admissible(r)
+        say(f"indirect/mee: shooting from the estimate: {'converged' if ok else 'failed'}, residual "
+            f"{r.residual_norm:.1e}, t_f = {tr.hours(r.aux):.6f} h, l_f = {float(r.z[6]):.6g}"
+            + ("" if ok else "; falling back to the default chain"))
+        found = [r] if ok else []
+        log["chain"] = f"from the costate estimate of the given solution ({estimate.get('source')})"
     if not found and revs <= opts["cold_start_max_revolutions"]:
         found = cold_start(tr, P1, say)
         log["chain"] = "cold start"

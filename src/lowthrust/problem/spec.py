@@ -37,7 +37,9 @@ from ..integrate.tableau import TABLEAUS
 from ..models import MODELS, Model
 
 SCHEMA = "lowthrust.problem/1"
-METHODS = ("mlm", "indirect", "fly")
+METHODS = ("mlm", "indirect", "fly", "qlaw")
+# the [solver.NAME] tables: each checked by its method (direct/options.py, indirect/options.py, guidance/qlaw.py)
+SOLVER_TABLES = ("mlm", "indirect", "qlaw")
 TOP_KEYS = {"schema", "name", "model", "method", "source", "description", "constants", "initial",
             "target", "objective", "final", "control", "integrator", "solver", "published", "dimensional"}
 REQUIRED = ("schema", "name", "model", "source", "initial", "target", "objective", "final", "control")
@@ -358,8 +360,8 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
 
     solver = top.table_of("solver", {})
     for k, v in solver.items():
-        if k not in ("mlm", "indirect"):
-            raise ProblemError(path, f"solver.{k}", "unknown solver (known: mlm, indirect)")
+        if k not in SOLVER_TABLES:
+            raise ProblemError(path, f"solver.{k}", f"unknown solver (known: {', '.join(SOLVER_TABLES)})")
         if not isinstance(v, dict):
             raise ProblemError(path, f"solver.{k}", f"expected a table, got {_show(v)}")
 

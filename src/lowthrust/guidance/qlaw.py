@@ -1,0 +1,325 @@
+r"""Q-law: Petropoulos' Lyapunov feedback guidance on the MEE elements, for minimum-time transfers.
+
+The proximity quotient on the targeted elements ``oe = (p, ex, ey, ix, iy)`` (those named in the
+file's ``[target]``; the others are free and carry no weight)::
+
+    Q(oe) = (1 + W_pen P) * sum_i W_i S_i ((oe_i - oe_T,i) / d_max,i)^2
+    S_p   = (1 + (|p - p_T| / (m p_T))^n)^(1/r),  S_i = 1 otherwise    (m, n, r = sp_m, sp_n, sp_r)
+    P     = exp(k_pen (1 - r_p / rp_min)),  r_p = p / (1 + e)           (only when W_pen > 0)
+
+``d_max,i`` is the largest time rate of element ``i`` over thrust directions and true longitudes on
+the current osculating orbit. The element rates are affine in the thrust direction ``d`` (a unit
+vector in the tau, r, n frame), ``d oe/dt = b + B d``, so the maximum over directions at one
+longitude is the row norm ``|B_i|``; the maximum over longitudes is taken on a grid of
+``longitude_samples`` points. ``B`` and ``b`` are read off the model's own rhs at the four
+directions ``±tau, r, n`` (as `lowthrust.indirect.mee.direction_law` does): no Gauss equation is
+retyped. ``d_max`` is evaluated at the initial time (the initial mass): a current-mass ``d_max``
+would make ``Q`` fall by itself as the mass drops (``Q ∝ 1/a^2``), and ``Q(oe)`` alone is a
+Lyapunov function of the elements.
+
+The law is the direction that decreases ``Q`` fastest in time, ``d = -B^T ∇Q / |B^T ∇Q|`` (``∇Q``
+by JAX), always thrusting (minimum time), converted to the model's angles
+``theta = atan2(d_r, d_tau)``, ``psi = asin(d_n)``. Along the law ``dQ/dt = -|B^T ∇Q| <= 0``.
+
+Two flights, both on the file's model and constants:
+
+- continuous: the feedback law itself, SciPy DOP853 (``rtol``), stopped when every scaled residual
+  ``(q - target) / max(1, |target|)`` is below ``tolerance``, or at the budget;
+- sampled (the one written): piecewise-constant controls on the file's ``[control] step`` grid,
+  each segment's value the law at the segment's midpoint, the midpoint state predicted by flying
+  the law itself over the first half of the segment from the segment's start (closed loop, so the
+  sampling errors do not accumulate), each segment then flown with its constant control by the
+  file's ``[integrator]`` (exactly the map `lowthrust.flight` flies: the written trajectory is the
+  one the piecewise-constant control gives). It stops at the first node where the residuals are
+  below ``tolerance``, or at the budget ``start + budget (end guess - start)``.
+
+Costate seed (``extra["costate_estimate"]``; convention of `lowthrust.indirect`: ``H = lam · f``
+maximised, ``lam0 = -1`` on the final time in seconds, SI). Read ``Q`` as a stand-in for the
+time-to-go: ``T_go = F(Q)`` with ``F' = 1 / |dQ/dt|`` (so that ``dT_go/dt = -1`` along the law).
+Then ``lam = lam0 ∇(t + T_go)`` gives ``lam_el = -∇Q / |B^T ∇Q|`` and, in the longitude form,
+``lam_t = lam0 = -1``; in the time form ``lam_l = 0`` (``T_go`` does not depend on ``l``).
+Why this is the right magnitude: with ``max_d lam_el · (b + B d) = 1 = -lam0`` the time-form
+Hamiltonian is ``H_t = -lam0`` (its free-end value), and the longitude-form Hamiltonian
+``H_l = (lam_el · doe/dt + lam_t) / (dl/dt)`` (the model divides every rate by ``dl/dt``) has its
+maximum over ``d`` equal to 0, the free-end value ``H(l_f) = 0`` (indirect/mee.py); at ``h = 0``
+the longitude form's maximiser ``(a - h c)/|a - h c|`` is the primer vector ``B^T lam_el``, i.e. the
+Q-law direction. Both are end conditions taken at the start: ``H`` and ``lam_t`` drift along an
+extremal as the mass drops (the rhs depends on ``t``), so this is an estimate, not an extremal.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..flight import Discretisation, end_guess, segment_capacity, target_residuals
+from ..integrate import TABLEAUS, integrate_fixed
+from ..models.mee import ELEMENTS
+from ..problem import Problem, ProblemError
+from ..solution import Solution, solution_from_flight, verify_solution
+
+SECTION = "qlaw"
+
+
+class Option:
+    """One ``[solver.qlaw]`` option: default, type, lower bound (``None``: any), meaning."""
+
+    def __init__(self, default, kind, minimum, doc, strict=False):
+        self.default, self.kind, self.minimum, self.doc, self.strict = default, kind, minimum, doc, strict
+
+
+OPTIONS = {
+    "tolerance": Option(1e-3, float, 0.0, "stop when every scaled target residual "
+                        "(q - target)/max(1, |target|) is below this: near the target", strict=True),
+    "budget": Option(3.0, float, 0.0, "give up at start + budget * (end guess - start) of the "
+                     "independent variable (the file's [final] guess)", strict=True),
+    "w_p": Option(1.0, float, 0.0, "weight of p in Q"),
+    "w_ex": Option(1.0, float, 0.0, "weight of ex in Q"),
+    "w_ey": Option(1.0, float, 0.0, "weight of ey in Q"),
+    "w_ix": Option(1.0, float, 0.0, "weight of ix in Q"),
+    "w_iy": Option(1.0, float, 0.0, "weight of iy in Q"),
+    "w_penalty": Option(0.0, float, 0.0, "weight of the periapsis penalty P (0: no penalty)"),
+    "rp_min": Option(0.0, float, 0.0, "smallest periapsis radius [m] of the penalty (needed when w_penalty > 0)"),
+    "k_penalty": Option(100.0, float, 0.0, "steepness k of P = exp(k (1 - r_p / rp_min))", strict=True),
+    "sp_m": Option(3.0, float, 0.0, "S_p = (1 + (|p - p_T| / (m p_T))^n)^(1/r): m", strict=True),
+    "sp_n": Option(4.0, float, 0.0, "S_p: n", strict=True),
+    "sp_r": Option(2.0, float, 0.0, "S_p: r", strict=True),
+    "longitude_samples": Option(64, int, 8, "true longitudes of the grid on which d_max is taken"),
+    "rtol": Option(1e-10, float, 0.0, "relative tolerance of the continuous DOP853 flight", strict=True),
+}
+
+
+def read_options(problem: Problem, overrides: dict | None = None) -> dict:
+    """``[solver.qlaw]`` over the defaults, checked; an error names ``solver.qlaw.KEY``."""
+    given = {**problem.solver_options(SECTION), **(overrides or {})}
+    out = {k: o.default for k, o in OPTIONS.items()}
+    for key, value in given.items():
+        where = f"solver.{SECTION}.{key}"
+        if key not in OPTIONS:
+            import difflib
+
+            near = difflib.get_close_matches(key, list(OPTIONS), n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            raise ProblemError(problem.path, where, f"unknown option{hint}; known: {', '.join(OPTIONS)}")
+        o = OPTIONS[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                (o.kind is int and not isinstance(value, int)):
+            raise ProblemError(problem.path, where, f"expected {'an integer' if o.kind is int else 'a number'}, "
+                               f"got {value!r}")
+        value = o.kind(value)
+        if not math.isfinite(value):
+            raise ProblemError(problem.path, where, f"expected a finite number, got {value}")
+        if o.minimum is not None and (value <= o.minimum if o.strict else value < o.minimum):
+            raise ProblemError(problem.path, where, f"expected {'>' if o.strict else '>='} {o.minimum}, got {value}")
+        out[key] = value
+    if out["w_penalty"] > 0 and not out["rp_min"] > 0:
+        raise ProblemError(problem.path, f"solver.{SECTION}.rp_min",
+                           "a periapsis penalty (w_penalty > 0) needs rp_min > 0 [m]")
+    return out
+
+
+def _basis():
+    # control angles (theta, psi) of the thrust directions +tau, -tau, +r, +n
+    return jnp.array([[0.0, 0.0], [math.pi, 0.0], [0.5 * math.pi, 0.0], [0.0, 0.5 * math.pi]])
+
+
+def angles(d):
+    """Unit direction (tau, r, n) -> the model's (theta, psi)."""
+    return jnp.stack([jnp.arctan2(d[1], d[0]), jnp.arctan2(d[2], jnp.hypot(d[0], d[1]))])
+
+
+class QLaw:
+    """The law for one MEE problem file: pure JAX functions of ``(s, x)`` in the model's SI state."""
+
+    def __init__(self, problem: Problem, opts: dict):
+        model = problem.model
+        if model.name not in ("mee_longitude", "mee_time"):
+            raise NotImplementedError(f"the Q-law needs an MEE model, not {model.name}")
+        self.problem, self.opts, self.model = problem, opts, model
+        self.lform = model.independent == "l"
+        self.k = jnp.asarray(problem.k)
+        x0 = np.asarray(problem.x0, float)
+        # the initial time: d_max is evaluated there (module docstring)
+        self.t_ref = float(x0[5]) if self.lform else float(problem.s0)
+        targeted = [n for n in ELEMENTS if n in problem.targets]
+        self.idx = np.array([ELEMENTS.index(n) for n in targeted], int)
+        self.target = jnp.asarray([float(problem.targets[n]) for n in targeted])
+        self.weights = jnp.asarray([opts[f"w_{n}"] for n in targeted])
+        self.p_slot = targeted.index("p") if "p" in targeted else None
+        n = opts["longitude_samples"]
+        self.l_grid = jnp.asarray(2.0 * math.pi * np.arange(n) / n)
+
+    # -- element time rates, affine in the direction: d oe/dt = b + B d
+    def rates(self, s, x):
+        """``(b, B)``: the time rates of (p, ex, ey, ix, iy) at (s, x) are ``b + B d``; ``B`` is (5, 3)."""
+        F = jax.vmap(lambda u: self.model.rhs(s, x, u, self.k))(_basis())
+        R = F[:, :5] / F[:, 5:6] if self.lform else F[:, :5]  # longitude form: d/dl divided by dt/dl
+        b = 0.5 * (R[0] + R[1])
+        return b, jnp.stack([0.5 * (R[0] - R[1]), R[2] - b, R[3] - b], axis=1)
+
+    def d_max(self, el):
+        """Largest time rate of each element over directions and true longitudes, initial mass."""
+        def row_norms(lon):
+            if self.lform:
+                s, x = lon, jnp.concatenate([el, jnp.reshape(self.t_ref, (1,))])
+            else:
+                s, x = self.t_ref, jnp.concatenate([el, jnp.reshape(lon, (1,))])
+            return jnp.linalg.norm(self.rates(s, x)[1], axis=1)
+
+        return jnp.max(jax.vmap(row_norms)(self.l_grid), axis=0)
+
+    def Q(self, el):
+        o = self.opts
+        err = (el[self.idx] - self.target) / self.d_max(el)[self.idx]
+        S = jnp.ones_like(err)
+        if self.p_slot is not None:
+            pt = self.target[self.p_slot]
+            S = S.at[self.p_slot].set((1.0 + (jnp.abs(el[0] - pt) / (o["sp_m"] * pt)) ** o["sp_n"])
+                                      ** (1.0 / o["sp_r"]))
+        q = jnp.sum(self.weights * S * err**2)
+        if o["w_penalty"] > 0:
+            rp = el[0] / (1.0 + jnp.hypot(el[1], el[2]))
+            q = q * (1.0 + o["w_penalty"] * jnp.exp(o["k_penalty"] * (1.0 - rp / o["rp_min"])))
+        return q
+
+    def direction(self, s, x):
+        """The unit thrust direction (tau, r, n) minimising dQ/dt."""
+        v = self.rates(s, x)[1].T @ jax.grad(self.Q)(x[:5])
+        return -v / jnp.linalg.norm(v)
+
+    def control(self, s, x):
+        return angles(self.direction(s, x))
+
+    def costate(self, s, x):
+        """The costate estimate at (s, x), SI, model state order, ``lam0 = -1`` (module docstring)."""
+        g = jax.grad(self.Q)(x[:5])
+        lam_el = -g / jnp.linalg.norm(self.rates(s, x)[1].T @ g)
+        # longitude form: lam_t = lam0 = -1; time form: lam_l = 0
+        return jnp.concatenate([lam_el, jnp.full((1,), -1.0 if self.lform else 0.0)])
+
+    def residuals(self, x):
+        return target_residuals(self.problem, x, self.k)
+
+
+def budget_end(problem: Problem, opts: dict) -> float:
+    return problem.s0 + opts["budget"] * (end_guess(problem) - problem.s0)
+
+
+def fly_continuous(law: QLaw, s_end: float):
+    """The feedback law flown by DOP853 from the start to near the target or to ``s_end``:
+    ``(s, X, reached)``, the accepted steps."""
+    problem = law.problem
+    f = jax.jit(lambda s, x: law.model.rhs(s, x, law.control(s, x), law.k))
+    worst = jax.jit(lambda x: jnp.max(jnp.abs(law.residuals(x))))
+    tol = law.opts["tolerance"]
+
+    def near(s, x):
+        return float(worst(x)) - tol
+
+    near.terminal, near.direction = True, -1.0
+    x0 = np.asarray(problem.x0, float)
+    sol = solve_ivp(lambda s, x: np.asarray(f(s, x)), (problem.s0, s_end), x0, method="DOP853",
+                    rtol=law.opts["rtol"], atol=law.opts["rtol"] * np.maximum(np.abs(x0), 1.0), events=near)
+    return sol.t, sol.y.T, bool(sol.t_events[0].size)
+
+
+def _sampled_flight(law: QLaw, n_max: int):
+    """Jitted ``x0 -> (U, X, n)``: the sampled law (module docstring) on nodes ``s0 + k step`` until
+    the residuals are below the tolerance (``n`` segments flown) or ``n_max`` segments."""
+    problem, model, k = law.problem, law.model, law.k
+    tab, sub = TABLEAUS[problem.scheme], problem.substeps
+    s0, h, tol = float(problem.s0), float(problem.step), law.opts["tolerance"]
+    half = max(1, sub // 2)  # the predictor: the same step length as the segment's own steps
+
+    def closed(s, x):
+        return model.rhs(s, x, law.control(s, x), k)
+
+    def body(carry):
+        i, x, U, X, _ = carry
+        a = s0 + i * h
+        xm = integrate_fixed(closed, x, a, a + 0.5 * h, half, tab)
+        u = law.control(a + 0.5 * h, xm)
+        x1 = integrate_fixed(lambda s, xx: model.rhs(s, xx, u, k), x, a, a + h, sub, tab)
+        done = jnp.max(jnp.abs(law.residuals(x1))) < tol
+        return i + 1, x1, U.at[i].set(u), X.at[i + 1].set(x1), done
+
+    def cond(carry):
+        return (carry[0] < n_max) & ~carry[4]
+
+    @jax.jit
+    def run(x0):
+        U = jnp.zeros((n_max, model.n_control))
+        X = jnp.zeros((n_max + 1, model.n_state)).at[0].set(x0)
+        i, _, U, X, _ = jax.lax.while_loop(cond, body, (0, x0, U, X, False))
+        return U, X, i
+
+    return run
+
+
+def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> Solution:
+    """Fly the Q-law (module docstring) and write its sampled flight as a solution, status
+    ``near_target`` or ``budget_exhausted`` (never ``converged``: a guidance law is not an optimum)."""
+    t_start = time.perf_counter()
+    say = progress or (lambda *a: None)
+    opts = read_options(problem, overrides)
+    law = QLaw(problem, opts)
+    name = problem.model.independent
+    s_end = budget_end(problem, opts)
+    tol = opts["tolerance"]
+    hours = (lambda s, x: float(x[5]) / 3600.0) if law.lform else (lambda s, x: (float(s) - law.t_ref) / 3600.0)
+
+    s_c, X_c, reached_c = fly_continuous(law, s_end)
+    res_c = np.abs(np.asarray(law.residuals(jnp.asarray(X_c[-1]))))
+    continuous = {"reached": reached_c, f"final_{name}": float(s_c[-1]), "final_time_hours": hours(s_c[-1], X_c[-1]),
+                  "worst_residual": float(res_c.max()), "steps": len(s_c) - 1}
+    say(f"qlaw: continuous law {'near the target' if reached_c else 'stopped at the budget'} at {name} = "
+        f"{s_c[-1]:.6g}, t = {continuous['final_time_hours']:.4f} h, worst residual {res_c.max():.2e}")
+
+    n_max = max(1, int(math.ceil((s_end - problem.s0) / problem.step)))
+    U, X, n = _sampled_flight(law, n_max)(jnp.asarray(problem.x0))
+    n = int(n)
+    U, X = np.asarray(U)[:n], np.asarray(X)[: n + 1]
+    if not np.all(np.isfinite(X)):
+        raise RuntimeError("qlaw: the sampled flight became non-finite")  # an MEE orbit escaping
+    end = float(problem.s0 + n * problem.step)
+    worst = float(np.max(np.abs(np.asarray(law.residuals(jnp.asarray(X[-1]))))))
+    reached = worst < tol
+    status = "near_target" if reached else "budget_exhausted"
+    t_h = hours(end, X[-1])
+    if reached:
+        message = (f"Q-law guidance (a feedback law, not an optimum): near the target, worst scaled residual "
+                   f"{worst:.2e} < tolerance {tol:g}, at {name} = {end:.6g} after {n} segments ({t_h:.4f} h); "
+                   f"a starting point for --init, not a solution")
+    else:
+        message = (f"Q-law guidance stopped at its budget {name} = {end:.6g} ([solver.qlaw] budget = "
+                   f"{opts['budget']:g} times the end guess) without reaching the target: worst scaled residual "
+                   f"{worst:.2e} > tolerance {tol:g}")
+    say(f"qlaw: sampled law ({n} segments of {problem.step:.6g}): {status} at {name} = {end:.6g}, "
+        f"t = {t_h:.4f} h, worst residual {worst:.2e}")
+
+    s0 = float(problem.s0)
+    lam = np.asarray(law.costate(s0, jnp.asarray(problem.x0)))
+    extra = {"qlaw": {"options": opts, "continuous": continuous, "segments": n, "worst_residual": worst,
+                      "final_time_hours": t_h},
+             "costate_estimate": {"s": [s0], "values": [lam.tolist()], "objective_multiplier": -1.0,
+                                  "units": "SI", "source": "qlaw"}}
+    disc = Discretisation(problem, n_segments=max(n, segment_capacity(problem, end)))
+    sol = solution_from_flight(problem, disc, U, end, status, method="qlaw", message=message,
+                               wall_time=time.perf_counter() - t_start, extra=extra, n_act=n)
+    sol.verification = verify_solution(sol)
+    sol.wall_time = time.perf_counter() - t_start
+    return sol
+
+
+def supports(problem: Problem) -> bool:
+    return problem.model.name in ("mee_longitude", "mee_time")
+
+
+solve_qlaw.supports = supports
+
+__all__ = ["OPTIONS", "QLaw", "angles", "budget_end", "fly_continuous", "read_options", "solve_qlaw", "supports"]
