@@ -97,11 +97,11 @@ def run_case(path: Path, out: Path, say=print, exact=True, full=False) -> dict:
         row.setdefault("extra_rows", []).append(extra_row)
     if problem.method == "mlm" and exact and solvers.available(problem, "indirect"):
         if pub.get("exact_slow", False) and not full:
-            # the indirect chain of a 3 N GEO transfer (continuation + search) takes ~10 minutes
-            row.setdefault("extra_rows", []).append("exact optimum (indirect): a slow chain for this file; "
-                                                    "run `lowthrust reproduce --full` for it")
+            row.setdefault("extra_rows", []).append("exact optimum (indirect): not run by default for this "
+                                                    "file ([published] exact_slow); `lowthrust reproduce "
+                                                    "--full` runs it")
         else:
-            _exact(problem, row, value, case_dir, say)
+            _exact(problem, row, value, case_dir, say, init=sol)
     if exact and pub.get("cross_check") == "mlm" and problem.method != "mlm":
         _cross_check_direct(problem, row, sol, case_dir, say)
     return row
@@ -121,12 +121,13 @@ def _cross_check_direct(problem, row, sol, case_dir, say):
         f"{d.verification.get('max_target_residual', float('nan')):.1e}, {time.perf_counter() - t0:.1f} s")
 
 
-def _exact(problem, row, mlm_value, case_dir, say):
-    """The indirect (Pontryagin) optimum of the same problem beside the direct result."""
+def _exact(problem, row, mlm_value, case_dir, say, init=None):
+    """The indirect (Pontryagin) optimum of the same problem beside the direct result, started from
+    the direct solution's costate estimate (the default chain if that fails)."""
     say(f"   exact optimum by the indirect method for {row['case']}")
     t0 = time.perf_counter()
     try:
-        ind = solvers.solve(problem, "indirect", progress=lambda m: say(f"   {m}"))
+        ind = solvers.solve(problem, "indirect", init=init, progress=lambda m: say(f"   {m}"))
     except Exception as exc:  # report, do not hide the direct result
         row["exact_verdict"] = f"indirect error: {type(exc).__name__}: {exc}"
         return
@@ -138,6 +139,15 @@ def _exact(problem, row, mlm_value, case_dir, say):
         f"indirect: {ind.status}, {row.get('label')} = {v:.10g}, re-flown residual "
         f"{ind.verification.get('max_target_residual', float('nan')):.1e}, {time.perf_counter() - t0:.1f} s; "
         f"MLM gap {mlm_value - v:+.3e}")
+    minima = [s for s in ind.extra.get("global_search", {}).get("stationary", []) if s.get("kind") == "minimum"]
+    if minima and init is not None and "final_longitude" in minima[0]:
+        # a local method converges to the minimum of its own basin: name it, and the grid's cost to it
+        near = min(minima, key=lambda s: abs(s["final_longitude"] - float(init.independent["end"])))
+        row["extra_rows"].append(
+            f"the MLM's own basin: the local minimum nearest its l_k is {near['final_time_hours']:.6f} h at "
+            f"l_f = {near['final_longitude']:.6g} ({near['revolutions']:.3f} rev), MLM - that minimum "
+            f"{mlm_value - near['final_time_hours']:+.3e} h (the grid's cost); the global search lists "
+            f"{len(minima)} minima")
 
 
 def write_with_plots(sol, path: Path) -> Path:
