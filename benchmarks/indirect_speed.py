@@ -70,7 +70,7 @@ def main(argv=None):
     if z is None:  # a reference costate (scaled longitude form) near the 3 N family
         z = np.array([0.7634, 0.6455, 0.0092, -0.0222, 0.00075, 0.00066, tr.end_guess(tr.thrust), 0.0004])
         report["shot_from"] = "reference costate (not an extremal)"
-    res, rjp = tr.functions(True)
+    res, rjp = tr.functions(True, thrust=tr.thrust)  # as every shooting at the file's thrust
     p, off = tr.p(), tr.zero_offset()
     zj = jnp.asarray(z)
     t = time.perf_counter()

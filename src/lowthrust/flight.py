@@ -173,13 +173,9 @@ class Discretisation:
         return self._compiled["objective_fn"], self._compiled["residual_fn"]
 
     def outputs_and_jacobian(self):
-        """``(U, end, n_act) -> (G, dG/dU.ravel(), dG/dend)`` with ``G = (objective, residuals)``,
+        """``(U, end, n_act) -> (G, dG/dU.ravel(), dG/dend, dG/dy_k)`` with ``G = (objective, residuals)``,
         pure JAX, unjitted (transition matrices per segment; see ``_make_functions``)."""
         return self._compiled["outputs_and_jacobian"]
-
-    def node_adjoints(self, U, end, n_act=None):
-        """``(G, dG/dy_k)`` at every node, jitted (see ``_make_functions``)."""
-        return self._compiled["node_adjoints"](*self._args(U, end, n_act))
 
     def evaluate(self, U, end, n_act=None):
         """Objective, residuals, final augmented state: one jitted call."""
@@ -264,17 +260,14 @@ def _make_functions(problem: Problem, n: int):
         return G, jnp.concatenate([Ls, C[None]], axis=0), dU, Ge + jnp.sum(dE, axis=0)
 
     def outputs_and_jacobian(U, end, n_act):
-        G, _, dU, dE = backward(U, end, n_act)
-        return G, jnp.transpose(dU, (1, 0, 2)).reshape(G.shape[0], -1), dE
-
-    def node_adjoints(U, end, n_act):
-        """``G`` and ``dG/dy_k`` at every node ``k = 0..N``, shape ``(N + 1, len(G), n + 1)``."""
-        G, Ls, _, _ = backward(U, end, n_act)
-        return G, Ls
+        """``G``, ``dG/dU.ravel()``, ``dG/dend`` and ``dG/dy_k`` at every node (the last for costate
+        estimates: returned with the Jacobian so that no second function has to be compiled)."""
+        G, Ls, dU, dE = backward(U, end, n_act)
+        return G, jnp.transpose(dU, (1, 0, 2)).reshape(G.shape[0], -1), dE, Ls
 
     return dict(fly=jax.jit(fly), dense=jax.jit(dense), evaluate=jax.jit(evaluate), finalize=jax.jit(finalize),
                 objective_fn=objective_fn, residual_fn=residual_fn, outputs=outputs_of,
-                outputs_and_jacobian=outputs_and_jacobian, node_adjoints=jax.jit(node_adjoints))
+                outputs_and_jacobian=outputs_and_jacobian)
 
 
 @functools.lru_cache(maxsize=32)

@@ -2,7 +2,7 @@ r"""Costate estimates from a direct solution: the adjoint of the discrete proble
 
 At a KKT point of the discretised problem ``min J(z)`` s.t. ``g(z) = 0`` there are multipliers ``ν``
 with ``∇J + νᵀ ∇g = 0`` on the variables not held by a bound. The discrete adjoint at node ``k`` is
-``p_k = ∂(J + νᵀ g)/∂y_k`` (the chained transition matrices of ``Discretisation.node_adjoints``);
+``p_k = ∂(J + νᵀ g)/∂y_k`` (the chained transition matrices of ``Discretisation.outputs_and_jacobian``);
 for piecewise-constant controls flown by a Runge–Kutta map it converges to the continuous costate
 as the grid is refined. In the maximum principle's convention (``H = λ·f`` maximised, ``λ0 = -1``)
 the costate is ``λ_k = -p_k``. The multipliers are the least-squares solution of the stationarity
@@ -15,18 +15,18 @@ from __future__ import annotations
 import numpy as np
 
 
-def costate_estimate(problem, disc, U, end, n_act, jac, z, lower, upper, *, bound_tol=1e-9) -> dict:
+def costate_estimate(problem, disc, node_adjoints, end, n_act, jac, z, lower, upper, *, bound_tol=1e-9) -> dict:
     """``extra["costate_estimate"]`` of a direct solution: costates at every flown node (SI, the
     model's state order), ``λ0 = -1`` for the file's objective, the constraint multipliers and the
-    relative stationarity residual."""
+    relative stationarity residual. ``node_adjoints``: ``dG/dy_k`` at every node, ``G = (J, g)``
+    (the last output of ``Discretisation.outputs_and_jacobian``), ``jac = dG/dz``."""
     n, m = disc.n, problem.model.n_control
     free_var = (z > lower + bound_tol) & (z < upper - bound_tol)
     free_var[: n * m] &= np.repeat(np.arange(n) < n_act, m)  # idle segments are not variables
     gJ, A = jac[0][free_var], jac[1:][:, free_var]
     nu = np.linalg.lstsq(A.T, -gJ, rcond=None)[0]
     stationarity = float(np.linalg.norm(gJ + A.T @ nu) / max(np.linalg.norm(gJ), 1e-300))
-    _, Ls = disc.node_adjoints(U, end, n_act)
-    Ls = np.asarray(Ls)[: n_act + 1]
+    Ls = np.asarray(node_adjoints)[: n_act + 1]
     weights = np.concatenate([[1.0], nu])
     lam = -np.einsum("kgy,g->ky", Ls, weights)[:, :-1]  # drop the running-cost column
     nodes = np.asarray(disc.nodes(end, n_act))[: n_act + 1]

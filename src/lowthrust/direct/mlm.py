@@ -96,8 +96,8 @@ class _Problem:
 
         def value_and_jac(z, n_act):
             U, end = split(z)
-            G, jac_U, jac_end = sens(U, end, n_act)
-            return G, (jnp.concatenate([jac_U, jac_end[:, None]], axis=1) if free else jac_U)
+            G, jac_U, jac_end, Ls = sens(U, end, n_act)
+            return G, (jnp.concatenate([jac_U, jac_end[:, None]], axis=1) if free else jac_U), Ls
 
         self.split = split
         self._value = jax.jit(outputs)
@@ -111,8 +111,10 @@ class _Problem:
         return np.asarray(self._value(jnp.asarray(z), jnp.int32(n_act)))
 
     def value_and_jac(self, z, n_act):
-        """Outputs and their Jacobian by per-segment transition matrices (the fast path)."""
-        v, j = self._value_and_jac(jnp.asarray(z), jnp.int32(n_act))
+        """Outputs and their Jacobian by per-segment transition matrices (the fast path); the
+        outputs' gradients with respect to every node state are kept in ``node_adjoints``."""
+        v, j, Ls = self._value_and_jac(jnp.asarray(z), jnp.int32(n_act))
+        self.node_adjoints = Ls
         return np.asarray(v), np.asarray(j)
 
     def value_and_jacrev(self, z, n_act):
@@ -344,8 +346,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     elif status == "box_collapsed":
         message += (f"; not stationary: with the initial box the LP still predicts a change of {stationarity:.1e}")
     _, jac = nlp.value_and_jac(z, n_act)
-    U_final, end_final = nlp.split(jnp.asarray(z))
-    costates = costate_estimate(problem, disc, np.asarray(U_final), float(end_final), n_act, jac, z, lower, upper)
+    costates = costate_estimate(problem, disc, np.asarray(nlp.node_adjoints), nlp.end(z), n_act, jac, z, lower, upper)
     return _finish(problem, disc, nlp, z, n_act, status, message, it, history, t_start, opts,
                    {"costate_estimate": costates,
                     "timing": {**times, "first_flight_with_compile": t_compile}, "polish": polish,

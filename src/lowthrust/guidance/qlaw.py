@@ -164,14 +164,16 @@ class QLaw:
 
     def d_max(self, el):
         """Largest time rate of each element over directions and true longitudes, initial mass."""
-        def row_norms(lon):
+        def row_norms2(lon):
             if self.lform:
                 s, x = lon, jnp.concatenate([el, jnp.reshape(self.t_ref, (1,))])
             else:
                 s, x = self.t_ref, jnp.concatenate([el, jnp.reshape(lon, (1,))])
-            return jnp.linalg.norm(self.rates(s, x)[1], axis=1)
+            return jnp.sum(self.rates(s, x)[1] ** 2, axis=1)
 
-        return jnp.max(jax.vmap(row_norms)(self.l_grid), axis=0)
+        # the max of squared norms, then the root: a norm's derivative is 0/0 where a row vanishes
+        # (e.g. d iy/dt at sin l = 0), which would poison the gradient even off the maximum
+        return jnp.sqrt(jnp.max(jax.vmap(row_norms2)(self.l_grid), axis=0))
 
     def Q(self, el):
         o = self.opts

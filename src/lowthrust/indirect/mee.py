@@ -165,24 +165,30 @@ class MeeTransfer:
         self.phi = (lambda s, x: x[5]) if self.lform else (lambda s, x: s)
 
     # -- the generic problem, buildable inside a trace (every parameter may be a tracer)
-    def bp(self, p, free, coarse=False) -> BoundaryProblem:
-        thrust, end = p[0], p[1]
-        k = self.k.at[2].set(thrust)
+    def bp(self, p, free, coarse=False, thrust=None) -> BoundaryProblem:
+        """``thrust`` (a float) replaces ``p[0]`` by a compile-time constant: the extremal flow with a
+        traced thrust costs twice as much per step (measured on the 3 N shot: 85 ms against 41 ms),
+        since nothing that depends on it can be folded."""
+        end = p[1]
+        k = self.k.at[2].set(p[0] if thrust is None else float(thrust))
         return BoundaryProblem(model=self.smodel, k=k, s0=self.s0, x0=self.x0, control_law=self.law,
                                terminal=self._g, m=self.m, end=end, free_end=free, phi=self.phi,
                                running_cost=False, normalise=True, transversality=self.opts["transversality"],
                                integrator=self.coarse_integrator if coarse else self.integrator)
 
-    def functions(self, free, coarse=False):
+    def functions(self, free, coarse=False, thrust=None):
         """``(res, rjp)``, jitted: ``res(z, p, gstar) -> (r, aux)`` and
-        ``rjp(z, p, gstar) -> (r, Jz, Jp, aux)`` with ``Jp = ∂r/∂p`` (forward mode)."""
-        if (free, coarse) in self._jit:
-            return self._jit[free, coarse]
+        ``rjp(z, p, gstar) -> (r, Jz, Jp, aux)`` with ``Jp = ∂r/∂p`` (forward mode). With ``thrust``
+        given, ``p[0]`` is ignored and the thrust is a constant of the compiled functions (``Jp``
+        has a zero first column then): for every solve that does not vary the thrust."""
+        key = (free, coarse, None if thrust is None else float(thrust))
+        if key in self._jit:
+            return self._jit[key]
         nz = 8 if free else 7
 
         def full(zp, roff):
             p = zp[nz:]
-            r, aux = self.bp(p, free, coarse).residual_aux(zp[:nz])
+            r, aux = self.bp(p, free, coarse, thrust).residual_aux(zp[:nz])
             r = r - (1.0 - p[2]) * roff
             return r, (r, aux)
 
@@ -193,11 +199,11 @@ class MeeTransfer:
             return r, J[:, :nz], J[:, nz:], aux
 
         def res(z, p, roff):
-            r, aux = self.bp(p, free, coarse).residual_aux(z)
+            r, aux = self.bp(p, free, coarse, thrust).residual_aux(z)
             return r - (1.0 - p[2]) * roff, aux
 
         out = (jax.jit(res), jax.jit(rjp))
-        self._jit[free, coarse] = out
+        self._jit[key] = out
         return out
 
     def p(self, thrust=None, end=0.0, tau=1.0):
@@ -207,7 +213,7 @@ class MeeTransfer:
         return jnp.zeros(8 if free else 7)
 
     def shoot(self, z0, p, gstar=None, free=True, tol=None, max_iter=None, progress=None) -> ShootingResult:
-        res, rjp = self.functions(free)
+        res, rjp = self.functions(free, thrust=float(p[0]))  # the thrust does not vary in a shooting
         gstar = self.zero_offset(free) if gstar is None else gstar
         p = jnp.asarray(p, float)
 
@@ -222,10 +228,11 @@ class MeeTransfer:
                          max_iter=max_iter or self.opts["max_iterations"], progress=progress)
 
     def continuation(self, z0, path, dpath, free, gstar=None, *, step, label, stop_at_fold=False, record=None,
-                     progress=None, max_step=None, tol=None) -> ContinuationResult:
+                     progress=None, max_step=None, tol=None, thrust=None) -> ContinuationResult:
         """Pseudo-arclength along ``p = path(sigma)``, sigma from 0 to 1 (``dpath`` its derivative), at the
-        continuation tolerance (``continuation_rtol``)."""
-        res, rjp = self.functions(free, coarse=True)
+        continuation tolerance (``continuation_rtol``). ``thrust``: the path's constant thrust, if it
+        is one (compiled as a constant, see `bp`)."""
+        res, rjp = self.functions(free, coarse=True, thrust=thrust)
         gstar = self.zero_offset(free) if gstar is None else gstar
 
         def F(z, sigma):
@@ -310,7 +317,7 @@ def cold_start(tr: MeeTransfer, thrust, progress, starts=None) -> list[ShootingR
     ``tau`` to 1 (through folds of ``tau``, logged: an artificial homotopy, not a physical family).
     Returns the normal extremals found (the first success ends it)."""
     opts = tr.opts
-    res_free, _ = tr.functions(True)
+    res_free, _ = tr.functions(True, thrust=thrust)
     e0 = tr.end_guess(thrust)
     found = []
     lams = starts if starts is not None else tr.signed_starts(opts["multistart"], opts["seed"])
@@ -335,7 +342,7 @@ def cold_start(tr: MeeTransfer, thrust, progress, starts=None) -> list[ShootingR
             return np.array([thrust, 0.0, sig])
 
         cont = tr.continuation(z, path, lambda s: np.array([0.0, 0.0, 1.0]), True, roff,
-                               step=0.05, label=f"start {i} Newton homotopy", progress=progress)
+                               step=0.05, label=f"start {i} Newton homotopy", progress=progress, thrust=thrust)
         if not cont.reached:
             progress(f"  start {i}: {cont.message}")
             continue
@@ -378,7 +385,7 @@ def search_ends(tr: MeeTransfer, thrust, z_fixed, end0, below, above, progress, 
 
         cont = tr.continuation(z_fixed, path, dpath, False, step=step / abs(span), max_step=4 * step / abs(span),
                                label=f"end continuation {a:.3f} -> {b:.3f}", record=record, progress=progress,
-                               stop_at_fold=True)
+                               stop_at_fold=True, thrust=thrust)
         progress(f"  {cont.message}; {len(cont.path)} points")
         folds += [{"end": float(path(f["tau"])[1]), "revolutions": tr.revolutions(path(f["tau"])[1])}
                   for f in cont.folds]
