@@ -68,7 +68,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="*", default=DEFAULT)
     ap.add_argument("--slsqp-maxiter", type=int, default=300)
-    ap.add_argument("--slsqp-max-variables", type=int, default=1000,
+    ap.add_argument("--slsqp-max-variables", type=int, default=500,
                     help="skip the SLSQP baseline above this many variables (its QP is dense)")
     args = ap.parse_args(argv)
     rows = []
