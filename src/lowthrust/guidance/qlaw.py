@@ -21,17 +21,21 @@ The law is the direction that decreases ``Q`` fastest in time, ``d = -B^T ∇Q /
 by JAX), always thrusting (minimum time), converted to the model's angles
 ``theta = atan2(d_r, d_tau)``, ``psi = asin(d_n)``. Along the law ``dQ/dt = -|B^T ∇Q| <= 0``.
 
-Two flights, both on the file's model and constants:
+The flight (the one written, on the file's model and constants): piecewise-constant controls on
+the file's ``[control] step`` grid (nodes ``start + k step``), each segment's value the law at the
+segment's midpoint, the midpoint state predicted by flying the law itself over the first half of
+the segment from the segment's start (closed loop, so sampling errors do not accumulate); each
+segment is then flown with its constant control by the file's ``[integrator]``, exactly the map
+`lowthrust.flight` flies, so the written trajectory is the one the piecewise-constant control
+gives. It stops at the first node where every scaled residual ``(q - target) / max(1, |target|)``
+is below ``tolerance`` (status ``near_target``), at the budget ``start + budget (end guess -
+start)`` (``budget_exhausted``), or before a segment that would open the orbit (``escaped``).
+The whole flight is one ``lax.while_loop``, jitted.
 
-- continuous: the feedback law itself, SciPy DOP853 (``rtol``), stopped when every scaled residual
-  ``(q - target) / max(1, |target|)`` is below ``tolerance``, or at the budget;
-- sampled (the one written): piecewise-constant controls on the file's ``[control] step`` grid,
-  each segment's value the law at the segment's midpoint, the midpoint state predicted by flying
-  the law itself over the first half of the segment from the segment's start (closed loop, so the
-  sampling errors do not accumulate), each segment then flown with its constant control by the
-  file's ``[integrator]`` (exactly the map `lowthrust.flight` flies: the written trajectory is the
-  one the piecewise-constant control gives). It stops at the first node where the residuals are
-  below ``tolerance``, or at the budget ``start + budget (end guess - start)``.
+Measured (14 deg grid, default options): the 3 N GEO transfer is near the target (1e-2) at about
+300 h (the optimum: 281.97 h); the 60 N one (about one revolution, thrust 18 % of gravity at GEO)
+does not get below about 0.1 at 14 deg: always thrusting, each segment moves p by about 9 %, and
+the law overshoots p (an expected weakness of a greedy law at high thrust).
 
 Costate seed (``extra["costate_estimate"]``; convention of `lowthrust.indirect`: ``H = lam · f``
 maximised, ``lam0 = -1`` on the final time in seconds, SI). Read ``Q`` as a stand-in for the
@@ -55,7 +59,6 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..flight import Discretisation, end_guess, segment_capacity, target_residuals
 from ..integrate import TABLEAUS, integrate_fixed
@@ -74,7 +77,7 @@ class Option:
 
 
 OPTIONS = {
-    "tolerance": Option(1e-3, float, 0.0, "stop when every scaled target residual "
+    "tolerance": Option(1e-2, float, 0.0, "stop when every scaled target residual "
                         "(q - target)/max(1, |target|) is below this: near the target", strict=True),
     "budget": Option(3.0, float, 0.0, "give up at start + budget * (end guess - start) of the "
                      "independent variable (the file's [final] guess)", strict=True),
@@ -90,7 +93,6 @@ OPTIONS = {
     "sp_n": Option(4.0, float, 0.0, "S_p: n", strict=True),
     "sp_r": Option(2.0, float, 0.0, "S_p: r", strict=True),
     "longitude_samples": Option(64, int, 8, "true longitudes of the grid on which d_max is taken"),
-    "rtol": Option(1e-10, float, 0.0, "relative tolerance of the continuous DOP853 flight", strict=True),
 }
 
 
@@ -164,16 +166,17 @@ class QLaw:
 
     def d_max(self, el):
         """Largest time rate of each element over directions and true longitudes, initial mass."""
-        def row_norms2(lon):
+        def row_norms2(lon, e=el):
             if self.lform:
-                s, x = lon, jnp.concatenate([el, jnp.reshape(self.t_ref, (1,))])
+                s, x = lon, jnp.concatenate([e, jnp.reshape(self.t_ref, (1,))])
             else:
-                s, x = self.t_ref, jnp.concatenate([el, jnp.reshape(lon, (1,))])
+                s, x = self.t_ref, jnp.concatenate([e, jnp.reshape(lon, (1,))])
             return jnp.sum(self.rates(s, x)[1] ** 2, axis=1)
 
-        # the max of squared norms, then the root: a norm's derivative is 0/0 where a row vanishes
+        # squared norms, the root at the end: a norm's derivative is 0/0 where a row vanishes
         # (e.g. d iy/dt at sin l = 0), which would poison the gradient even off the maximum
-        return jnp.sqrt(jnp.max(jax.vmap(row_norms2)(self.l_grid), axis=0))
+        grid = jax.vmap(row_norms2, in_axes=(0, None))(self.l_grid, el)  # (L, 5)
+        return jnp.sqrt(jnp.max(grid, axis=0))
 
     def Q(self, el):
         o = self.opts
@@ -212,52 +215,39 @@ def budget_end(problem: Problem, opts: dict) -> float:
     return problem.s0 + opts["budget"] * (end_guess(problem) - problem.s0)
 
 
-def fly_continuous(law: QLaw, s_end: float):
-    """The feedback law flown by DOP853 from the start to near the target or to ``s_end``:
-    ``(s, X, reached)``, the accepted steps."""
-    problem = law.problem
-    f = jax.jit(lambda s, x: law.model.rhs(s, x, law.control(s, x), law.k))
-    worst = jax.jit(lambda x: jnp.max(jnp.abs(law.residuals(x))))
-    tol = law.opts["tolerance"]
-
-    def near(s, x):
-        return float(worst(x)) - tol
-
-    near.terminal, near.direction = True, -1.0
-    x0 = np.asarray(problem.x0, float)
-    sol = solve_ivp(lambda s, x: np.asarray(f(s, x)), (problem.s0, s_end), x0, method="DOP853",
-                    rtol=law.opts["rtol"], atol=law.opts["rtol"] * np.maximum(np.abs(x0), 1.0), events=near)
-    return sol.t, sol.y.T, bool(sol.t_events[0].size)
-
-
 def _sampled_flight(law: QLaw, n_max: int):
-    """Jitted ``x0 -> (U, X, n)``: the sampled law (module docstring) on nodes ``s0 + k step`` until
-    the residuals are below the tolerance (``n`` segments flown) or ``n_max`` segments."""
+    """Jitted ``(x0, tol) -> (U, X, n)``: the sampled law (module docstring) on nodes ``s0 + k step``
+    until the residuals are below ``tol`` (``n`` segments flown) or ``n_max`` segments."""
     problem, model, k = law.problem, law.model, law.k
     tab, sub = TABLEAUS[problem.scheme], problem.substeps
-    s0, h, tol = float(problem.s0), float(problem.step), law.opts["tolerance"]
+    s0, h = float(problem.s0), float(problem.step)
     half = max(1, sub // 2)  # the predictor: the same step length as the segment's own steps
 
     def closed(s, x):
         return model.rhs(s, x, law.control(s, x), k)
 
     def body(carry):
-        i, x, U, X, _ = carry
+        i, x, U, X, _, tol = carry
         a = s0 + i * h
         xm = integrate_fixed(closed, x, a, a + 0.5 * h, half, tab)
         u = law.control(a + 0.5 * h, xm)
         x1 = integrate_fixed(lambda s, xx: model.rhs(s, xx, u, k), x, a, a + h, sub, tab)
-        done = jnp.max(jnp.abs(law.residuals(x1))) < tol
-        return i + 1, x1, U.at[i].set(u), X.at[i + 1].set(x1), done
+        # a segment whose orbit opens (xi -> 0: the state turns non-finite) is not kept: the
+        # flight ends at its start, and the caller says so
+        bad = ~jnp.all(jnp.isfinite(x1)) | ~jnp.all(jnp.isfinite(u))
+        done = bad | (jnp.max(jnp.abs(law.residuals(x1))) < tol)
+        keep = jnp.where(bad, i, i + 1)
+        return keep, jnp.where(bad, x, x1), U.at[i].set(jnp.where(bad, U[i], u)), \
+            X.at[i + 1].set(jnp.where(bad, X[i + 1], x1)), done, tol
 
     def cond(carry):
         return (carry[0] < n_max) & ~carry[4]
 
     @jax.jit
-    def run(x0):
+    def run(x0, tol):  # tol traced: another tolerance does not recompile
         U = jnp.zeros((n_max, model.n_control))
         X = jnp.zeros((n_max + 1, model.n_state)).at[0].set(x0)
-        i, _, U, X, _ = jax.lax.while_loop(cond, body, (0, x0, U, X, False))
+        i, _, U, X, _, _ = jax.lax.while_loop(cond, body, (0, x0, U, X, False, jnp.asarray(tol, float)))
         return U, X, i
 
     return run
@@ -275,25 +265,22 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
     tol = opts["tolerance"]
     hours = (lambda s, x: float(x[5]) / 3600.0) if law.lform else (lambda s, x: (float(s) - law.t_ref) / 3600.0)
 
-    s_c, X_c, reached_c = fly_continuous(law, s_end)
-    res_c = np.abs(np.asarray(law.residuals(jnp.asarray(X_c[-1]))))
-    continuous = {"reached": reached_c, f"final_{name}": float(s_c[-1]), "final_time_hours": hours(s_c[-1], X_c[-1]),
-                  "worst_residual": float(res_c.max()), "steps": len(s_c) - 1}
-    say(f"qlaw: continuous law {'near the target' if reached_c else 'stopped at the budget'} at {name} = "
-        f"{s_c[-1]:.6g}, t = {continuous['final_time_hours']:.4f} h, worst residual {res_c.max():.2e}")
-
     n_max = max(1, int(math.ceil((s_end - problem.s0) / problem.step)))
-    U, X, n = _sampled_flight(law, n_max)(jnp.asarray(problem.x0))
+    U, X, n = _sampled_flight(law, n_max)(jnp.asarray(problem.x0), tol)
     n = int(n)
     U, X = np.asarray(U)[:n], np.asarray(X)[: n + 1]
-    if not np.all(np.isfinite(X)):
-        raise RuntimeError("qlaw: the sampled flight became non-finite")  # an MEE orbit escaping
     end = float(problem.s0 + n * problem.step)
     worst = float(np.max(np.abs(np.asarray(law.residuals(jnp.asarray(X[-1]))))))
     reached = worst < tol
-    status = "near_target" if reached else "budget_exhausted"
+    escaped = not reached and end < s_end - 0.5 * problem.step
+    status = "near_target" if reached else ("escaped" if escaped else "budget_exhausted")
     t_h = hours(end, X[-1])
-    if reached:
+    if n == 0:
+        raise RuntimeError("qlaw: the first segment already opens the orbit; nothing to write")
+    if escaped:
+        message = (f"Q-law guidance stopped at {name} = {end:.6g}: the next segment opens the orbit (e >= 1); "
+                   f"worst scaled residual {worst:.2e} > tolerance {tol:g}; try other [solver.qlaw] weights")
+    elif reached:
         message = (f"Q-law guidance (a feedback law, not an optimum): near the target, worst scaled residual "
                    f"{worst:.2e} < tolerance {tol:g}, at {name} = {end:.6g} after {n} segments ({t_h:.4f} h); "
                    f"a starting point for --init, not a solution")
@@ -306,12 +293,14 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
 
     s0 = float(problem.s0)
     lam = np.asarray(law.costate(s0, jnp.asarray(problem.x0)))
-    extra = {"qlaw": {"options": opts, "continuous": continuous, "segments": n, "worst_residual": worst,
+    extra = {"qlaw": {"options": opts, "segments": n, "worst_residual": worst,
                       "final_time_hours": t_h},
              "costate_estimate": {"s": [s0], "values": [lam.tolist()], "objective_multiplier": -1.0,
                                   "units": "SI", "source": "qlaw"}}
     disc = Discretisation(problem, n_segments=max(n, segment_capacity(problem, end)))
-    sol = solution_from_flight(problem, disc, U, end, status, method="qlaw", message=message,
+    # the discretisation's control array has room for a longer free end: pad with the last value
+    U_all = np.concatenate([U, np.repeat(U[-1:], disc.n - n, axis=0)])
+    sol = solution_from_flight(problem, disc, U_all, end, status, method="qlaw", message=message,
                                wall_time=time.perf_counter() - t_start, extra=extra, n_act=n)
     sol.verification = verify_solution(sol)
     sol.wall_time = time.perf_counter() - t_start
@@ -324,4 +313,4 @@ def supports(problem: Problem) -> bool:
 
 solve_qlaw.supports = supports
 
-__all__ = ["OPTIONS", "QLaw", "angles", "budget_end", "fly_continuous", "read_options", "solve_qlaw", "supports"]
+__all__ = ["OPTIONS", "QLaw", "angles", "budget_end", "read_options", "solve_qlaw", "supports"]

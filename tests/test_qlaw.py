@@ -1,0 +1,190 @@
+"""The Q-law guidance (lowthrust.guidance.qlaw) on the GEO transfers: the law is a descent direction
+of Q found by no closed form the test shares, its costate seed satisfies the maximum principle's
+conditions at the start, the flight reaches near the target and writes a file the shared verifier
+accepts, and bad options or a short budget are said in one line."""
+
+import dataclasses
+import importlib.util
+import json
+import math
+import tomllib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from conftest import PROBLEMS_DIR, VERIFIER, require_verifier
+from lowthrust import load_problem
+from lowthrust.cli import main as cli_main
+from lowthrust.flight import end_guess
+from lowthrust.guidance import qlaw
+from lowthrust.indirect import mee
+from lowthrust.problem import ProblemError, parse_problem
+
+GEO60 = PROBLEMS_DIR / "geo_60N.toml"
+
+
+@pytest.fixture(scope="module")
+def law60():
+    problem = load_problem(GEO60)
+    return problem, qlaw.QLaw(problem, qlaw.read_options(problem))
+
+
+def _states(problem, n=4, seed=3):
+    """The start and a few perturbed orbits at random longitudes and times (longitude form)."""
+    rng = np.random.default_rng(seed)
+    x0 = np.asarray(problem.x0, float)
+    out = [(float(problem.s0), x0)]
+    for _ in range(n - 1):
+        x = x0 * np.array([1 + rng.uniform(0, 2), rng.uniform(0.2, 1), 1, rng.uniform(0.3, 1), 1, 1])
+        x[2], x[4] = rng.uniform(-0.1, 0.1), rng.uniform(-0.02, 0.02)
+        x[5] = rng.uniform(0, 3e4)
+        out.append((float(rng.uniform(0, 2 * math.pi)), x))
+    return out
+
+
+def _dQdt(law, s, x, u, g=None):
+    # the time derivative of Q(p, ex, ey, ix, iy) straight from the model's rhs (d/dl divided by dt/dl)
+    f = law.model.rhs(s, x, u, law.k)
+    return jnp.dot(jax.grad(law.Q)(x[:5]) if g is None else g, f[:5] / f[5])
+
+
+def test_direction_minimises_dQdt_over_a_sphere_of_directions(law60):
+    problem, law = law60
+    th, ps = np.meshgrid(np.linspace(-np.pi, np.pi, 361), np.linspace(-np.pi / 2, np.pi / 2, 181))
+    U = jnp.asarray(np.stack([th.ravel(), ps.ravel()], 1))
+    grid = jax.jit(jax.vmap(lambda u, s, x, g: _dQdt(law, s, x, u, g), in_axes=(0, None, None, None)))
+    for s, x in _states(problem):
+        x = jnp.asarray(x)
+        best = float(jnp.min(grid(U, s, x, jax.grad(law.Q)(x[:5]))))
+        at_law = float(_dQdt(law, s, x, law.control(s, x)))
+        assert best < 0
+        # the law is at least as good as every grid direction, and within the grid's 1 deg resolution
+        assert at_law <= best + 1e-12 * abs(best), (at_law, best)
+        assert at_law >= best * (1 + 1e-3), (at_law, best)
+
+
+def test_costate_seed_gives_the_law_and_the_free_end_hamiltonian(law60):
+    # the H-maximising direction of the indirect method at the seed is the Q-law direction, and the
+    # maximised Hamiltonian takes its free-end value: H(l) = 0 (longitude form), H(t) = -lam0 = 1
+    # (time form, in its own state order p..iy, l)
+    problem, law = law60
+    forms = [(problem, law)]
+    tprob = mee.time_problem(problem, 5e4)
+    forms.append((tprob, qlaw.QLaw(tprob, qlaw.read_options(tprob))))
+    for _, lw in forms:
+        dlaw = mee.direction_law(lw.model)
+        for s, x in _states(problem, n=3):
+            if lw.model.independent == "t":  # the same orbit, with l a state and t independent
+                s, x = float(x[5]), np.concatenate([x[:5], [s]])
+            x = jnp.asarray(x)
+            lam = lw.costate(s, x)
+            u_pmp, u_q = dlaw(s, x, lam, lw.k), lw.control(s, x)
+            d = [jnp.array([jnp.cos(u[0]) * jnp.cos(u[1]), jnp.sin(u[0]) * jnp.cos(u[1]), jnp.sin(u[1])])
+                 for u in (u_pmp, u_q)]
+            assert float(jnp.linalg.norm(d[0] - d[1])) < 1e-9
+            terms = lam * lw.model.rhs(s, x, u_q, lw.k)
+            H, size = float(jnp.sum(terms)), float(jnp.sum(jnp.abs(terms)))  # size: dt/dl ~ 1e4 s
+            expected = 0.0 if lw.model.independent == "l" else 1.0
+            assert abs(H - expected) < 1e-13 * size, (lw.model.name, H, size)
+
+
+def _flight(problem, opts, n_max):
+    law = qlaw.QLaw(problem, opts)
+    U, X, n = qlaw._sampled_flight(law, n_max)(jnp.asarray(problem.x0), opts["tolerance"])
+    n = int(n)
+    return law, np.asarray(U)[:n], np.asarray(X)[: n + 1]
+
+
+def test_the_law_decreases_Q_along_its_flight(law60):
+    problem, _ = law60
+    law, U, X = _flight(problem, qlaw.read_options(problem), 24)
+    S = problem.s0 + problem.step * np.arange(len(X))
+    dQds = jax.jit(jax.vmap(lambda s, x: jnp.dot(jax.grad(law.Q)(x[:5]),
+                                                 law.model.rhs(s, x, law.control(s, x), law.k)[:5])))
+    d = np.asarray(dQds(jnp.asarray(S), jnp.asarray(X)))
+    assert np.all(d < 0), d
+    # and the piecewise-constant flight itself: Q falls from node to node over the approach
+    Q = np.asarray(jax.vmap(lambda x: law.Q(x[:5]))(jnp.asarray(X)))
+    assert np.all(np.diff(Q) < 0), np.diff(Q)
+    assert Q[-1] < 0.2 * Q[0]
+
+
+def _verifier():
+    spec = importlib.util.spec_from_file_location("shared_verify_solution", require_verifier())
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _with_qlaw(path, tmp_path, table: dict):
+    text = path.read_text() + "\n[solver.qlaw]\n" + "".join(f"{k} = {v!r}\n" for k, v in table.items())
+    out = tmp_path / path.name
+    out.write_text(text.replace("'", '"'))
+    return out
+
+
+def test_60N_near_target_file_passes_the_shared_verifier(tmp_path, capsys):
+    # 60 N is about one revolution: at 14 deg the law gets within 0.15 of the target, not 1e-2
+    # (docstring of guidance/qlaw.py); this file asks for 0.15
+    f = _with_qlaw(GEO60, tmp_path, {"tolerance": 0.15})
+    rc = cli_main(["solve", str(f), "--method", "qlaw", "--out", str(tmp_path / "out")])
+    out = capsys.readouterr().out
+    assert rc == 1, out  # a guidance result is never "converged"
+    assert "near_target" in out and "not an optimum" in out, out
+    d = json.loads((tmp_path / "out" / "solution.json").read_text())
+    assert d["status"] == "near_target" and d["method"] == "qlaw"
+    assert max(abs(v) for v in d["residuals"].values()) < 0.15
+    step = tomllib.loads(f.read_text())["control"]["step"]
+    nodes = np.asarray(d["control"]["nodes"])
+    np.testing.assert_allclose(np.diff(nodes), step, rtol=1e-12)  # the file's grid
+    cs = d["extra"]["costate_estimate"]
+    assert cs["s"] == [d["independent"]["start"]] and len(cs["values"][0]) == 6 and cs["objective_multiplier"] == -1.0
+    rep = _verifier().check(d, 1e-12)
+    assert rep["objective_rel_diff"] < 1e-9 and rep["final_state_max_rel_diff"] < 1e-9, rep
+    assert rep["max_target_residual"] < 0.15
+    assert VERIFIER.is_file()
+
+
+def test_budget_exhausted_is_said(tmp_path, capsys):
+    f = _with_qlaw(GEO60, tmp_path, {"budget": 0.5})
+    rc = cli_main(["solve", str(f), "--method", "qlaw", "--out", str(tmp_path / "out")])
+    out = capsys.readouterr().out
+    assert rc == 1
+    assert "budget_exhausted" in out and "stopped at its budget" in out and "without reaching the target" in out
+    d = json.loads((tmp_path / "out" / "solution.json").read_text())
+    assert d["status"] == "budget_exhausted"
+    problem = load_problem(f)
+    end = problem.s0 + 0.5 * (end_guess(problem) - problem.s0)
+    assert abs(d["independent"]["end"] - end) <= problem.step
+
+
+@pytest.mark.parametrize("key,value,fault", [("w_px", 1.0, "unknown option (did you mean 'w_p'?)"),
+                                             ("w_p", "big", "expected a number"),
+                                             ("longitude_samples", 2.5, "expected an integer"),
+                                             ("tolerance", 0.0, "expected > 0.0"),
+                                             ("w_penalty", 1.0, "needs rp_min > 0")])
+def test_bad_option_names_the_key(key, value, fault):
+    data = tomllib.loads(GEO60.read_text())
+    data["solver"]["qlaw"] = {key: value}
+    problem = parse_problem(data, "geo.toml")
+    with pytest.raises(ProblemError) as err:
+        qlaw.read_options(problem)
+    where = "rp_min" if key == "w_penalty" else key
+    assert str(err.value).startswith(f"geo.toml: solver.qlaw.{where}: ") and fault in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_unknown_solver_table_is_refused():
+    data = tomllib.loads(GEO60.read_text())
+    data["solver"]["qlow"] = {}
+    with pytest.raises(ProblemError, match=r"solver\.qlow: unknown solver \(known: mlm, indirect, qlaw\)"):
+        parse_problem(data, "geo.toml")
+
+
+def test_problem_files_without_a_qlaw_table_take_the_defaults():
+    for name in ("geo_60N.toml", "geo_3N_14deg.toml"):
+        problem = load_problem(PROBLEMS_DIR / name)
+        assert qlaw.read_options(problem) == {k: o.default for k, o in qlaw.OPTIONS.items()}
+        assert dataclasses.is_dataclass(problem)
