@@ -532,6 +532,18 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         say("indirect/mee: starting from the given solution's shooting unknowns")
         r = tr.shoot(np.asarray(given), tr.p(P1))
         found = [r] if tr.admissible(r) else []
+    if (not found and init is not None and init.method != "mlm" and problem.model.name == "mee_longitude"
+            and init.model == problem.model.name):
+        # a guidance result (Q-law) is a trajectory, not an extremal: its Lyapunov-gradient costates
+        # are too rough to shoot from (measured: no convergence in 120 s on 3 N), so the direct
+        # method runs from it first and its discrete adjoint is the seed (Q-law -> MLM -> shooting)
+        from ..direct.mlm import solve_mlm
+
+        say(f"indirect/mee: the given solution is a {init.method} result ({init.status}), not an extremal: "
+            "the direct method (MLM) from it first, for costates to shoot from")
+        init = solve_mlm(problem, init=init, progress=None)
+        say(f"indirect/mee: MLM from it: {init.status}, t_f = {init.objective['value'] / 3600:.6f} h, "
+            f"l_k = {init.independent['end']:.6g}, {init.iterations} iterations")
     estimate = init.extra.get("costate_estimate") if init is not None else None
     if not found and estimate and init.model == lprob.model.name:
         z0 = tr.unknowns_from_costates(estimate, float(init.independent["end"]))
