@@ -252,3 +252,19 @@ def test_verifier_json_output(verifier):
                      "json.dumps refuses; the numbers above were read from its text report instead")
     assert proc.returncode in (0, 1), proc.stderr
     assert len([line for line in proc.stdout.splitlines() if line.startswith("{")]) == len(files)
+
+
+def test_a_control_that_escapes_exits_1_with_one_line(tmp_path):
+    """The GEO file's zero-angle guess reaches parabolic speed near l = 87.6 (the paper's rule);
+    flown to 98.4 the orbit opens and the MEE state becomes non-finite: one line naming the file,
+    exit 1 (a flight outcome, not bad input), no traceback and no half-written file."""
+    geo = next(p for p in PROBLEM_FILES if p.stem == "geo_3N_14deg")
+    text = geo.read_text().replace("guess_inverse_acceleration = 0.1689", "guess = 98.4")
+    f = tmp_path / "escape.toml"
+    f.write_text(text)
+    rc, out, err = _run_main(["fly", f, "--out", tmp_path / "o"])
+    assert rc == 1, (rc, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert str(f) in lines[0] and "does not fly" in lines[0], lines[0]
+    assert not (tmp_path / "o" / "solution.json").exists()

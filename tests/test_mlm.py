@@ -228,3 +228,19 @@ def test_geo_from_the_trivial_guess_then_indirect_from_its_costates(tmp_path, me
     gap = hours - ind.extra["final_time_hours"]
     assert 0 < gap < 1.0, measured("GEO 14 deg MLM minus the extremal shot from its costates [h]", gap, 1.0)
     assert abs(ind.independent["end"] - sol.independent["end"]) < 0.05
+
+
+def test_a_guess_that_escapes_pulls_the_free_end_back(tmp_path):
+    """With the end guessed beyond where the zero-angle guess escapes, the MLM starts from 90 % of
+    the range it does fly (and says so) instead of returning non-finite numbers."""
+    text = (PROBLEMS_DIR / "geo_3N_14deg.toml").read_text().replace(
+        "guess_inverse_acceleration = 0.1689", "guess = 98.4")
+    f = tmp_path / "escape.toml"
+    f.write_text(text)
+    said = []
+    sol = solve_mlm(lt.load_problem(f), progress=said.append, max_iterations=1)
+    line = next(s for s in said if "does not fly to 98.4" in s)
+    reach = float(line.split("non-finite after ")[1].split(")")[0])
+    start = float(line.split("end = ")[1].split(" ")[0])
+    assert 87.0 < reach < 98.4 and abs(start - (np.pi + 0.9 * (reach - np.pi))) < 1e-4, line  # 6 digits printed
+    assert np.isfinite(sol.objective["value"]) and sol.status == "max_iterations"

@@ -164,8 +164,9 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
     if not np.all(np.isfinite(dense)):
         bad = int(np.argmin(np.all(np.isfinite(dense), axis=(1, 2))))
         s_bad = float(np.asarray(disc.nodes(end, k))[bad])
-        raise NotFlyable(f"the control does not fly to {problem.model.independent} = {end:.6g}: the state becomes "
-                         f"non-finite in segment {bad + 1} of {k} (from {problem.model.independent} = {s_bad:.6g})")
+        var = problem.model.independent
+        raise NotFlyable(f"{problem.path}: the control does not fly to {var} = {end:.6g}: the state becomes "
+                         f"non-finite in segment {bad + 1} of {k} (from {var} = {s_bad:.6g})")
     nodes = np.asarray(disc.nodes(end, k))[: k + 1]
     states = np.concatenate([dense[:, 0, :], dense[-1:, -1, :]])
     J, res = disc.finalize(states[-1], end)
