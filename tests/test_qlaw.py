@@ -188,3 +188,22 @@ def test_problem_files_without_a_qlaw_table_take_the_defaults():
         problem = load_problem(PROBLEMS_DIR / name)
         assert qlaw.read_options(problem) == {k: o.default for k, o in qlaw.OPTIONS.items()}
         assert dataclasses.is_dataclass(problem)
+
+
+@pytest.mark.slow
+def test_qlaw_guess_seeds_the_indirect_method_through_one_mlm_pass():
+    """Issue 5's chain without an expert: the 3 N Q-law flight (near the target, a few percent above
+    the optimum) -> the MLM from it (converged on the 14 deg grid) -> shooting from the MLM's
+    discrete-adjoint costates, which converges to a minimum-time extremal shorter than the guidance
+    flight (measured: Q-law 299.26 h -> MLM 283.67 h -> extremal 283.33 h at l_f = 95.266)."""
+    import lowthrust as lt
+
+    p = load_problem(PROBLEMS_DIR / "geo_3N_14deg.toml")
+    guess = lt.solve(p, "qlaw", progress=None)
+    assert guess.status == "near_target", guess.message
+    ind = lt.solve(p, "indirect", init=guess, progress=None, global_search=False)
+    assert ind.converged, ind.message
+    assert ind.extra["chain"]["chain"].startswith("from the costate estimate"), ind.extra["chain"]
+    q_hours = guess.objective["value"] / 3600
+    assert ind.extra["final_time_hours"] < q_hours  # the optimum beats the guidance law
+    assert ind.extra["shooting_residual_norm"] < 1e-10
