@@ -345,7 +345,8 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
             message += f"; after polishing the worst residual is {worst:.1e}"
     elif status == "box_collapsed":
         message += (f"; not stationary: with the initial box the LP still predicts a change of {stationarity:.1e}")
-    _, jac = nlp.value_and_jac(z, n_act)
+    if polish.get("steps"):  # the polish moved z: the last Jacobian (and node adjoints) is stale
+        _, jac = nlp.value_and_jac(z, n_act)
     costates = costate_estimate(problem, disc, np.asarray(nlp.node_adjoints), nlp.end(z), n_act, jac, z, lower, upper)
     return _finish(problem, disc, nlp, z, n_act, status, message, it, history, t_start, opts,
                    {"costate_estimate": costates,
