@@ -7,12 +7,19 @@ Measures, at integration tolerance 1e-12 (rtol = atol, scaled variables):
 * the same shot flown by SciPy's DOP853 on the same right-hand side (the jitted JAX extremal flow
   called from ``solve_ivp``), as the baseline ratio;
 * with ``--chain``: the total time of the whole ``lowthrust solve --method indirect`` chain (cold
-  start at 60 N, thrust continuation to 3 N, global search over revolutions), compilation included.
+  start at 60 N, thrust continuation to 3 N, global search over revolutions), compilation included,
+  and of its phases;
+* with ``--search`` (needs ``--solution``): the global search over revolutions at 3 N alone, started
+  from the given extremal (``lowthrust solve FILE --method indirect --init SOLUTION``), compilation
+  included;
+* with ``--loop-baseline``: the same shot and Newton iteration in a subprocess with XLA's
+  small-loop compilation switched off (``LOWTHRUST_SMALL_LOOP_BYTES=0``, see ``lowthrust/_jax.py``),
+  and the ratio.
 
 Usage::
 
     python benchmarks/indirect_speed.py [--problem problems/geo_3N_14deg.toml]
-        [--solution SOLUTION.json] [--chain] [--repeat 5]
+        [--solution SOLUTION.json] [--chain] [--search] [--loop-baseline] [--repeat 5]
 
 Without ``--solution`` the shot is flown from the 3 N extremal found by ``--chain`` (or, without
 it, from a fixed reference costate: the timing of a shot does not depend much on which extremal).
@@ -48,6 +55,9 @@ def main(argv=None):
     ap.add_argument("--problem", default="problems/geo_3N_14deg.toml")
     ap.add_argument("--solution", help="a solution file of this problem written by the indirect method")
     ap.add_argument("--chain", action="store_true", help="also time the whole solve chain")
+    ap.add_argument("--search", action="store_true", help="also time the global search from --solution")
+    ap.add_argument("--loop-baseline", action="store_true",
+                    help="also time the shot with XLA's small-loop compilation off (a subprocess)")
     ap.add_argument("--repeat", type=int, default=5)
     a = ap.parse_args(argv)
     problem = lowthrust.load_problem(a.problem)
@@ -60,11 +70,22 @@ def main(argv=None):
         report["chain_status"] = sol.status
         report["chain_final_time_hours"] = sol.extra.get("final_time_hours")
         chain = sol.extra.get("chain", {})
-        report["chain_log"] = {k: v for k, v in chain.items() if k in ("chain", "thrust", "end_folds")}
+        report["chain_log"] = {k: v for k, v in chain.items() if k in ("chain", "thrust", "end_folds", "seconds")}
         if sol.converged:
             z = np.asarray(sol.extra["shooting_unknowns"])
     if a.solution:
         z = np.asarray(json.load(open(a.solution))["extra"]["shooting_unknowns"])
+    if a.search:
+        if not a.solution:
+            ap.error("--search needs --solution (the extremal the search starts from)")
+        t = time.perf_counter()
+        sol = lowthrust.solve(problem, "indirect", init=lowthrust.load_solution(a.solution), progress=lambda *x: None)
+        report["search_seconds"] = time.perf_counter() - t
+        report["search_status"] = sol.status
+        report["search_final_time_hours"] = sol.extra.get("final_time_hours")
+        report["search_phases"] = sol.extra.get("chain", {}).get("seconds")
+        rows = sol.extra.get("global_search", {}).get("stationary", [])
+        report["search_minima"] = [r["final_time_hours"] for r in rows if r["kind"] == "minimum"]
     opts = read_options(problem, mee.EXTRA)
     tr = mee.MeeTransfer(problem, opts)
     if z is None:  # a reference costate (scaled longitude form) near the 3 N family
@@ -102,6 +123,24 @@ def main(argv=None):
     report["scipy_steps"] = int(ref.t.size - 1)
     report["scipy_final_time_hours"] = float(ref.y[5, -1]) * tr.Tu / 3600.0
     report["speedup_vs_scipy"] = report["scipy_shot_seconds"] / report["shot_seconds"]
+    if a.loop_baseline:
+        import os
+        import subprocess
+        import sys
+
+        from lowthrust import _jax
+
+        env = {**os.environ, "LOWTHRUST_SMALL_LOOP_BYTES": "0", "XLA_FLAGS": _jax.XLA_FLAGS_GIVEN}
+        cmd = [sys.executable, __file__, "--problem", a.problem, "--repeat", str(a.repeat)]
+        if a.solution:
+            cmd += ["--solution", a.solution]
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout
+        base = dict(line.split(": ", 1) for line in out.splitlines() if ": " in line)
+        report["no_small_loops_shot_seconds"] = float(base["shot_seconds"])
+        report["no_small_loops_newton_iteration_seconds"] = float(base["newton_iteration_seconds"])
+        report["small_loops_shot_speedup"] = report["no_small_loops_shot_seconds"] / report["shot_seconds"]
+        report["small_loops_newton_speedup"] = (report["no_small_loops_newton_iteration_seconds"]
+                                                / report["newton_iteration_seconds"])
     for k, v in report.items():
         print(f"{k}: {v}")
     return report

@@ -120,3 +120,28 @@ def test_failure_is_a_status_not_an_exception(solved):
     assert not bad.converged
     assert bad.status in ("integration_failed", "stalled", "max_iterations")
     assert bad.message
+
+
+def test_chunked_forward_jacobian_equals_jacfwd(solved):
+    # jacfwd_chunked pushes the tangents 4 at a time through a lax.map (so XLA compiles the
+    # integrator's loops as single functions); it must be jacfwd itself: on a function of 11
+    # variables (chunks 4 + 4 + 3, the last padded) with a pytree aux, and on the shooting residual
+    from lowthrust._jax import jacfwd_chunked
+
+    W = jnp.asarray(np.random.default_rng(3).normal(size=(5, 11)))
+
+    def f(v):
+        y = jnp.sin(W @ v) * jnp.exp(0.1 * v[:5])
+        return y, {"y": y, "s": jnp.sum(v)}
+
+    v = jnp.linspace(-1.0, 1.0, 11)
+    J1, aux1 = jacfwd_chunked(f, chunk=4, has_aux=True)(v)
+    J0, aux0 = jax.jacfwd(f, has_aux=True)(v)
+    assert J1.shape == (5, 11)
+    assert float(jnp.max(jnp.abs(J1 - J0))) <= 1e-15
+    assert float(aux1["s"]) == float(aux0["s"])
+    problem, bp, rj, res, out = solved
+    z = jnp.asarray(out.z) + 0.01
+    r, J, _ = rj(z)
+    Jref = jax.jacfwd(lambda z: bp.residual_aux(z)[0])(z)
+    assert float(jnp.max(jnp.abs(J - Jref))) <= 1e-12 * max(1.0, float(jnp.max(jnp.abs(Jref))))

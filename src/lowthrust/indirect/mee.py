@@ -41,7 +41,8 @@ The chain run by `solve` (every option in ``[solver.indirect]``, see `EXTRA`):
    transfer is shot again in the time form (``mee_time``) as a cross-check
    (``extra["time_form_check"]``) or, for a ``mee_time`` file, as the answer.
 
-Measured on ``problems/geo_3N_14deg.toml`` (``lowthrust solve ... --method indirect``, 540 s): 60 N
+Measured on ``problems/geo_3N_14deg.toml`` (``lowthrust solve ... --method indirect``, 540 s; 162 s
+since XLA compiles the integrator's loops as single functions, `lowthrust._jax`): 60 N
 cold start 14.800364 h (1.046 rev); 1485 continuation steps to 3 N; minima 283.3256 h (l_f =
 95.266, the paper's own l_k), 281.9747 h (l_f = 98.376, 15.157 rev, the shortest) and 283.7874 h
 (l_f = 104.668); maxima 284.1628 h and 285.7707 h (l_f = 102.644: CGN 2003's 285.77 h is this
@@ -58,6 +59,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._jax import jacfwd_chunked
 from ..flight import end_guess, target_residuals
 from ..problem import Problem
 from ..solution import verify_solution
@@ -90,6 +92,10 @@ EXTRA = {
     "end_guess_inverse_acceleration": Option(0.1689, float, "a mee_time file's end guess for the longitude "
                                              "form: l_f = coefficient / a0 + l0 (paper 001's rule)"),
 }
+
+# tangents per forward-mode pass of the shooting Jacobian (`jacfwd_chunked`): 11 at once cost
+# 0.37 s per Newton iteration on the 3 N transfer, 4 at a time 0.14 s (benchmarks/indirect_speed.py)
+JACOBIAN_CHUNK = 4
 
 
 def _direction_basis():
@@ -167,7 +173,8 @@ class MeeTransfer:
     # -- the generic problem, buildable inside a trace (every parameter may be a tracer)
     def bp(self, p, free, coarse=False, thrust=None) -> BoundaryProblem:
         """``thrust`` (a float) replaces ``p[0]`` by a compile-time constant: the extremal flow with a
-        traced thrust costs twice as much per step (measured on the 3 N shot: 85 ms against 41 ms),
+        traced thrust costs twice as much per step (measured on the 3 N shot: 85 ms against 41 ms,
+        before the small-loop compilation of `lowthrust._jax`),
         since nothing that depends on it can be folded."""
         end = p[1]
         k = self.k.at[2].set(p[0] if thrust is None else float(thrust))
@@ -192,7 +199,7 @@ class MeeTransfer:
             r = r - (1.0 - p[2]) * roff
             return r, (r, aux)
 
-        jfull = jax.jacfwd(full, has_aux=True)
+        jfull = jacfwd_chunked(full, chunk=JACOBIAN_CHUNK, has_aux=True)
 
         def rjp(z, p, gstar):
             J, (r, aux) = jfull(jnp.concatenate([z, p]), gstar)
@@ -526,6 +533,14 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
     e1 = tr.end_guess(P1)
     revs = tr.revolutions(e1)
     log = {"thrust": P1, "end_guess": e1, "revolutions_guess": revs}
+    seconds = log["seconds"] = {}  # wall time of each phase run (compilation included)
+
+    def timed(phase, fn, *args, **kw):
+        t = time.perf_counter()
+        try:
+            return fn(*args, **kw)
+        finally:
+            seconds[phase] = seconds.get(phase, 0.0) + time.perf_counter() - t
     found = []
     given = (init.extra.get("shooting_unknowns") if init is not None else None) or []
     if len(given) == 8 and init.model == lprob.model.name:
@@ -557,21 +572,21 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         found = [r] if ok else []
         log["chain"] = f"from the costate estimate of the given solution ({estimate.get('source')})"
     if not found and revs <= opts["cold_start_max_revolutions"]:
-        found = cold_start(tr, P1, say)
+        found = timed("cold_start", cold_start, tr, P1, say)
         log["chain"] = "cold start"
     if not found:
         P0 = opts["continuation_start_acceleration"] * tr.mass
         if revs <= opts["cold_start_max_revolutions"] or P0 <= P1:
             P0 = max(P0, 2.0 * P1)
-        start = cold_start(tr, P0, say)
+        start = timed("cold_start", cold_start, tr, P0, say)
         if not start:
             return _failure(problem, tr, "no extremal found by the cold start at the easy thrust "
                             f"{P0:g} N: raise [solver.indirect] multistart", t_start)
-        cont = thrust_continuation(tr, start[0].z, P0, P1, say)
+        cont = timed("continuation", thrust_continuation, tr, start[0].z, P0, P1, say)
         if not cont.reached:  # one retry with a more generous end (more revolutions)
             kappa = opts["continuation_end_exponent"] + 0.05
             say(f"indirect/mee: {cont.message}; retrying with the end exponent {kappa:g}")
-            cont = thrust_continuation(tr, start[0].z, P0, P1, say, kappa=kappa)
+            cont = timed("continuation", thrust_continuation, tr, start[0].z, P0, P1, say, kappa=kappa)
         e1 = cont.end
         log["chain"] = f"cold start at {P0:g} N, thrust continuation to {P1:g} N"
         log["thrust_continuation"] = {"status": cont.status, "message": cont.message, "steps": cont.steps,
@@ -582,17 +597,17 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         z_fixed = cont.z
         below = opts["search_revolutions"] * 2 * math.pi
         above = opts["search_revolutions_above"] * 2 * math.pi
-        extrema, path, folds = search_ends(tr, P1, z_fixed, e1, below, above, say,
-                                           max_extrema=None if opts["global_search"] else 1)
+        extrema, path, folds = timed("global_search", search_ends, tr, P1, z_fixed, e1, below, above, say,
+                                     max_extrema=None if opts["global_search"] else 1)
         log["global_search"] = search_table(problem, tr, extrema, path, folds, say)
         found = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
         if not found:
             return _failure(problem, tr, "the end search found no minimum along the traced family", t_start)
     elif opts["global_search"] and found:
         z = found[0].z
-        extrema, path, folds = search_ends(tr, P1, tr.to_fixed(z), float(z[6]),
-                                           opts["search_revolutions"] * 2 * math.pi,
-                                           opts["search_revolutions_above"] * 2 * math.pi, say)
+        extrema, path, folds = timed("global_search", search_ends, tr, P1, tr.to_fixed(z), float(z[6]),
+                                     opts["search_revolutions"] * 2 * math.pi,
+                                     opts["search_revolutions_above"] * 2 * math.pi, say)
         log["global_search"] = search_table(problem, tr, extrema, path, folds, say)
         more = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
         found = more or found
@@ -610,7 +625,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         sols.append(sol)
     best = sols[0]
     # the other form: cross-check (longitude file) or the answer itself (time file)
-    cross = _other_form(problem, lprob, tr, found[0], best, opts, say)
+    cross = timed("time_form_check", _other_form, problem, lprob, tr, found[0], best, opts, say)
     if problem.model.name == "mee_time":
         if cross is None:
             return _failure(problem, tr, "the time-form shooting from the longitude-form extremal failed", t_start)

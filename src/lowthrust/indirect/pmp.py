@@ -55,6 +55,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._jax import jacfwd_chunked
 from ..integrate.adaptive import integrate_adaptive_info, integrate_adaptive_nodes
 from ..integrate.tableau import TABLEAUS
 from ..models import Model
@@ -408,7 +409,7 @@ class BoundaryProblem:
             r, aux = self.residual_aux(z)
             return r, (r, aux)
 
-        jac = jax.jacfwd(fun, has_aux=True)
+        jac = jacfwd_chunked(fun, chunk=4, has_aux=True)  # tangents 4 at a time: see jacfwd_chunked
 
         @jax.jit
         def rj(z):
