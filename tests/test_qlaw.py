@@ -92,7 +92,7 @@ def test_costate_seed_gives_the_law_and_the_free_end_hamiltonian(law60):
 
 def _flight(problem, opts, n_max):
     law = qlaw.QLaw(problem, opts)
-    U, X, n = qlaw._sampled_flight(law, n_max)(jnp.asarray(problem.x0), opts["tolerance"])
+    U, X, n, _ = qlaw._sampled_flight(law, n_max)(jnp.asarray(problem.x0), opts["tolerance"])
     n = int(n)
     return law, np.asarray(U)[:n], np.asarray(X)[: n + 1]
 
@@ -125,26 +125,62 @@ def _with_qlaw(path, tmp_path, table: dict):
     return out
 
 
-def test_60N_near_target_file_passes_the_shared_verifier(tmp_path, capsys):
-    # 60 N is about one revolution: at 14 deg the law gets within 0.15 of the target, not 1e-2
-    # (docstring of guidance/qlaw.py); this file asks for 0.15
-    f = _with_qlaw(GEO60, tmp_path, {"tolerance": 0.15})
+# the 60 N minimum time, from the indirect method (tests/test_indirect_mee.py::test_60N_cold_start_chain)
+T60_EXTREMAL_HOURS = 14.800364
+
+
+def _check_file(d, f, tol):
+    """Grid, costate seed and the shared verifier's re-flight of a Q-law solution file."""
+    assert d["method"] == "qlaw"
+    assert max(abs(v) for v in d["residuals"].values()) < tol
+    step = tomllib.loads(f.read_text())["control"]["step"]
+    nodes = np.asarray(d["control"]["nodes"])
+    n = len(d["control"]["values"])
+    # the file's fixed grid; the flight stops inside its last segment (0.5 to 1.5 steps long)
+    np.testing.assert_allclose(np.diff(nodes[:n]), step, rtol=1e-12)
+    last = d["independent"]["end"] - nodes[n - 1]
+    assert 0.5 * step < last < 1.5 * step
+    cs = d["extra"]["costate_estimate"]
+    assert cs["s"] == [d["independent"]["start"]] and len(cs["values"][0]) == 6 and cs["objective_multiplier"] == -1.0
+    rep = _verifier().check(d, 1e-12)
+    assert rep["objective_rel_diff"] < 1e-9 and rep["final_state_max_rel_diff"] < 1e-9, rep
+    assert rep["max_target_residual"] < tol
+    assert VERIFIER.is_file()
+
+
+def test_60N_near_target_stops_inside_a_segment(tmp_path, capsys):
+    # 60 N is about one revolution at 18 % of GEO gravity: 'auto' takes d_max at the target, and the
+    # stop is checked at 8 points per segment; with a tolerance of 0.02 the law gets there
+    f = _with_qlaw(GEO60, tmp_path, {"tolerance": 0.02})
     rc = cli_main(["solve", str(f), "--method", "qlaw", "--out", str(tmp_path / "out")])
     out = capsys.readouterr().out
     assert rc == 1, out  # a guidance result is never "converged"
     assert "near_target" in out and "not an optimum" in out, out
     d = json.loads((tmp_path / "out" / "solution.json").read_text())
-    assert d["status"] == "near_target" and d["method"] == "qlaw"
-    assert max(abs(v) for v in d["residuals"].values()) < 0.15
-    step = tomllib.loads(f.read_text())["control"]["step"]
-    nodes = np.asarray(d["control"]["nodes"])
-    np.testing.assert_allclose(np.diff(nodes), step, rtol=1e-12)  # the file's grid
-    cs = d["extra"]["costate_estimate"]
-    assert cs["s"] == [d["independent"]["start"]] and len(cs["values"][0]) == 6 and cs["objective_multiplier"] == -1.0
-    rep = _verifier().check(d, 1e-12)
-    assert rep["objective_rel_diff"] < 1e-9 and rep["final_state_max_rel_diff"] < 1e-9, rep
-    assert rep["max_target_residual"] < 0.15
-    assert VERIFIER.is_file()
+    assert d["status"] == "near_target" and d["extra"]["qlaw"]["normalisation"] == "target"
+    _check_file(d, f, 0.02)
+
+
+def test_60N_with_the_defaults_writes_its_closest_approach_and_the_mlm_converges_from_it(tmp_path, capsys):
+    # with the defaults (tolerance 1e-2) the law passes within 1.5e-2 (measured; 0.114 with the
+    # osculating d_max before) and stops at its budget: the flight is written up to its closest
+    # approach, and the MLM started from it converges to the 14 deg grid's optimum, a little
+    # above the exact minimum time (piecewise-constant controls are a subset of all controls)
+    rc = cli_main(["solve", str(GEO60), "--method", "qlaw", "--out", str(tmp_path / "q")])
+    out = capsys.readouterr().out
+    assert rc == 1 and "budget_exhausted" in out and "closest approach" in out, out
+    d = json.loads((tmp_path / "q" / "solution.json").read_text())
+    assert d["status"] == "budget_exhausted"
+    _check_file(d, GEO60, 0.02)
+    assert d["extra"]["qlaw"]["segments"] < d["extra"]["qlaw"]["segments_flown"]
+    rc = cli_main(["solve", str(GEO60), "--method", "mlm", "--init", str(tmp_path / "q" / "solution.json"),
+                   "--out", str(tmp_path / "m")])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    m = json.loads((tmp_path / "m" / "solution.json").read_text())
+    hours = m["objective"]["value"] / 3600.0
+    assert T60_EXTREMAL_HOURS <= hours <= 1.002 * T60_EXTREMAL_HOURS, hours
+    assert hours < d["extra"]["qlaw"]["final_time_hours"]
 
 
 def test_budget_exhausted_is_said(tmp_path, capsys):
@@ -156,15 +192,19 @@ def test_budget_exhausted_is_said(tmp_path, capsys):
     d = json.loads((tmp_path / "out" / "solution.json").read_text())
     assert d["status"] == "budget_exhausted"
     problem = load_problem(f)
-    end = problem.s0 + 0.5 * (end_guess(problem) - problem.s0)
-    assert abs(d["independent"]["end"] - end) <= problem.step
+    budget = problem.s0 + 0.5 * (end_guess(problem) - problem.s0)
+    # written up to the closest approach, which is no later than the budget (plus the stop points
+    # checked past the last node, at most half a step)
+    assert problem.s0 < d["independent"]["end"] <= budget + 0.5 * problem.step
 
 
 @pytest.mark.parametrize("key,value,fault", [("w_px", 1.0, "unknown option (did you mean 'w_p'?)"),
                                              ("w_p", "big", "expected a number"),
                                              ("longitude_samples", 2.5, "expected an integer"),
                                              ("tolerance", 0.0, "expected > 0.0"),
-                                             ("w_penalty", 1.0, "needs rp_min > 0")])
+                                             ("w_penalty", 1.0, "needs rp_min > 0"),
+                                             ("normalisation", "sideways", "expected one of 'auto'"),
+                                             ("normalisation", 1.0, "expected one of 'auto'")])
 def test_bad_option_names_the_key(key, value, fault):
     data = tomllib.loads(GEO60.read_text())
     data["solver"]["qlaw"] = {key: value}

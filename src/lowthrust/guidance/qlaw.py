@@ -8,8 +8,17 @@ file's ``[target]``; the others are free and carry no weight)::
     P     = exp(k_pen (1 - r_p / rp_min)),  r_p = p / (1 + e)           (only when W_pen > 0)
 
 ``d_max,i`` is the largest time rate of element ``i`` over thrust directions and true longitudes on
-the current osculating orbit. The element rates are affine in the thrust direction ``d`` (a unit
-vector in the tau, r, n frame), ``d oe/dt = b + B d``, so the maximum over directions at one
+an orbit chosen by ``normalisation``: ``osculating``, the current orbit (Petropoulos' choice: ``Q``
+then reads as a squared time-to-go, and ``d_max`` grows with ``p``), or ``target``, the targeted
+elements at their target values (``Q`` a fixed weighted distance). ``auto`` (default) takes
+``target`` when the thrust acceleration exceeds ``target_normalisation_ratio`` (0.05) times the
+gravity ``mu / p_T^2`` at the target ``p``: measured on GEO, the osculating ``Q`` has a false
+minimum with ``p`` about 30 % above the target at 60 N (ratio 0.18; the law stalls there, even on
+a 0.9 deg grid) and reaches 3 N (ratio 0.009) in 299.7 h, while the target ``Q`` takes 3 N to the
+target in 316.3 h but brings 60 N within 1.5e-2.
+
+The element rates are affine in the thrust direction ``d`` (a unit vector in the tau, r, n
+frame), ``d oe/dt = b + B d``, so the maximum over directions at one
 longitude is the row norm ``|B_i|``; the maximum over longitudes is taken on a grid of
 ``longitude_samples`` points. ``B`` and ``b`` are read off the model's own rhs at the four
 directions ``±tau, r, n`` (as `lowthrust.indirect.mee.direction_law` does): no Gauss equation is
@@ -27,15 +36,21 @@ segment's midpoint, the midpoint state predicted by flying the law itself over t
 the segment from the segment's start (closed loop, so sampling errors do not accumulate); each
 segment is then flown with its constant control by the file's ``[integrator]``, exactly the map
 `lowthrust.flight` flies, so the written trajectory is the one the piecewise-constant control
-gives. It stops at the first node where every scaled residual ``(q - target) / max(1, |target|)``
-is below ``tolerance`` (status ``near_target``), at the budget ``start + budget (end guess -
-start)`` (``budget_exhausted``), or before a segment that would open the orbit (``escaped``).
-The whole flight is one ``lax.while_loop``, jitted.
+gives. The stop is checked at 9 points of every segment, from half to one and a half steps past
+its start (on a ``fixed`` grid the last segment of a free end may have any length in that range,
+so a stop there is written exactly; on a ``scaled`` grid at the nodes only): the first segment
+with a point where every scaled residual ``(q - target) / max(1, |target|)`` is below
+``tolerance`` ends the flight there (status ``near_target``); else the flight runs to the budget
+``start + budget (end guess - start)`` (``budget_exhausted``) or to a segment that would open the
+orbit (``escaped``), and is written up to its closest approach (the point of least worst
+residual), the better starting point for ``--init``. The whole flight is one
+``lax.while_loop``, jitted.
 
-Measured (14 deg grid, default options): the 3 N GEO transfer is near the target (1e-2) at about
-300 h (the optimum: 281.97 h); the 60 N one (about one revolution, thrust 18 % of gravity at GEO)
-does not get below about 0.1 at 14 deg: always thrusting, each segment moves p by about 9 %, and
-the law overshoots p (an expected weakness of a greedy law at high thrust).
+Measured (14 deg grid, default options, ``lowthrust solve FILE --method qlaw``): the 3 N GEO
+transfer is near the target (8.9e-3) at l = 100.01, 299.68 h (the optimum: 281.97 h), 37 s; the 60 N
+one stops at its budget, its closest approach 1.49e-2 at l = 12.32 (23.33 h; the optimum: 14.80 h
+at l = 9.71), and the MLM started from that flight (``--init``) converges in 26 iterations to
+14.8093 h, 18 s.
 
 Costate seed (``extra["costate_estimate"]``; convention of `lowthrust.indirect`: ``H = lam · f``
 maximised, ``lam0 = -1`` on the final time in seconds, SI). Read ``Q`` as a stand-in for the
@@ -93,7 +108,14 @@ OPTIONS = {
     "sp_n": Option(4.0, float, 0.0, "S_p: n", strict=True),
     "sp_r": Option(2.0, float, 0.0, "S_p: r", strict=True),
     "longitude_samples": Option(64, int, 8, "true longitudes of the grid on which d_max is taken"),
+    "normalisation": Option("auto", str, None, "orbit on which d_max is taken: 'osculating' (the current "
+                            "elements), 'target' (the targeted elements at their target values, the others "
+                            "current) or 'auto' (target when the thrust acceleration exceeds "
+                            "target_normalisation_ratio times the gravity at the target p, else osculating)"),
+    "target_normalisation_ratio": Option(0.05, float, 0.0, "the switch of 'auto' normalisation (thrust "
+                                         "acceleration / gravity at the target p; GEO: 3 N is 0.009, 60 N 0.18)"),
 }
+NORMALISATIONS = ("auto", "osculating", "target")
 
 
 def read_options(problem: Problem, overrides: dict | None = None) -> dict:
@@ -109,6 +131,12 @@ def read_options(problem: Problem, overrides: dict | None = None) -> dict:
             hint = f" (did you mean {near[0]!r}?)" if near else ""
             raise ProblemError(problem.path, where, f"unknown option{hint}; known: {', '.join(OPTIONS)}")
         o = OPTIONS[key]
+        if o.kind is str:
+            if value not in NORMALISATIONS:
+                raise ProblemError(problem.path, where, f"expected one of {', '.join(map(repr, NORMALISATIONS))}, "
+                                   f"got {value!r}")
+            out[key] = value
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                 (o.kind is int and not isinstance(value, int)):
             raise ProblemError(problem.path, where, f"expected {'an integer' if o.kind is int else 'a number'}, "
@@ -155,6 +183,18 @@ class QLaw:
         self.p_slot = targeted.index("p") if "p" in targeted else None
         n = opts["longitude_samples"]
         self.l_grid = jnp.asarray(2.0 * math.pi * np.arange(n) / n)
+        self.normalisation = self._normalisation(problem, opts)
+
+    def _normalisation(self, problem, opts):
+        """'auto' resolved (module docstring): the thrust acceleration at the start against the
+        gravity mu / p_T^2 at the target p (p stands in for the radius; only p is compared)."""
+        if opts["normalisation"] != "auto":
+            return opts["normalisation"]
+        if self.p_slot is None:
+            return "osculating"
+        mu, mass, thrust = float(problem.k[0]), float(problem.k[1]), float(problem.k[2])
+        ratio = (thrust / mass) / (mu / float(self.target[self.p_slot]) ** 2)
+        return "target" if ratio > opts["target_normalisation_ratio"] else "osculating"
 
     # -- element time rates, affine in the direction: d oe/dt = b + B d
     def rates(self, s, x):
@@ -180,7 +220,11 @@ class QLaw:
 
     def Q(self, el):
         o = self.opts
-        err = (el[self.idx] - self.target) / self.d_max(el)[self.idx]
+        if self.normalisation == "target":  # the rates' scale at the target, held fixed
+            scale = self.d_max(jax.lax.stop_gradient(el.at[self.idx].set(self.target)))
+        else:
+            scale = self.d_max(el)
+        err = (el[self.idx] - self.target) / scale[self.idx]
         S = jnp.ones_like(err)
         if self.p_slot is not None:
             pt = self.target[self.p_slot]
@@ -215,19 +259,48 @@ def budget_end(problem: Problem, opts: dict) -> float:
     return problem.s0 + opts["budget"] * (end_guess(problem) - problem.s0)
 
 
+STOP_POINTS = 8  # checks of the stop per step, between half and one and a half steps into a segment
+
+
+def _stop_fractions(problem: Problem) -> np.ndarray:
+    """Where inside a segment the flight may stop (fractions of a step from the segment's start).
+
+    On a ``fixed`` grid the last segment of a free end is between half and one and a half steps
+    long (`lowthrust.flight._nodes`), so a stop anywhere in ``[0.5, 1.5]`` is written exactly: the
+    segment's control flown to the stop. The ends 0.5 and 1.5 themselves are left out (a round
+    half would be ambiguous). On a ``scaled`` grid only the nodes (1.0)."""
+    if problem.grid == "fixed":
+        return np.unique(np.concatenate([[1.0], 0.5 + (np.arange(STOP_POINTS) + 0.5) / STOP_POINTS]))
+    return np.ones(1)
+
+
 def _sampled_flight(law: QLaw, n_max: int):
-    """Jitted ``(x0, tol) -> (U, X, n)``: the sampled law (module docstring) on nodes ``s0 + k step``
-    until the residuals are below ``tol`` (``n`` segments flown) or ``n_max`` segments."""
+    """Jitted ``(x0, tol) -> (U, X, n, best)``: the sampled law (module docstring) on nodes
+    ``s0 + k step`` until some stop point is within ``tol`` of the target (``n`` segments flown) or
+    ``n_max`` segments. ``best = (residual, segment, fraction)``: the closest approach (the least
+    worst scaled residual over every stop point checked)."""
     problem, model, k = law.problem, law.model, law.k
     tab, sub = TABLEAUS[problem.scheme], problem.substeps
     s0, h = float(problem.s0), float(problem.step)
     half = max(1, sub // 2)  # the predictor: the same step length as the segment's own steps
+    fr = _stop_fractions(problem)
+    F = jnp.asarray(fr)
 
     def closed(s, x):
         return model.rhs(s, x, law.control(s, x), k)
 
+    def worst(x):
+        r = jnp.max(jnp.abs(law.residuals(x)))
+        return jnp.where(jnp.isfinite(r), r, jnp.inf)
+
+    def stop_states(x, a, u):
+        # the segment's control flown to each stop point a + f h, as the written flight would
+        # (the file's scheme, `sub` steps over the last segment's whole length)
+        return jax.vmap(lambda f: integrate_fixed(lambda s, xx: model.rhs(s, xx, u, k), x, a, a + f * h,
+                                                  sub, tab))(F)
+
     def body(carry):
-        i, x, U, X, _, tol = carry
+        i, x, U, X, _, tol, best = carry
         a = s0 + i * h
         xm = integrate_fixed(closed, x, a, a + 0.5 * h, half, tab)
         u = law.control(a + 0.5 * h, xm)
@@ -235,10 +308,14 @@ def _sampled_flight(law: QLaw, n_max: int):
         # a segment whose orbit opens (xi -> 0: the state turns non-finite) is not kept: the
         # flight ends at its start, and the caller says so
         bad = ~jnp.all(jnp.isfinite(x1)) | ~jnp.all(jnp.isfinite(u))
-        done = bad | (jnp.max(jnp.abs(law.residuals(x1))) < tol)
+        r = jax.vmap(worst)(stop_states(x, a, u))
+        m = jnp.argmin(r)
+        closer = ~bad & (r[m] < best[0])
+        best = jnp.where(closer, jnp.stack([r[m], i.astype(float), F[m]]), best)
+        done = bad | (r[m] < tol)
         keep = jnp.where(bad, i, i + 1)
         return keep, jnp.where(bad, x, x1), U.at[i].set(jnp.where(bad, U[i], u)), \
-            X.at[i + 1].set(jnp.where(bad, X[i + 1], x1)), done, tol
+            X.at[i + 1].set(jnp.where(bad, X[i + 1], x1)), done, tol, best
 
     def cond(carry):
         return (carry[0] < n_max) & ~carry[4]
@@ -247,8 +324,10 @@ def _sampled_flight(law: QLaw, n_max: int):
     def run(x0, tol):  # tol traced: another tolerance does not recompile
         U = jnp.zeros((n_max, model.n_control))
         X = jnp.zeros((n_max + 1, model.n_state)).at[0].set(x0)
-        i, _, U, X, _, _ = jax.lax.while_loop(cond, body, (0, x0, U, X, False, jnp.asarray(tol, float)))
-        return U, X, i
+        best = jnp.array([jnp.inf, -1.0, 1.0])
+        i, _, U, X, _, _, best = jax.lax.while_loop(
+            cond, body, (0, x0, U, X, False, jnp.asarray(tol, float), best))
+        return U, X, i, best
 
     return run
 
@@ -266,35 +345,46 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
     hours = (lambda s, x: float(x[5]) / 3600.0) if law.lform else (lambda s, x: (float(s) - law.t_ref) / 3600.0)
 
     n_max = max(1, int(math.ceil((s_end - problem.s0) / problem.step)))
-    U, X, n = _sampled_flight(law, n_max)(jnp.asarray(problem.x0), tol)
-    n = int(n)
-    U, X = np.asarray(U)[:n], np.asarray(X)[: n + 1]
-    end = float(problem.s0 + n * problem.step)
-    worst = float(np.max(np.abs(np.asarray(law.residuals(jnp.asarray(X[-1]))))))
-    reached = worst < tol
-    escaped = not reached and end < s_end - 0.5 * problem.step
-    status = "near_target" if reached else ("escaped" if escaped else "budget_exhausted")
-    t_h = hours(end, X[-1])
-    if n == 0:
+    U, X, n_flown, best = _sampled_flight(law, n_max)(jnp.asarray(problem.x0), tol)
+    n_flown, best = int(n_flown), np.asarray(best)
+    if n_flown == 0 or not np.isfinite(best[0]):
         raise RuntimeError("qlaw: the first segment already opens the orbit; nothing to write")
+    # the flight written ends at the closest approach (the stop itself when near the target): the
+    # best starting point for --init, also when the target is not reached
+    j, f = int(best[1]), float(best[2])
+    n = j + 1
+    U = np.asarray(U)[:n]
+    end = float(problem.s0 + (j + f) * problem.step)
+    tab = TABLEAUS[problem.scheme]
+    x_end = np.asarray(integrate_fixed(lambda s, x: law.model.rhs(s, x, jnp.asarray(U[j]), law.k),
+                                       jnp.asarray(np.asarray(X)[j]), problem.s0 + j * problem.step, end,
+                                       problem.substeps, tab))
+    worst = float(np.max(np.abs(np.asarray(law.residuals(jnp.asarray(x_end))))))
+    reached = worst < tol
+    s_flown = float(problem.s0 + n_flown * problem.step)
+    escaped = not reached and s_flown < s_end - 0.5 * problem.step
+    status = "near_target" if reached else ("escaped" if escaped else "budget_exhausted")
+    t_h = hours(end, x_end)
+    closest = f"closest approach at {name} = {end:.6g} ({t_h:.4f} h), written up to there"
     if escaped:
-        message = (f"Q-law guidance stopped at {name} = {end:.6g}: the next segment opens the orbit (e >= 1); "
-                   f"worst scaled residual {worst:.2e} > tolerance {tol:g}; try other [solver.qlaw] weights")
+        message = (f"Q-law guidance stopped at {name} = {s_flown:.6g}: the next segment opens the orbit (e >= 1); "
+                   f"worst scaled residual {worst:.2e} > tolerance {tol:g} at its {closest}; "
+                   "try other [solver.qlaw] weights")
     elif reached:
         message = (f"Q-law guidance (a feedback law, not an optimum): near the target, worst scaled residual "
                    f"{worst:.2e} < tolerance {tol:g}, at {name} = {end:.6g} after {n} segments ({t_h:.4f} h); "
                    f"a starting point for --init, not a solution")
     else:
-        message = (f"Q-law guidance stopped at its budget {name} = {end:.6g} ([solver.qlaw] budget = "
+        message = (f"Q-law guidance stopped at its budget {name} = {s_flown:.6g} ([solver.qlaw] budget = "
                    f"{opts['budget']:g} times the end guess) without reaching the target: worst scaled residual "
-                   f"{worst:.2e} > tolerance {tol:g}")
+                   f"{worst:.2e} > tolerance {tol:g} at its {closest}")
     say(f"qlaw: sampled law ({n} segments of {problem.step:.6g}): {status} at {name} = {end:.6g}, "
         f"t = {t_h:.4f} h, worst residual {worst:.2e}")
 
     s0 = float(problem.s0)
     lam = np.asarray(law.costate(s0, jnp.asarray(problem.x0)))
-    extra = {"qlaw": {"options": opts, "segments": n, "worst_residual": worst,
-                      "final_time_hours": t_h},
+    extra = {"qlaw": {"options": opts, "normalisation": law.normalisation, "segments": n,
+                      "segments_flown": n_flown, "worst_residual": worst, "final_time_hours": t_h},
              "costate_estimate": {"s": [s0], "values": [lam.tolist()], "objective_multiplier": -1.0,
                                   "units": "SI", "source": "qlaw"}}
     disc = Discretisation(problem, n_segments=max(n, segment_capacity(problem, end)))
