@@ -21,7 +21,14 @@ from pathlib import Path
 # tests/test_mlm.py::test_transition_matrix_jacobian_equals_reverse_mode[geo_3N_14deg]; 65 s at 1e5).
 # It must be set before JAX creates its CPU backend; a user's own --xla_backend_extra_options is
 # left alone. LOWTHRUST_SMALL_LOOP_BYTES=0 switches it off.
-SMALL_LOOP_BYTES = int(os.environ.get("LOWTHRUST_SMALL_LOOP_BYTES", "100000"))
+try:
+    SMALL_LOOP_BYTES = int(os.environ.get("LOWTHRUST_SMALL_LOOP_BYTES", "100000"))
+except ValueError:  # bad input: one line, exit status 2, as for a problem file
+    import sys
+
+    print("lowthrust: LOWTHRUST_SMALL_LOOP_BYTES: expected an integer number of bytes (0: off), got "
+          f"{os.environ['LOWTHRUST_SMALL_LOOP_BYTES']!r}", file=sys.stderr)
+    raise SystemExit(2) from None
 XLA_FLAGS_GIVEN = os.environ.get("XLA_FLAGS", "")  # as the process had them (a subprocess baseline uses it)
 if SMALL_LOOP_BYTES > 0 and "xla_backend_extra_options" not in XLA_FLAGS_GIVEN:
     os.environ["XLA_FLAGS"] = (XLA_FLAGS_GIVEN + " --xla_backend_extra_options="
@@ -49,7 +56,8 @@ def jacfwd_chunked(fun, chunk=4, has_aux=False):
     Why: a forward-mode derivative of an adaptive integration carries the tangents through its
     while loops; with more than ~7 tangents at once XLA no longer compiles those loops as single
     functions (see ``SMALL_LOOP_BYTES``) and every step goes through the slow thunk path again.
-    Measured on the 3 N GEO Newton iteration (11 tangents): see ``benchmarks/indirect_speed.py``.
+    Measured on the 3 N GEO Newton iteration (11 tangents, ``benchmarks/indirect_speed.py``): 0.37 s
+    all at once, 0.14 s 4 at a time (3 or 6 at a time: 0.136 / 0.131 s; 1 at a time 0.166 s).
     """
     import jax.numpy as jnp
 
