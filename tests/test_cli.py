@@ -268,3 +268,15 @@ def test_a_control_that_escapes_exits_1_with_one_line(tmp_path):
     assert len(lines) == 1 and "Traceback" not in err, err
     assert str(f) in lines[0] and "does not fly" in lines[0], lines[0]
     assert not (tmp_path / "o" / "solution.json").exists()
+
+
+def test_a_malformed_small_loop_setting_is_one_line_and_exit_2():
+    # LOWTHRUST_SMALL_LOOP_BYTES is read when lowthrust is imported (lowthrust/_jax.py)
+    import os
+
+    env = {**os.environ, "LOWTHRUST_SMALL_LOOP_BYTES": "lots"}
+    p = subprocess.run([sys.executable, "-m", "lowthrust.cli", "--help"], env=env, capture_output=True, text=True)
+    assert p.returncode == 2, p
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "LOWTHRUST_SMALL_LOOP_BYTES" in lines[0] and "'lots'" in lines[0], p.stderr
+    assert "Traceback" not in p.stderr
