@@ -35,6 +35,7 @@ if SMALL_LOOP_BYTES > 0 and "xla_backend_extra_options" not in XLA_FLAGS_GIVEN:
                                f"xla_cpu_small_while_loop_byte_threshold={SMALL_LOOP_BYTES}").strip()
 
 import jax  # noqa: E402  (after XLA_FLAGS)
+import jax.numpy as jnp  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_platforms", os.environ.get("JAX_PLATFORMS", "cpu"))
@@ -49,7 +50,11 @@ except OSError:  # a read-only home: run without the cache rather than fail
     pass
 
 
-def jacfwd_chunked(fun, chunk=4, has_aux=False):
+# tangents per forward-mode pass of a shooting Jacobian (`jacfwd_chunked`)
+JACOBIAN_CHUNK = 4
+
+
+def jacfwd_chunked(fun, chunk=JACOBIAN_CHUNK, has_aux=False):
     """``jax.jacfwd(fun, has_aux=has_aux)`` for a function of one vector, with the tangents pushed
     ``chunk`` at a time (a ``lax.map`` over chunks of the basis; the primal is recomputed per chunk).
 
@@ -59,7 +64,6 @@ def jacfwd_chunked(fun, chunk=4, has_aux=False):
     Measured on the 3 N GEO Newton iteration (11 tangents, ``benchmarks/indirect_speed.py``): 0.37 s
     all at once, 0.14 s 4 at a time (3 or 6 at a time: 0.136 / 0.131 s; 1 at a time 0.166 s).
     """
-    import jax.numpy as jnp
 
     def jac(x, *args):
         x = jnp.asarray(x)

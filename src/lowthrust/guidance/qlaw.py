@@ -77,7 +77,7 @@ import numpy as np
 
 from ..flight import Discretisation, end_guess, segment_capacity, target_residuals
 from ..integrate import TABLEAUS, integrate_fixed
-from ..models.mee import ELEMENTS
+from ..models.mee import ELEMENTS, thrust_acceleration
 from ..problem import Problem, ProblemError
 from ..solution import Solution, solution_from_flight, verify_solution
 
@@ -192,8 +192,8 @@ class QLaw:
             return opts["normalisation"]
         if self.p_slot is None:
             return "osculating"
-        mu, mass, thrust = float(problem.k[0]), float(problem.k[1]), float(problem.k[2])
-        ratio = (thrust / mass) / (mu / float(self.target[self.p_slot]) ** 2)
+        acc = float(thrust_acceleration(self.t_ref, self.k))
+        ratio = acc / (float(self.k[0]) / float(self.target[self.p_slot]) ** 2)  # k[0] = mu
         return "target" if ratio > opts["target_normalisation_ratio"] else "osculating"
 
     # -- element time rates, affine in the direction: d oe/dt = b + B d
@@ -285,6 +285,7 @@ def _sampled_flight(law: QLaw, n_max: int):
     half = max(1, sub // 2)  # the predictor: the same step length as the segment's own steps
     fr = _stop_fractions(problem)
     F = jnp.asarray(fr)
+    at_node = int(np.flatnonzero(fr == 1.0)[0])  # the stop point that is the next node
 
     def closed(s, x):
         return model.rhs(s, x, law.control(s, x), k)
@@ -304,11 +305,12 @@ def _sampled_flight(law: QLaw, n_max: int):
         a = s0 + i * h
         xm = integrate_fixed(closed, x, a, a + 0.5 * h, half, tab)
         u = law.control(a + 0.5 * h, xm)
-        x1 = integrate_fixed(lambda s, xx: model.rhs(s, xx, u, k), x, a, a + h, sub, tab)
+        xs = stop_states(x, a, u)
+        x1 = xs[at_node]
         # a segment whose orbit opens (xi -> 0: the state turns non-finite) is not kept: the
         # flight ends at its start, and the caller says so
         bad = ~jnp.all(jnp.isfinite(x1)) | ~jnp.all(jnp.isfinite(u))
-        r = jax.vmap(worst)(stop_states(x, a, u))
+        r = jax.vmap(worst)(xs)
         m = jnp.argmin(r)
         closer = ~bad & (r[m] < best[0])
         best = jnp.where(closer, jnp.stack([r[m], i.astype(float), F[m]]), best)
@@ -355,10 +357,19 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
     n = j + 1
     U = np.asarray(U)[:n]
     end = float(problem.s0 + (j + f) * problem.step)
-    tab = TABLEAUS[problem.scheme]
-    x_end = np.asarray(integrate_fixed(lambda s, x: law.model.rhs(s, x, jnp.asarray(U[j]), law.k),
-                                       jnp.asarray(np.asarray(X)[j]), problem.s0 + j * problem.step, end,
-                                       problem.substeps, tab))
+    s0 = float(problem.s0)
+    lam = np.asarray(law.costate(s0, jnp.asarray(problem.x0)))
+    extra = {"qlaw": {"options": opts, "normalisation": law.normalisation, "segments": n,
+                      "segments_flown": n_flown},
+             "costate_estimate": {"s": [s0], "values": [lam.tolist()], "objective_multiplier": -1.0,
+                                  "units": "SI", "source": "qlaw"}}
+    disc = Discretisation(problem, n_segments=max(n, segment_capacity(problem, end)))
+    # the discretisation's control array has room for a longer free end: pad with the last value
+    U_all = np.concatenate([U, np.repeat(U[-1:], disc.n - n, axis=0)])
+    # the status and message are read off the written flight itself (its final state)
+    sol = solution_from_flight(problem, disc, U_all, end, "budget_exhausted", method="qlaw",
+                               wall_time=time.perf_counter() - t_start, extra=extra, n_act=n)
+    x_end = np.asarray(sol.final_state)
     worst = float(np.max(np.abs(np.asarray(law.residuals(jnp.asarray(x_end))))))
     reached = worst < tol
     s_flown = float(problem.s0 + n_flown * problem.step)
@@ -380,18 +391,8 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
                    f"{worst:.2e} > tolerance {tol:g} at its {closest}")
     say(f"qlaw: sampled law ({n} segments of {problem.step:.6g}): {status} at {name} = {end:.6g}, "
         f"t = {t_h:.4f} h, worst residual {worst:.2e}")
-
-    s0 = float(problem.s0)
-    lam = np.asarray(law.costate(s0, jnp.asarray(problem.x0)))
-    extra = {"qlaw": {"options": opts, "normalisation": law.normalisation, "segments": n,
-                      "segments_flown": n_flown, "worst_residual": worst, "final_time_hours": t_h},
-             "costate_estimate": {"s": [s0], "values": [lam.tolist()], "objective_multiplier": -1.0,
-                                  "units": "SI", "source": "qlaw"}}
-    disc = Discretisation(problem, n_segments=max(n, segment_capacity(problem, end)))
-    # the discretisation's control array has room for a longer free end: pad with the last value
-    U_all = np.concatenate([U, np.repeat(U[-1:], disc.n - n, axis=0)])
-    sol = solution_from_flight(problem, disc, U_all, end, status, method="qlaw", message=message,
-                               wall_time=time.perf_counter() - t_start, extra=extra, n_act=n)
+    sol.status, sol.message = status, message
+    sol.extra["qlaw"].update(worst_residual=worst, final_time_hours=t_h)
     sol.verification = verify_solution(sol)
     sol.wall_time = time.perf_counter() - t_start
     return sol

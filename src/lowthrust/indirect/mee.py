@@ -93,10 +93,6 @@ EXTRA = {
                                              "form: l_f = coefficient / a0 + l0 (paper 001's rule)"),
 }
 
-# tangents per forward-mode pass of the shooting Jacobian (`jacfwd_chunked`): 11 at once cost
-# 0.37 s per Newton iteration on the 3 N transfer, 4 at a time 0.14 s (benchmarks/indirect_speed.py)
-JACOBIAN_CHUNK = 4
-
 
 def _direction_basis():
     # control angles (theta, psi) of the directions +tau, -tau, +r, +n
@@ -199,7 +195,7 @@ class MeeTransfer:
             r = r - (1.0 - p[2]) * roff
             return r, (r, aux)
 
-        jfull = jacfwd_chunked(full, chunk=JACOBIAN_CHUNK, has_aux=True)
+        jfull = jacfwd_chunked(full, has_aux=True)  # tangents 4 at a time: see jacfwd_chunked
 
         def rjp(z, p, gstar):
             J, (r, aux) = jfull(jnp.concatenate([z, p]), gstar)

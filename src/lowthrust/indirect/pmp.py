@@ -409,7 +409,7 @@ class BoundaryProblem:
             r, aux = self.residual_aux(z)
             return r, (r, aux)
 
-        jac = jacfwd_chunked(fun, chunk=4, has_aux=True)  # tangents 4 at a time: see jacfwd_chunked
+        jac = jacfwd_chunked(fun, has_aux=True)  # tangents 4 at a time: see jacfwd_chunked
 
         @jax.jit
         def rj(z):
