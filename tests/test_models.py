@@ -266,7 +266,7 @@ def _case(name, seed=7):
         lambda s, x: cv.quaternion_state_to_cartesian(x)
 
 
-@pytest.mark.parametrize("name", list(MODELS))
+@pytest.mark.parametrize("name", [m for m in MODELS if m != "mee"])  # mee: tests/test_mee_model.py
 def test_random_thrust_agrees_with_cartesian(name, measured):
     model = get_model(name)
     x0, k, nodes, ctl, mu, thrust, to_cart = _case(name)
@@ -356,6 +356,14 @@ def _points(name, rng):
         if name == "mee_time":
             return t, np.array([*el, l]), u, k, np.where(np.arange(6) == 5, 1.0, sx), 1e5
         return l, np.array([*el, t]), u, k, sx, 1.0
+    if name == "mee":  # J2 on; a control inside the unit ball (|u| > 0: |u| has no derivative at 0)
+        el = np.array([rng.uniform(1e7, 4e7), rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5),
+                       rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)])
+        u = rng.normal(size=3)
+        u *= rng.uniform(0.2, 0.9) / np.linalg.norm(u)
+        k = np.array([MU, 3.0, 19561.82, 1.08262668e-3, 6378137.0])
+        x = np.array([*el, rng.uniform(0, 80), rng.uniform(500, 1500)])
+        return rng.uniform(1e5, 1e6), x, u, k, np.array([el[0], 1, 1, 1, 1, 1, 1e3]), 1e5
     lam = rng.normal(size=4)
     x = np.concatenate([[rng.uniform(1.2, 2.0), rng.uniform(-0.3, 0.3), rng.uniform(0.5, 0.7), rng.uniform(0, 6)],
                         lam / np.linalg.norm(lam)])
@@ -435,7 +443,7 @@ def test_model_matches_the_shared_verifier(name):
     rng = np.random.default_rng(2)
     for _ in range(5):
         s, x, u, k, _, _ = _points(name, rng)
-        g = ver.make_rhs(name, dict(zip(model.constant_names, k)))
+        g = ver.make_rhs(name, dict(zip(model.all_constant_names, k)))
         y = np.concatenate([x, [0.0]])
         ours = np.asarray(model.augmented_rhs(s, jnp.asarray(y), jnp.asarray(u), jnp.asarray(k)))
         theirs = np.asarray(g(s, y, list(u)), float)

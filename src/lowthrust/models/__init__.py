@@ -1,12 +1,12 @@
 """Dynamical models, each written once as JAX functions; the registry maps file names to them."""
 
-from .base import Model, quat_conj, quat_mul
-from .mee import MEE_LONGITUDE, MEE_TIME
+from .base import ControlMap, Model, quat_conj, quat_mul
+from .mee import MEE, MEE_LONGITUDE, MEE_TIME
 from .planar import POLAR_POWER, SOLAR_SAIL
 from .quaternion import QUATERNION
 
 MODELS: dict[str, Model] = {
-    m.name: m for m in (POLAR_POWER, SOLAR_SAIL, MEE_TIME, MEE_LONGITUDE, QUATERNION)
+    m.name: m for m in (POLAR_POWER, SOLAR_SAIL, MEE_TIME, MEE_LONGITUDE, MEE, QUATERNION)
 }
 
 
@@ -17,4 +17,4 @@ def get_model(name: str) -> Model:
         raise KeyError(f"unknown model {name!r}; known: {', '.join(MODELS)}") from None
 
 
-__all__ = ["MODELS", "Model", "get_model", "quat_conj", "quat_mul"]
+__all__ = ["MODELS", "ControlMap", "Model", "get_model", "quat_conj", "quat_mul"]

@@ -24,8 +24,14 @@ Gauss equations (12), with the misprint of the fifth line fixed (``d iy``, print
 
 Eq. (13) divides the first five by dl/dt and adds dt/dl = 1/(dl/dt); the paper's ``k`` there is a
 different symbol, ``1/(a_n eta + mu xi^3/p^2)``. Both forms are built from the single function
-``mee_rates`` below, so they cannot drift apart. ``ix = tan(i/2) cos(Omega)``,
+``gauss_rates`` below, so they cannot drift apart. ``ix = tan(i/2) cos(Omega)``,
 ``iy = tan(i/2) sin(Omega)``. The equations hold while ``xi > 0`` (always for e < 1).
+
+The general model ``mee`` (a user's own mission; `mee_rhs`) uses the same Gauss equations
+(`gauss_rates`, acceleration by its radial / transverse / normal components) with time
+independent, the mass a state and the thrust a vector ``u`` in the unit ball, plus an optional
+J2 term (`j2_acceleration`). With ``|u| = 1`` along paper 001's angles it flies exactly the
+trajectory of ``mee_time`` (a test checks it).
 """
 
 from __future__ import annotations
@@ -33,8 +39,9 @@ from __future__ import annotations
 import math
 
 import jax.numpy as jnp
+import numpy as np
 
-from .base import Model
+from .base import ControlMap, Model
 
 ELEMENTS = ("p", "ex", "ey", "ix", "iy")
 CONSTANTS = ("mu", "mass", "thrust", "exhaust_velocity")
@@ -46,30 +53,36 @@ def thrust_acceleration(t, k):
     return thrust / (m0 - thrust / ve * t)
 
 
-def mee_rates(elements, l, t, u, k):
-    """d(p, ex, ey, ix, iy)/dt and dl/dt at true longitude l and time t (eq. 12)."""
+def gauss_rates(elements, l, a_rtn, mu):
+    """d(p, ex, ey, ix, iy)/dt and dl/dt for a perturbing acceleration ``a_rtn = (a_r, a_t, a_n)``
+    in the radial / transverse / normal frame: the Gauss equations of eq. (12)."""
     p, ex, ey, ix, iy = elements[0], elements[1], elements[2], elements[3], elements[4]
-    mu = k[0]
-    theta, psi = u[0], u[1]
-    acc = thrust_acceleration(t, k)
-    a_tau = acc * jnp.cos(theta) * jnp.cos(psi)
-    a_r = acc * jnp.sin(theta) * jnp.cos(psi)
-    a_n = acc * jnp.sin(psi)
+    a_r, a_t, a_n = a_rtn[0], a_rtn[1], a_rtn[2]
     cl, sl = jnp.cos(l), jnp.sin(l)
     xi = 1.0 + ex * cl + ey * sl
     eta = ix * sl - iy * cl
     phi = 1.0 + ix**2 + iy**2
-    sq = jnp.sqrt(p / mu)
-    kt = sq / xi
+    kt = jnp.sqrt(p / mu) / xi
     d_el = jnp.stack([
-        2.0 * kt * p * a_tau,
-        kt * (a_r * xi * sl + a_tau * (ex + (xi + 1.0) * cl) - a_n * eta * ey),
-        kt * (-a_r * xi * cl + a_tau * (ey + (xi + 1.0) * sl) + a_n * eta * ex),
+        2.0 * kt * p * a_t,
+        kt * (a_r * xi * sl + a_t * (ex + (xi + 1.0) * cl) - a_n * eta * ey),
+        kt * (-a_r * xi * cl + a_t * (ey + (xi + 1.0) * sl) + a_n * eta * ex),
         0.5 * kt * a_n * phi * cl,
         0.5 * kt * a_n * phi * sl,  # eq. (12) prints "d ix" here: a misprint
     ])
     dl = kt * a_n * eta + jnp.sqrt(mu * p) * (xi / p) ** 2
     return d_el, dl
+
+
+def angles_to_rtn(theta, psi):
+    """Unit thrust direction (radial, transverse, normal) of paper 001's angles: theta in the
+    orbital plane from the transverse direction toward the radius, psi out of the plane."""
+    return jnp.stack([jnp.sin(theta) * jnp.cos(psi), jnp.cos(theta) * jnp.cos(psi), jnp.sin(psi)])
+
+
+def mee_rates(elements, l, t, u, k):
+    """d(p, ex, ey, ix, iy)/dt and dl/dt at true longitude l and time t (eq. 12), control angles."""
+    return gauss_rates(elements, l, thrust_acceleration(t, k) * angles_to_rtn(u[0], u[1]), k[0])
 
 
 def mee_time_rhs(t, x, u, k):
@@ -88,31 +101,203 @@ def _quantities(x, k):
     return {name: x[i] for i, name in enumerate(ELEMENTS)}
 
 
+def direction_angles(d, throttle=1.0):
+    """The angle models' control for a unit thrust direction ``d = (tau, r, n)`` (always full thrust)."""
+    return jnp.stack([jnp.arctan2(d[1], d[0]), jnp.arctan2(d[2], jnp.hypot(d[0], d[1]))])
+
+
+def _linear_mass(t, k):
+    return k[1] - k[2] / k[3] * t
+
+
+def _angle_model_valid(l, x, k, t):
+    xi = 1.0 + x[1] * jnp.cos(l) + x[2] * jnp.sin(l)
+    return jnp.all(jnp.isfinite(x)) & (x[0] > 0) & (xi > 0) & (_linear_mass(t, k) > 0)
+
+
+def _angle_model_reason(l, x, k, t):
+    if not float(_linear_mass(t, k)) > 0:
+        return "the mass is used up (mass - thrust / exhaust_velocity * t <= 0)"
+    return "the orbit opens (xi = 1 + ex cos l + ey sin l <= 0) or the state is not finite"
+
+
 _BOX = dict(control_lower=(-math.inf, -math.pi / 2), control_upper=(math.inf, math.pi / 2))
+_ANGLE_MODELS = dict(family="mee", direction_control=direction_angles, dimensional=True,
+                     units="SI: m, s, rad, kg, N", objectives=("final_time",), quantities=_quantities,
+                     control_names=("theta", "psi"), constant_names=CONSTANTS, **_BOX)
 
 MEE_TIME = Model(
     name="mee_time",
     independent="t",
     state_names=(*ELEMENTS, "l"),
-    control_names=("theta", "psi"),
-    constant_names=CONSTANTS,
     rhs=mee_time_rhs,
-    objectives=("final_time",),
-    quantities=_quantities,
-    units="SI: m, s, rad, kg, N",
-    **_BOX,
+    mass=lambda s, x, k: _linear_mass(s, k),
+    valid=lambda s, x, k: _angle_model_valid(x[5], x, k, s),
+    invalid_reason=lambda s, x, k: _angle_model_reason(x[5], x, k, s),
+    **_ANGLE_MODELS,
 )
 
 MEE_LONGITUDE = Model(
     name="mee_longitude",
     independent="l",
     state_names=(*ELEMENTS, "t"),
-    control_names=("theta", "psi"),
-    constant_names=CONSTANTS,
     rhs=mee_longitude_rhs,
-    objectives=("final_time",),
-    quantities=_quantities,
     final_time=lambda s, x, k: x[5],
+    mass=lambda s, x, k: _linear_mass(x[5], k),
+    valid=lambda s, x, k: _angle_model_valid(s, x, k, x[5]),
+    invalid_reason=lambda s, x, k: _angle_model_reason(s, x, k, x[5]),
+    **_ANGLE_MODELS,
+)
+
+
+# --------------------------------------------------------------------------------------------
+# The general model `mee`: time independent, mass a state, thrust vector in the RTN frame, J2.
+
+MEE_STATES = (*ELEMENTS, "l", "m")
+MEE_CONSTANTS = ("mu", "thrust", "exhaust_velocity")
+#: J2 is off when absent (j2 = 0; the radius then plays no part)
+MEE_OPTIONAL = {"j2": 0.0, "radius": 0.0}
+
+
+def equinoctial_frame_z(el, l):
+    """The inertial z components (along the central body's pole) of the radial, transverse and
+    normal unit vectors at true longitude l. With the equinoctial basis
+    ``f = (1 + ix^2 - iy^2, 2 ix iy, -2 iy) / s^2``, ``g = (2 ix iy, 1 - ix^2 + iy^2, 2 ix) / s^2``,
+    ``w = f x g = (2 iy, -2 ix, 1 - ix^2 - iy^2) / s^2`` (``s^2 = 1 + ix^2 + iy^2``), the radial
+    direction is ``cos l f + sin l g``, the transverse ``-sin l f + cos l g``, the normal ``w``."""
+    ix, iy = el[3], el[4]
+    s2 = 1.0 + ix**2 + iy**2
+    cl, sl = jnp.cos(l), jnp.sin(l)
+    return jnp.stack([2.0 * (ix * sl - iy * cl), 2.0 * (ix * cl + iy * sl), 1.0 - ix**2 - iy**2]) / s2
+
+
+def j2_acceleration(el, l, mu, j2, radius):
+    r"""The J2 acceleration in the RTN frame, from its Cartesian form
+    ``a = -c [(1 - 5 zeta^2) r_hat + 2 zeta z_hat]``, ``c = 3 mu J2 R^2 / (2 r^4)``, ``zeta = z / r``
+    (the sine of the latitude), projected on the RTN unit vectors (``equinoctial_frame_z``)::
+
+        a_r = -c (1 - 3 zeta^2),   a_t = -2 c zeta t_z,   a_n = -2 c zeta w_z
+
+    (the same as Betts' form in h = ix, k = iy; the test compares with a Cartesian integration)."""
+    r = el[0] / (1.0 + el[1] * jnp.cos(l) + el[2] * jnp.sin(l))
+    zeta, t_z, w_z = equinoctial_frame_z(el, l)
+    c = 1.5 * mu * j2 * radius**2 / r**4
+    return jnp.stack([-c * (1.0 - 3.0 * zeta**2), -2.0 * c * zeta * t_z, -2.0 * c * zeta * w_z])
+
+
+def _mee_rhs(x, u, throttle, k):
+    """d(p, ex, ey, ix, iy, l, m)/dt for the thrust fraction ``u`` (RTN) at ``throttle = |u|``."""
+    mu, thrust, ve, j2, radius = k[0], k[1], k[2], k[3], k[4]
+    el, l, m = x[:5], x[5], x[6]
+    a = thrust * u / m + j2_acceleration(el, l, mu, j2, radius)
+    d_el, dl = gauss_rates(el, l, a, mu)
+    return jnp.concatenate([d_el, jnp.stack([dl, -thrust * throttle / ve])])
+
+
+def _safe_norm(u):
+    # |u| with a zero (not NaN) derivative at u = 0; the direct method's variables avoid relying
+    # on it (the throttle is a variable there, `MEE_CONTROL_MAP`)
+    return jnp.sqrt(jnp.sum(u * u) + 1e-300)
+
+
+def mee_rhs(t, x, u, k):
+    r"""The general model ``mee``, time independent::
+
+        a      = thrust u / m + a_J2            (RTN frame; u the thrust as a fraction of `thrust`)
+        d(p, ex, ey, ix, iy, l)/dt             the Gauss equations (`gauss_rates`) with a
+        dm/dt  = -thrust |u| / exhaust_velocity
+
+    State ``(p [m], ex, ey, ix, iy, l [rad], m [kg])``; control ``(u_r, u_t, u_n)`` with
+    ``|u| <= 1`` (throttle ``|u|``, direction ``u / |u|``); constants
+    ``(mu [m^3/s^2], thrust [N], exhaust_velocity [m/s], j2, radius [m])``, J2 off when ``j2 = 0``."""
+    return _mee_rhs(x, u, _safe_norm(u), k)
+
+
+def throttle_angles_to_u(v):
+    """``(throttle, theta, psi) -> (u_r, u_t, u_n)``: theta from the transverse direction toward the
+    radius, psi out of the plane (the angles of ``mee_time``)."""
+    return v[0] * angles_to_rtn(v[1], v[2])
+
+
+def mee_rhs_throttle_angles(t, x, v, k):
+    """``mee_rhs`` in the direct method's variables ``(throttle, theta, psi)``: the mass flow is
+    linear in the throttle, so its derivative at zero throttle is exact (``|u|`` has none)."""
+    return _mee_rhs(x, throttle_angles_to_u(v), v[0], k)
+
+
+def u_to_throttle_angles(U):
+    """Rows ``(u_r, u_t, u_n) -> (throttle, theta, psi)`` (NumPy). Where the throttle is zero the
+    angles are taken from the nearest thrusting row (0 if none), and theta is unwrapped along the
+    rows, so that a grid of them varies smoothly."""
+    U = np.atleast_2d(np.asarray(U, float))
+    eta = np.linalg.norm(U, axis=1)
+    theta = np.arctan2(U[:, 0], U[:, 1])
+    psi = np.arcsin(np.clip(U[:, 2] / np.where(eta > 0, eta, 1.0), -1.0, 1.0))
+    on = eta > 1e-12
+    if on.any() and not on.all():
+        idx = np.flatnonzero(on)
+        near = idx[np.clip(np.searchsorted(idx, np.arange(len(eta))), 0, len(idx) - 1)]
+        theta, psi = theta[near], psi[near]
+    elif not on.any():
+        theta, psi = np.zeros_like(eta), np.zeros_like(eta)
+    return np.column_stack([np.minimum(eta, 1.0), np.unwrap(theta), psi])
+
+
+def direction_u(d, throttle=1.0):
+    """``mee``'s control for a unit direction ``d = (tau, r, n)`` at a throttle."""
+    return throttle * jnp.stack([d[1], d[0], d[2]])
+
+
+def _mee_quantities(x, k):
+    el = x[:5]
+    e = jnp.hypot(el[1], el[2])
+    return {"p": el[0], "ex": el[1], "ey": el[2], "ix": el[3], "iy": el[4], "l": x[5], "m": x[6],
+            # derived (targets given as Keplerian elements with a free apse line or node)
+            "e": e, "i": 2.0 * jnp.arctan(jnp.hypot(el[3], el[4])), "a": el[0] / (1.0 - e**2)}
+
+
+def _mee_valid(t, x, k):
+    xi = 1.0 + x[1] * jnp.cos(x[5]) + x[2] * jnp.sin(x[5])
+    return jnp.all(jnp.isfinite(x)) & (x[0] > 0) & (xi > 0) & (x[6] > 0)
+
+
+def _mee_reason(t, x, k):
+    if not float(x[6]) > 0:
+        return f"the mass is used up (m = {float(x[6]):.6g} kg)"
+    if not float(x[0]) > 0:
+        return "the semi-latus rectum p is no longer positive"
+    return "the orbit opens (xi = 1 + ex cos l + ey sin l <= 0) or the state is not finite"
+
+
+MEE_CONTROL_MAP = ControlMap(
+    names=("throttle", "theta", "psi"),
+    lower=(0.0, -math.inf, -math.pi / 2),
+    upper=(1.0, math.inf, math.pi / 2),
+    to_model=throttle_angles_to_u,
+    from_model=u_to_throttle_angles,
+    rhs=mee_rhs_throttle_angles,
+    angles=(1,),
+)
+
+MEE = Model(
+    name="mee",
+    family="mee",
+    independent="t",
+    state_names=MEE_STATES,
+    control_names=("u_r", "u_t", "u_n"),
+    constant_names=MEE_CONSTANTS,
+    optional_constants=MEE_OPTIONAL,
+    rhs=mee_rhs,
+    objectives=("final_time", "fuel"),
+    quantities=_mee_quantities,
+    schema_quantities=("p", "ex", "ey", "ix", "iy", "l", "m"),
+    control_lower=(-1.0, -1.0, -1.0),
+    control_upper=(1.0, 1.0, 1.0),
+    mass=lambda s, x, k: x[6],
+    valid=_mee_valid,
+    invalid_reason=_mee_reason,
+    control_map=MEE_CONTROL_MAP,
+    direction_control=direction_u,
+    dimensional=True,
     units="SI: m, s, rad, kg, N",
-    **_BOX,
 )

@@ -76,6 +76,7 @@ POLAR_POWER = Model(
     control_lower=(-math.inf, -math.inf),
     control_upper=(math.inf, math.inf),
     units="dimensionless: AU, year/(2 pi), mu_sun = 1",
+    family="planar",
 )
 
 SOLAR_SAIL = Model(
@@ -90,4 +91,5 @@ SOLAR_SAIL = Model(
     control_lower=(-math.pi / 2,),
     control_upper=(math.pi / 2,),
     units="dimensionless: AU, year/(2 pi), mu_sun = 1",
+    family="planar",
 )

@@ -67,9 +67,10 @@ QUATERNION = Model(
     constant_names=("Nb",),
     rhs=quaternion_rhs,
     running_cost=_energy,
-    objectives=("energy",),
+    objectives=("energy", "final_time"),
     quantities=_quantities,
     control_lower=(-1.0, -1.0, -1.0),
     control_upper=(1.0, 1.0, 1.0),
     units="dimensionless: R, V = sqrt(mu/R), C = R V, T = R/V (paper 000 section 3)",
+    family="quaternion",
 )
