@@ -86,7 +86,7 @@ def main(argv=None):
         report["search_phases"] = sol.extra.get("chain", {}).get("seconds")
         rows = sol.extra.get("global_search", {}).get("stationary", [])
         report["search_minima"] = [r["final_time_hours"] for r in rows if r["kind"] == "minimum"]
-    opts = read_options(problem, mee.EXTRA)
+    opts = read_options(problem)
     tr = mee.MeeTransfer(problem, opts)
     if z is None:  # a reference costate (scaled longitude form) near the 3 N family
         z = np.array([0.7634, 0.6455, 0.0092, -0.0222, 0.00075, 0.00066, tr.end_guess(tr.thrust), 0.0004])

@@ -21,11 +21,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from lowthrust.direct.options import MLMOptions
 from scipy.optimize import minimize
 
 import lowthrust as lt
 from lowthrust.direct.mlm import _Problem, solve_mlm
-from lowthrust.direct.options import MLMOptions
 from lowthrust.flight import Discretisation, end_guess, initial_controls, segment_capacity
 
 ROOT = Path(__file__).resolve().parents[1]

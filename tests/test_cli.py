@@ -254,20 +254,24 @@ def test_verifier_json_output(verifier):
     assert len([line for line in proc.stdout.splitlines() if line.startswith("{")]) == len(files)
 
 
-def test_a_control_that_escapes_exits_1_with_one_line(tmp_path):
+def test_a_control_that_escapes_stops_where_the_orbit_opens_and_exits_1(tmp_path):
     """The GEO file's zero-angle guess reaches parabolic speed near l = 87.6 (the paper's rule);
-    flown to 98.4 the orbit opens and the MEE state becomes non-finite: one line naming the file,
-    exit 1 (a flight outcome, not bad input), no traceback and no half-written file."""
+    flown to 98.4 the orbit opens and the MEE state becomes non-finite: the flight is written up to
+    its last valid node, marked ``escaped``, exit 1 (a flight outcome, not bad input), no
+    traceback, and the file re-flies to finite numbers."""
+    from lowthrust.solution import load_solution, verify_solution
+
     geo = next(p for p in PROBLEM_FILES if p.stem == "geo_3N_14deg")
     text = geo.read_text().replace("guess_inverse_acceleration = 0.1689", "guess = 98.4")
     f = tmp_path / "escape.toml"
     f.write_text(text)
     rc, out, err = _run_main(["fly", f, "--out", tmp_path / "o"])
     assert rc == 1, (rc, err)
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in err, err
-    assert str(f) in lines[0] and "does not fly" in lines[0], lines[0]
-    assert not (tmp_path / "o" / "solution.json").exists()
+    assert "Traceback" not in err and "escaped" in out and "the flight stops at l = " in out, out
+    sol = load_solution(tmp_path / "o" / "solution.json")
+    assert sol.status == "escaped" and 87.0 < sol.independent["end"] < 98.4
+    rep = verify_solution(sol)
+    assert rep["ok"] and rep["objective_rel_diff"] < 1e-9, rep
 
 
 def test_a_malformed_small_loop_setting_is_one_line_and_exit_2():

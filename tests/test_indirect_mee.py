@@ -38,7 +38,7 @@ def _verifier():
 @pytest.fixture(scope="module")
 def transfer60():
     problem = load_problem("problems/geo_60N.toml")
-    opts = read_options(problem, mee.EXTRA)
+    opts = read_options(problem)
     tr = mee.MeeTransfer(problem, opts)
     r = tr.shoot(Z60, tr.p())
     return problem, opts, tr, r
@@ -130,7 +130,7 @@ def test_options_are_checked(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text(text)
     with pytest.raises(lowthrust.ProblemError, match=r"solver\.indirect\.search_revs: unknown option"):
-        read_options(load_problem(p), mee.EXTRA)
+        read_options(load_problem(p))
 
 
 def test_another_thrust_needs_no_code_change(transfer60):
@@ -168,7 +168,7 @@ Z3_MAX = np.array([0.947781656782739, 0.06779597762761908, -0.003098611301967431
 @pytest.fixture(scope="module")
 def transfer3():
     problem = load_problem("problems/geo_3N_14deg.toml")
-    opts = read_options(problem, mee.EXTRA)
+    opts = read_options(problem)
     return problem, opts, mee.MeeTransfer(problem, opts)
 
 

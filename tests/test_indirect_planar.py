@@ -78,7 +78,7 @@ def test_power_T9138_cold_start_and_two_integrators(tmp_path):
     assert ok, rep
     # a second integrator: fixed-step RK8 with 4000 steps over T (h = 2.3e-3, error ~h^8 ~ 1e-21
     # times the derivatives: far below 1e-9) solves the same BVP from the adaptive solution
-    opts = read_options(problem, planar.EXTRA, {"integrator": "rk8", "steps": 4000})
+    opts = read_options(problem, {"integrator": "rk8", "steps": 4000})
     bp = planar.boundary_problem(problem, opts)
     out = newton_gd(bp.residual_and_jacobian(), np.asarray(sol.extra["shooting_unknowns"]), tol=1e-12)
     assert out.converged
@@ -90,7 +90,7 @@ def test_dJ_dT_equals_minus_H(power_short):
     # constant along this autonomous extremal); central difference of two solves at T +- 1e-4
     # (O(1e-8) truncation, J to 1e-12). The BVP is built inside the trace, so T is an argument.
     problem = load_problem("problems/power_T1.741.toml")
-    opts = read_options(problem, planar.EXTRA)
+    opts = read_options(problem)
     bp0 = planar.boundary_problem(problem, opts)
 
     def fun(z, end):
@@ -149,4 +149,4 @@ def test_unknown_option_is_named(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text(text)
     with pytest.raises(ProblemError, match=r"solver\.indirect\.tolerence: unknown option \(did you mean 'tolerance'"):
-        read_options(load_problem(p), planar.EXTRA)
+        read_options(load_problem(p))

@@ -29,7 +29,6 @@ import pytest
 from lowthrust.indirect.options import read_options
 from lowthrust.indirect.pmp import FixedIntegrator, costate_rhs, extremal_rhs, hamiltonian, saturated_energy_law
 from lowthrust.indirect.quaternion import (
-    EXTRA,
     Extremal,
     Params,
     Reorientation,
@@ -188,7 +187,7 @@ def test_transversality_null_space_is_the_coasting_direction():
     """With the invariants among the terminal constraints, null(G) is spanned by f(x, p = 0), so the
     generic condition N^T lam = 0 is lam · f(x, 0) = 0 (REFERENCE.md item 5)."""
     prob = load_problem(PROBLEMS / "quaternion_variant2.toml")
-    opts = read_options(prob, EXTRA)
+    opts = read_options(prob)
     bvp = Reorientation(prob, opts, "energy")
     target = jnp.asarray(prob.targets["orientation"])
     bp = bvp.boundary_problem(target, 5.0, 0.0, "paper")
@@ -256,7 +255,7 @@ def test_dimensional_euler_angles_and_errors():
 @pytest.fixture(scope="module")
 def variant1():
     prob = load_problem(PROBLEMS / "quaternion_variant1.toml")
-    opts = read_options(prob, EXTRA, {"multistart": 0})
+    opts = read_options(prob, {"multistart": 0})
     bvp = Reorientation(prob, opts, "energy")
     params = Params(np.asarray(prob.targets["orientation"]), prob.final.value)
     res = bvp.newton(np.zeros(6), params)
@@ -355,7 +354,7 @@ def test_variant2_extremals_for_both_end_signs(tmp_path):
     from lowthrust.indirect.quaternion_solve import to_solution
 
     prob = load_problem(PROBLEMS / "quaternion_variant2.toml")
-    opts = read_options(prob, EXTRA, {"multistart": 0})
+    opts = read_options(prob, {"multistart": 0})
     bvp = Reorientation(prob, opts, "energy")
     params = Params(np.asarray(prob.targets["orientation"]), prob.final.value)
     exts = find_energy_extremals(bvp, params, progress=lambda *a: None)

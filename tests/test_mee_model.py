@@ -23,8 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from lowthrust.models import get_model
 from lowthrust.models import conversions as cv
+from lowthrust.models import get_model
 from lowthrust.models.mee import MEE_CONTROL_MAP
 
 MU = 3.986004418e14  # m^3/s^2, WGS 84

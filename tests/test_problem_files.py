@@ -31,7 +31,7 @@ def test_shipped_problem_loads(path):
     assert np.all(pr.control_lower <= pr.control_guess) and np.all(pr.control_guess <= pr.control_upper)
     assert pr.k.shape == (len(model.constant_names),)
     assert pr.step > 0 and pr.substeps >= 1 and pr.scheme in ("rk4", "rk8")
-    assert pr.targets and pr.objective in model.objectives + ("final_time",)
+    assert pr.targets and pr.objective.name in model.objectives
     if model.name == "quaternion":
         assert abs(np.linalg.norm(pr.x0[4:8]) - 1) <= 1e-6
         assert abs(np.linalg.norm(pr.targets["orientation"]) - 1) <= 1e-6
@@ -48,7 +48,7 @@ def test_power_files_match_paper001():
     """Paper 001 problem 1: start (0, 1, 1, 0), end r = 1.52 on its circular speed, T fixed."""
     for stem, T, step in (("power_T1.741", 1.741, 0.01), ("power_T9.138", 9.138, 0.1)):
         pr = _load(stem)
-        assert pr.model.name == "polar_power" and pr.objective == "energy"
+        assert pr.model.name == "polar_power" and pr.objective.name == "energy"
         assert np.array_equal(pr.x0, [0.0, 1.0, 1.0, 0.0]) and pr.s0 == 0.0
         assert pr.targets["r"] == 1.52 and pr.targets["v_r"] == 0.0
         assert abs(pr.targets["v_phi"] - 1 / math.sqrt(1.52)) < 1e-15
@@ -67,7 +67,7 @@ def test_sail_file_matches_paper001():
 def test_geo_files_match_paper001_and_cgn2003():
     for stem, step_deg in (("geo_3N_14deg", 14.0), ("geo_3N_1deg", 1.0)):
         pr = _load(stem)
-        assert pr.model.name == "mee_longitude" and pr.objective == "final_time"
+        assert pr.model.name == "mee_longitude" and pr.objective.name == "final_time"
         # mu = 5165.8620912 Mm^3/h^2 (Caillau, Gergaud & Noailles 2003) in m^3/s^2
         assert abs(pr.constants["mu"] - 5165.8620912e18 / 3600**2) / pr.constants["mu"] < 1e-9
         assert (pr.constants["mass"], pr.constants["thrust"], pr.constants["exhaust_velocity"]) == (1500, 3, 19561.82)
@@ -233,7 +233,7 @@ MALFORMED = [
     ("quat", "-0.366091288]", "-0.466091288]", "target.orientation", "a unit quaternion is required"),
     # unknown model, objective, target quantity, schema
     ("power", 'model = "polar_power"', 'model = "warp_drive"', "model",
-     "expected one of polar_power, solar_sail, mee_time, mee_longitude, quaternion, got 'warp_drive'"),
+     "expected one of polar_power, solar_sail, mee_time, mee_longitude, mee, quaternion, got 'warp_drive'"),
     ("power", 'name = "energy"', 'name = "fuel"', "objective.name", "expected one of energy, got 'fuel'"),
     ("power", "r = 1.52\n", "r = 1.52\norientation = [1.0, 0.0, 0.0, 0.0]\n", "target.orientation",
      "not a quantity of model polar_power"),

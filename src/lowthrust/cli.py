@@ -12,7 +12,8 @@ import sys
 import time
 from pathlib import Path
 
-from .flight import NotFlyable
+from .flight import NoEndGuess, NotFlyable
+from .problem.spec import METHODS, ProblemError
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -29,9 +30,20 @@ def _load_problem(path):
     from .problem import ProblemError, load_problem
 
     try:
-        return load_problem(path)
+        problem = load_problem(path)
     except ProblemError as exc:
         raise UserError(str(exc)) from None
+    for w in problem.warnings:  # implausible values: said where they are made, and in the summary
+        print(f"lowthrust: {w}", file=sys.stderr, flush=True)
+    return problem
+
+
+def _check_init(init, problem, path):
+    """An --init solution must be of the problem's own model (its controls and grid mean nothing
+    to another model)."""
+    if init is not None and init.model != problem.model.name:
+        raise UserError(f"{path}: model: expected {problem.model.name!r}, got {init.model!r} (a solution starts "
+                        f"only a problem of its own model; {problem.path} is {problem.model.name})")
 
 
 def _load_solution(path):
@@ -61,6 +73,8 @@ def _summary(sol, path):
     _say(f"  iterations {sol.iterations}, wall time {sol.wall_time:.2f} s")
     if sol.message:
         _say(f"  {sol.message}")
+    for w in sol.warnings:
+        _say(f"  {w}")
     _say(f"  wrote {path}")
 
 
@@ -69,14 +83,14 @@ def cmd_solve(args):
 
     problem = _load_problem(args.problem)
     init = _load_solution(args.init) if args.init else None
+    _check_init(init, problem, args.init)
     method = args.method or problem.method
     if not solvers.available(problem, method):
         raise UserError(f"{args.problem}: method: {method!r} is not implemented for model {problem.model.name}")
     out = Path(args.out)
     sol = solvers.solve(problem, method, init=init, progress=_say)
-    others = sol.extra.pop("_others", None)  # other extremals: written beside, not inside
     path = _write(sol, out)
-    for i, other in enumerate(others if isinstance(others, list) else []):
+    for i, other in enumerate(sol.others):  # other extremals: written beside, not inside
         _write(other, out, name=f"solution_{i + 2}.json")
     _summary(sol, path)
     return EXIT_OK if sol.converged else EXIT_NOT_CONVERGED
@@ -87,12 +101,11 @@ def cmd_fly(args):
 
     problem = _load_problem(args.problem)
     control = _load_solution(args.control) if args.control else None
-    if control is not None and control.model != problem.model.name:
-        raise UserError(f"{args.control}: model: expected {problem.model.name!r}, got {control.model!r}")
+    _check_init(control, problem, args.control)
     sol = fly_problem(problem, control)
     path = _write(sol, Path(args.out))
     _summary(sol, path)
-    return EXIT_OK
+    return EXIT_OK if sol.status == "flown" else EXIT_NOT_CONVERGED
 
 
 def cmd_verify(args):
@@ -153,7 +166,7 @@ def build_parser():
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a problem file")
     s.add_argument("problem")
-    s.add_argument("--method", choices=("mlm", "indirect", "qlaw"), help="default: the problem file's method")
+    s.add_argument("--method", choices=METHODS, help="default: the problem file's method")
     s.add_argument("--init", help="a solution file to start from (regridded if needed)")
     s.add_argument("--out", default="out", help="output directory (default: out)")
     s.set_defaults(fn=cmd_solve)
@@ -188,7 +201,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     try:
         return args.fn(args)
-    except UserError as exc:
+    except (UserError, NoEndGuess, ProblemError) as exc:
         print(f"lowthrust: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except NotFlyable as exc:  # a guess or a given control that escapes: nothing finite to write

@@ -36,9 +36,9 @@ from scipy.integrate import solve_ivp
 
 from .integrate import TABLEAUS, dense_segments, fly_segments
 from .integrate.fixed import integrate_fixed
-from .models import quat_conj, quat_mul
 from .models.mee import thrust_acceleration
 from .problem import Problem, ProblemError
+from .problem.terminal import residual_labels, residual_vector, structure, values_of, with_values
 
 HEADROOM = 1.25
 
@@ -68,15 +68,22 @@ def end_guess(problem: Problem) -> float:
     if f.guess_inverse_acceleration is not None:  # paper 001: l_k = 0.1689 / a0 + l0
         a0 = float(thrust_acceleration(problem.s0 if problem.model.independent == "t" else problem.x0[5], problem.k))
         return f.guess_inverse_acceleration / a0 + problem.s0
+    if f.guess_when is None:
+        raise NoEndGuess(f"{problem.path}: final: a free end without a guess: a guidance law gives one "
+                         "(lowthrust solve FILE runs it first), or give final.guess")
     quantity, value = f.guess_when
     return _first_crossing(problem, quantity, value)
 
 
+class NoEndGuess(ValueError):
+    """A free end with no guess in the file and no method to supply one."""
+
+
 def _first_crossing(problem: Problem, quantity: str, value: float) -> float:
     """Fly the constant initial-guess control until state ``quantity`` reaches ``value``."""
-    model, k, u = problem.model, problem.k, problem.control_guess
+    model, k, v = problem.model, problem.k, problem.control_guess
     i = model.state_names.index(quantity)
-    rhs = jax.jit(lambda s, x: model.rhs(s, x, u, k))
+    rhs = jax.jit(lambda s, x: model.direct.rhs(s, x, v, k))
 
     def event(s, x):
         return x[i] - value
@@ -97,9 +104,10 @@ class NotFlyable(RuntimeError):
 
 
 def flyable_until(disc: Discretisation, U, end, n_act=None) -> float | None:
-    """``None`` if ``U`` flies to ``end``; else the last node up to which every state is finite."""
+    """``None`` if ``U`` flies to ``end`` with every node state valid (`Model.valid`: finite, a
+    positive mass, a closed-enough orbit); else the last node up to which it does."""
     ys = np.asarray(disc.fly(U, end, n_act))
-    ok = np.all(np.isfinite(ys), axis=1)
+    ok = np.asarray(disc.valid_nodes(ys, end, n_act))
     if ok.all():
         return None
     nodes = np.asarray(disc.nodes(end, n_act))
@@ -107,32 +115,24 @@ def flyable_until(disc: Discretisation, U, end, n_act=None) -> float | None:
 
 
 def target_residuals(problem: Problem, x, k):
-    """Terminal residuals as one vector, each scaled as the verifier measures it:
-    ``(q - target) / max(1, |target|)``; ``orientation`` gives the three components of
-    ``vect(conj(Lambda) ∘ Lambda*) / (|Lambda| |Lambda*|)``."""
-    q = problem.model.quantities(x, k)
-    out = []
-    for name, target in problem.targets.items():
-        if name == "orientation":
-            lam = x[4:8]
-            lt = jnp.asarray(target)
-            v = quat_mul(quat_conj(lam), lt)[1:] / (jnp.linalg.norm(lam) * jnp.linalg.norm(lt))
-            out.append(v)
-        else:
-            out.append(jnp.reshape((q[name] - target) / max(1.0, abs(target)), (1,)))
-    return jnp.concatenate(out)
+    """Terminal residuals as one vector, each scaled as the verifier measures it
+    (`lowthrust.problem.terminal`)."""
+    return residual_vector(problem.conditions, problem.model, x, k)
 
 
 def target_names(problem: Problem) -> list[str]:
-    names = []
-    for name in problem.targets:
-        names += [f"orientation[{i}]" for i in (1, 2, 3)] if name == "orientation" else [name]
-    return names
+    return residual_labels(problem.conditions)
 
 
 class Discretisation:
-    """Problem + grid: JAX functions of the control matrix ``U`` (N, m), the end ``end`` and the
-    number of flown segments ``n_act`` (a traced integer: changing it does not recompile)."""
+    """Problem + grid: JAX functions of the control matrix ``U`` (N, m) in the direct method's
+    variables (`Model.direct`), the end ``end`` and the number of flown segments ``n_act`` (a
+    traced integer: changing it does not recompile).
+
+    The compiled functions depend on the problem's structure only (model, objective, kinds of
+    terminal condition, scheme, substeps, grid, N); the numbers (initial state, constants, start,
+    step, target values) are arguments, ``params``. A second problem of the same structure (the
+    next case of a sweep) reuses them without compiling."""
 
     def __init__(self, problem: Problem, n_segments: int | None = None):
         self.problem = problem
@@ -144,7 +144,9 @@ class Discretisation:
         self.s0 = float(problem.s0)
         self.tab = TABLEAUS[problem.scheme]
         self.substeps = problem.substeps
-        self._compiled = _compiled(problem, self.n)
+        self.params = (self.x0, self.k, jnp.asarray(self.s0), jnp.asarray(self.h),
+                       jnp.asarray(values_of(problem.conditions)))
+        self._compiled = compiled_functions(problem, self.n)
 
     def flown(self, end) -> int:
         """Segments flown up to ``end``: ``round((end - start) / step)``, at least 1, at most N."""
@@ -158,7 +160,7 @@ class Discretisation:
         return self.s0 + (self.n + 0.49) * self.h
 
     def _args(self, U, end, n_act):
-        return (jnp.asarray(U), jnp.asarray(end, float),
+        return (self.params, jnp.asarray(U), jnp.asarray(end, float),
                 jnp.asarray(self.flown(end) if n_act is None else n_act, jnp.int32))
 
     def fly(self, U, end, n_act=None):
@@ -168,13 +170,22 @@ class Discretisation:
     def dense(self, U, end, n_act=None):
         return self._compiled["dense"](*self._args(U, end, n_act))
 
+    def valid_nodes(self, ys, end, n_act=None):
+        """Per node of the flight ``ys`` to ``end``: is the state one the equations make sense for
+        (`Model.valid`: finite, a positive mass, an orbit with xi > 0)?"""
+        k = self.flown(end) if n_act is None else n_act
+        return self._compiled["valid"](self.params, jnp.asarray(end, float), jnp.asarray(k, jnp.int32),
+                                       jnp.asarray(ys))
+
     def functions(self):
-        """The pair (objective(U, end, n_act), residuals(U, end, n_act)), pure JAX, unjitted."""
+        """The pair (objective(params, U, end, n_act), residuals(params, U, end, n_act)), pure JAX,
+        unjitted; NaN where the flight leaves the model's valid states."""
         return self._compiled["objective_fn"], self._compiled["residual_fn"]
 
     def outputs_and_jacobian(self):
-        """``(U, end, n_act) -> (G, dG/dU.ravel(), dG/dend, dG/dy_k)`` with ``G = (objective, residuals)``,
-        pure JAX, unjitted (transition matrices per segment; see ``_make_functions``)."""
+        """``(params, U, end, n_act) -> (G, dG/dU.ravel(), dG/dend, dG/dy_k)`` with
+        ``G = (objective, residuals)``, pure JAX, unjitted (transition matrices per segment; see
+        ``_make_functions``)."""
         return self._compiled["outputs_and_jacobian"]
 
     def evaluate(self, U, end, n_act=None):
@@ -183,106 +194,154 @@ class Discretisation:
 
     def finalize(self, yf, end):
         """Objective and residuals from a final augmented state (what ``evaluate`` returns)."""
-        return self._compiled["finalize"](jnp.asarray(yf), jnp.asarray(end, float))
+        return self._compiled["finalize"](self.params, jnp.asarray(yf), jnp.asarray(end, float))
+
+    def to_model(self, U):
+        """Rows of the direct variables -> the model's controls (NumPy)."""
+        return np.asarray(self._compiled["to_model"](jnp.asarray(U)))
 
 
 def _make_functions(problem: Problem, n: int):
     model = problem.model
-    k = jnp.asarray(problem.k)
-    x0 = jnp.asarray(problem.x0)
-    y0 = jnp.concatenate([x0, jnp.zeros(1)])
-    s0 = float(problem.s0)
+    direct = model.direct
+    objective = problem.objective
+    running = objective.running(model)
+    conditions = problem.conditions
     tab = TABLEAUS[problem.scheme]
     substeps = problem.substeps
-    w = problem.time_weight
-    grid, step = problem.grid, float(problem.step)
+    grid = problem.grid
 
-    def grid_nodes(end, n_act):
-        return _nodes(s0, n, end, n_act, grid, step)
+    def unpack(params):
+        x0, k, s0, step, tv = params
+        return x0, k, s0, step, with_values(conditions, tv)
 
-    def rhs(s, y, u):
-        return model.augmented_rhs(s, y, u, k)
+    def rates(k):
+        def rhs(s, y, v):
+            x = y[:-1]
+            dx = direct.rhs(s, x, v, k)
+            dj = running(s, x, direct.to_model(v), k) if running is not None else jnp.zeros(())
+            return jnp.concatenate([dx, jnp.reshape(dj, (1,))])
 
-    def fly(U, end, n_act):
-        return fly_segments(rhs, y0, grid_nodes(end, n_act), U, substeps, tab)
+        return rhs
 
-    def final(U, end, n_act):
-        return fly(U, end, n_act)[-1]
+    def fly(params, U, end, n_act):
+        x0, k, s0, step, _ = unpack(params)
+        y0 = jnp.concatenate([x0, jnp.zeros(1)])
+        return fly_segments(rates(k), y0, _nodes(s0, n, end, n_act, grid, step), U, substeps, tab)
 
-    def objective_of(yf, end):
-        x = yf[:-1]
-        t_final = model.final_time(end, x, k)
-        if problem.objective == "energy":
-            return yf[-1] + w * t_final
-        return t_final
+    def objective_of(params, yf, end):
+        x0, k, s0, step, _ = unpack(params)
+        return objective.value(model, s0, x0, end, yf[:-1], yf[-1], k)
 
-    def objective_fn(U, end, n_act):
-        return objective_of(final(U, end, n_act), end)
+    def residuals_of(params, yf):
+        x0, k, s0, step, conds = unpack(params)
+        return residual_vector(conds, model, yf[:-1], k)
 
-    def residual_fn(U, end, n_act):
-        return target_residuals(problem, final(U, end, n_act)[:-1], k)
+    def node_validity(params, nodes, ys):
+        """Per node: finite, and a state the equations make sense for (`Model.valid`)."""
+        x0, k, s0, step, _ = params
+        if model.valid is None:
+            return jnp.all(jnp.isfinite(ys), axis=1)
+        return jax.vmap(lambda s, y: model.valid(s, y[:-1], k))(nodes, ys)
 
-    def evaluate(U, end, n_act):
-        yf = final(U, end, n_act)
-        return objective_of(yf, end), target_residuals(problem, yf[:-1], k), yf
+    def nan_unless_valid(params, U, end, n_act, ys, v):
+        x0, k, s0, step, _ = params
+        ok = jnp.all(node_validity(params, _nodes(s0, n, end, n_act, grid, step), ys))
+        return jnp.where(ok, v, jnp.nan)
 
-    def dense(U, end, n_act):
-        return dense_segments(rhs, y0, grid_nodes(end, n_act), U, substeps, tab)
+    def objective_fn(params, U, end, n_act):
+        ys = fly(params, U, end, n_act)
+        return nan_unless_valid(params, U, end, n_act, ys, objective_of(params, ys[-1], end))
 
-    def finalize(yf, end):
-        return objective_of(yf, end), target_residuals(problem, yf[:-1], k)
+    def residual_fn(params, U, end, n_act):
+        ys = fly(params, U, end, n_act)
+        return nan_unless_valid(params, U, end, n_act, ys, residuals_of(params, ys[-1]))
 
-    def outputs_of(yf, end):
-        return jnp.concatenate([jnp.reshape(objective_of(yf, end), (1,)), target_residuals(problem, yf[:-1], k)])
+    def evaluate(params, U, end, n_act):
+        ys = fly(params, U, end, n_act)
+        yf = ys[-1]
+        return (nan_unless_valid(params, U, end, n_act, ys, objective_of(params, yf, end)),
+                nan_unless_valid(params, U, end, n_act, ys, residuals_of(params, yf)), yf)
 
-    def segment_map(y, u, a, b):
-        return integrate_fixed(lambda s, yy: rhs(s, yy, u), y, a, b, substeps, tab)
+    def validity(params, end, n_act, ys):
+        x0, k, s0, step, _ = params
+        return node_validity(params, _nodes(s0, n, end, n_act, grid, step), ys)
 
-    def backward(U, end, n_act):
+    def dense(params, U, end, n_act):
+        x0, k, s0, step, _ = unpack(params)
+        y0 = jnp.concatenate([x0, jnp.zeros(1)])
+        return dense_segments(rates(k), y0, _nodes(s0, n, end, n_act, grid, step), U, substeps, tab)
+
+    def finalize(params, yf, end):
+        return objective_of(params, yf, end), residuals_of(params, yf)
+
+    def outputs_of(params, yf, end):
+        return jnp.concatenate([jnp.reshape(objective_of(params, yf, end), (1,)), residuals_of(params, yf)])
+
+    def backward(params, U, end, n_act):
         """``G = (J, residuals)``, ``dG/dy_k`` at every node and ``dG/dU``, ``dG/dend`` of the flown
         map, by transition matrices: every segment's Jacobian with respect to its entry state, its
         control and its two nodes is independent of the others given the node states, so one
         ``vmap`` of ``jacfwd`` computes them all at once; a backward scan of small matrix products
         chains them. The same derivative as ``jacrev`` through the whole flight (checked in tests),
         without its long sequential reverse pass."""
-        nodes = grid_nodes(end, n_act)
+        x0, k, s0, step, _ = unpack(params)
+        rhs = rates(k)
+
+        def segment_map(y, u, a, b):
+            return integrate_fixed(lambda s, yy: rhs(s, yy, u), y, a, b, substeps, tab)
+
+        nodes = _nodes(s0, n, end, n_act, grid, step)
+        y0 = jnp.concatenate([x0, jnp.zeros(1)])
         ys = fly_segments(rhs, y0, nodes, U, substeps, tab)
         jac_seg = jax.vmap(jax.jacfwd(segment_map, argnums=(0, 1, 2, 3)))
         Phi, B, Da, Db = jac_seg(ys[:-1], U, nodes[:-1], nodes[1:])
         dnode = _node_derivative(n, n_act, grid)
-        G, (C, Ge) = outputs_of(ys[-1], end), jax.jacfwd(outputs_of, argnums=(0, 1))(ys[-1], end)
+        G = outputs_of(params, ys[-1], end)
+        C, Ge = jax.jacfwd(lambda yf, e: outputs_of(params, yf, e), argnums=(0, 1))(ys[-1], end)
 
         def back(L, seg):
             phi, b, da, db, wa, wb = seg
             return L @ phi, (L @ phi, L @ b, L @ (da * wa + db * wb))
 
         _, (Ls, dU, dE) = jax.lax.scan(back, C, (Phi, B, Da, Db, dnode[:-1], dnode[1:]), reverse=True)
-        return G, jnp.concatenate([Ls, C[None]], axis=0), dU, Ge + jnp.sum(dE, axis=0)
+        return (nan_unless_valid(params, U, end, n_act, ys, G), jnp.concatenate([Ls, C[None]], axis=0), dU,
+                Ge + jnp.sum(dE, axis=0))
 
-    def outputs_and_jacobian(U, end, n_act):
+    def outputs_and_jacobian(params, U, end, n_act):
         """``G``, ``dG/dU.ravel()``, ``dG/dend`` and ``dG/dy_k`` at every node (the last for costate
         estimates: returned with the Jacobian so that no second function has to be compiled)."""
-        G, Ls, dU, dE = backward(U, end, n_act)
+        G, Ls, dU, dE = backward(params, U, end, n_act)
         return G, jnp.transpose(dU, (1, 0, 2)).reshape(G.shape[0], -1), dE, Ls
 
     return dict(fly=jax.jit(fly), dense=jax.jit(dense), evaluate=jax.jit(evaluate), finalize=jax.jit(finalize),
+                valid=jax.jit(validity), to_model=jax.jit(jax.vmap(direct.to_model)),
                 objective_fn=objective_fn, residual_fn=residual_fn, outputs=outputs_of,
                 outputs_and_jacobian=outputs_and_jacobian)
 
 
-@functools.lru_cache(maxsize=32)
-def _compiled_cached(key, n):
-    problem = _PROBLEMS[key]
-    return _make_functions(problem, n)
+def structure_key(problem: Problem, n: int) -> tuple:
+    """What the compiled functions of a discretisation depend on; problems with the same key share them."""
+    return (problem.model.name, problem.objective, structure(problem.conditions), problem.scheme,
+            int(problem.substeps), problem.grid, int(n))
 
 
-_PROBLEMS: dict[int, Problem] = {}
+@functools.lru_cache(maxsize=64)
+def _compiled_cached(key):
+    return _make_functions(_PROBLEMS.pop(key), key[-1])
 
 
-def _compiled(problem: Problem, n: int):
-    key = id(problem)
+_PROBLEMS: dict[tuple, Problem] = {}
+
+
+def compiled_functions(problem: Problem, n: int) -> dict:
+    """The jitted functions of ``problem`` on ``n`` segments, shared by every problem of the same
+    structure (`structure_key`)."""
+    key = structure_key(problem, n)
     _PROBLEMS[key] = problem
-    return _compiled_cached(key, n)
+    out = _compiled_cached(key)
+    _PROBLEMS.pop(key, None)
+    return out
 
 
 def _nodes(s0, n, end, n_act, grid="scaled", step=None):
@@ -306,7 +365,14 @@ def _node_derivative(n, n_act, grid="scaled"):
 
 
 def initial_controls(problem: Problem, n: int) -> np.ndarray:
+    """The file's constant guess on ``n`` segments, in the direct method's variables."""
     return np.tile(problem.control_guess, (n, 1))
+
+
+def direct_controls(problem: Problem, U_model) -> np.ndarray:
+    """Rows of the model's controls -> the direct method's variables (`Model.direct`), e.g. a
+    previous solution's ``u_r, u_t, u_n`` as throttle and angles (angles unwrapped along the rows)."""
+    return np.asarray(problem.model.direct.from_model(np.asarray(U_model, float)), float)
 
 
 def regrid(nodes_old, values_old, nodes_new) -> np.ndarray:
@@ -318,5 +384,6 @@ def regrid(nodes_old, values_old, nodes_new) -> np.ndarray:
     return np.asarray(values_old, float)[idx]
 
 
-__all__ = ["Discretisation", "NotFlyable", "end_guess", "flyable_until", "initial_controls", "regrid",
-           "segment_capacity", "segment_count", "target_names", "target_residuals"]
+__all__ = ["Discretisation", "NoEndGuess", "NotFlyable", "compiled_functions", "direct_controls", "end_guess",
+           "flyable_until", "initial_controls", "regrid", "segment_capacity", "segment_count", "structure_key",
+           "target_names", "target_residuals"]

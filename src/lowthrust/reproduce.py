@@ -45,7 +45,7 @@ def run_case(path: Path, out: Path, say=print, exact=True, full=False) -> dict:
         row.update(verdict=f"bad problem file: {exc}")
         return row
     pub = problem.published
-    row.update(name=problem.name, method=problem.method, label=pub.get("objective_label", problem.objective),
+    row.update(name=problem.name, method=problem.method, label=pub.get("objective_label", problem.objective.name),
                published=pub.get("objective"), published_free=pub.get("free_parameter"),
                published_iterations=pub.get("iterations"))
     if not solvers.available(problem, problem.method):
@@ -61,12 +61,12 @@ def run_case(path: Path, out: Path, say=print, exact=True, full=False) -> dict:
         return row
     wall = time.perf_counter() - t0
     case_dir = out / path.stem
-    others = sol.extra.pop("_others", None)  # other extremals: written beside, not inside
     write_with_plots(sol, case_dir / "solution.json")
-    for i, other in enumerate(others if isinstance(others, list) else []):
+    for i, other in enumerate(sol.others):  # other extremals: written beside, not inside
         write_with_plots(other, case_dir / f"solution_{i + 2}.json")
     v = sol.verification
-    value = sol.objective["value"] * _scale(problem) if problem.objective == "final_time" else sol.objective["value"]
+    value = sol.objective["value"] * _scale(problem) if problem.objective.name == "final_time" \
+        else sol.objective["value"]
     row.update(value=value, free=_free_parameter(problem, sol), iterations=sol.iterations, wall=wall,
                residual=v.get("max_target_residual"), status=sol.status)
     if row["published"] is not None:
@@ -132,7 +132,7 @@ def _exact(problem, row, mlm_value, case_dir, say, init=None):
         row["exact_verdict"] = f"indirect error: {type(exc).__name__}: {exc}"
         return
     ind.save(case_dir / "indirect.json")
-    v = ind.objective["value"] * (_scale(problem) if problem.objective == "final_time" else 1.0)
+    v = ind.objective["value"] * (_scale(problem) if problem.objective.name == "final_time" else 1.0)
     row.update(exact=v if ind.converged else None, gap=(mlm_value - v) if ind.converged else None,
                exact_status=ind.status, exact_wall=time.perf_counter() - t0)
     row.setdefault("extra_rows", []).append(

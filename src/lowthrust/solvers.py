@@ -2,6 +2,7 @@
 
 Each solver is ``solve(problem, *, init=None, progress=print, **options) -> Solution`` and always
 returns a Solution (marked not converged when it did not converge); it raises only for bad input.
+The names are `lowthrust.problem.METHODS` (one list for the loader, the command line and here).
 """
 
 from __future__ import annotations
@@ -11,13 +12,17 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .flight import Discretisation, end_guess, initial_controls, regrid, segment_capacity
-from .problem import Problem
-from .solution import Solution, solution_from_flight, verify_solution
+from .flight import Discretisation, NotFlyable, end_guess, initial_controls, segment_capacity
+from .problem import METHODS, Problem
+from .solution import Solution, Status, solution_from_flight, verify_solution
+from .solution.build import truncate_invalid
 
 
 def fly_problem(problem: Problem, control: Solution | None = None, progress=None) -> Solution:
-    """Fly the initial-guess control (or the control of ``control``, regridded) and verify it."""
+    """Fly the initial-guess control (or the control of ``control``, regridded) and verify it.
+
+    A flight that leaves the model's valid states (the mass used up, the orbit opened) stops at the
+    last valid node and is written up to there, status ``mass_depleted`` or ``escaped``."""
     t0 = time.perf_counter()
     end = end_guess(problem)
     if control is not None and problem.final.free:
@@ -26,18 +31,31 @@ def fly_problem(problem: Problem, control: Solution | None = None, progress=None
     if control is None:
         U = initial_controls(problem, disc.n)
     else:
-        U = regrid(control.control["nodes"], control.control["values"], np.asarray(disc.nodes(end)))
-    sol = solution_from_flight(problem, disc, U, end, status="flown", method="fly",
-                               message="a flight of the given control; nothing was optimised",
-                               wall_time=time.perf_counter() - t0)
-    sol.verification = verify_solution(sol)
-    return sol
+        from .direct.mlm import controls_from_solution
+
+        U = controls_from_solution(problem, control, np.asarray(disc.nodes(end)))
+    n_ok, end_ok, reason = truncate_invalid(problem, disc, U, end)
+    status, message = Status.FLOWN, "a flight of the given control; nothing was optimised"
+    if reason is not None:
+        if n_ok < 1:
+            raise NotFlyable(f"{problem.path}: the control does not fly: {reason} in the first segment")
+        var = problem.model.independent
+        status = Status.MASS_DEPLETED if "mass" in reason else Status.ESCAPED
+        message = (f"the flight stops at {var} = {end_ok:.6g} (node {n_ok}), before the end {end:.6g}: {reason}; "
+                   f"written up to there. {status.advice}")
+        end = end_ok
+    sol = solution_from_flight(problem, disc, U, end, status, method="fly", message=message,
+                               wall_time=time.perf_counter() - t0, n_act=n_ok)
+    return sol.with_(verification=verify_solution(sol))
 
 
 SOLVERS: dict[str, Callable] = {}
 
 
 def register(name: str):
+    if name not in METHODS:
+        raise ValueError(f"method {name!r} is not in lowthrust.problem.METHODS")
+
     def deco(fn):
         SOLVERS[name] = fn
         return fn
@@ -58,18 +76,37 @@ def _load_builtin():
 
 
 def available(problem: Problem, method: str) -> bool:
+    if method == "fly":
+        return True
     _load_builtin()
     fn = SOLVERS.get(method)
     supports = getattr(fn, "supports", None)
     return fn is not None and (supports is None or supports(problem))
 
 
-def solve(problem: Problem, method: str | None = None, **options) -> Solution:
-    _load_builtin()
+def solve(problem: Problem, method: str | None = None, *, init: Solution | None = None, progress=print,
+          **options) -> Solution:
+    """Solve ``problem`` by ``method`` (default: the file's ``method``).
+
+    Parameters
+    ----------
+    problem : a `Problem` (`lowthrust.load_problem` or `lowthrust.parse_problem`).
+    method : ``"mlm"``, ``"indirect"``, ``"qlaw"`` or ``"fly"`` (`lowthrust.problem.METHODS`).
+    init : a previous `Solution` to start from (regridded; its costates seed the indirect method).
+    progress : a callable taking one line of text per step (``print`` by default), or None for
+        silence.
+    **options : the method's options (``[solver.METHOD]`` keys), over the file's.
+
+    Returns a `Solution`, verified (``solution.verification``); ``solution.status`` says whether
+    it converged and, if not, what to try (``solution.status.advice``).
+    """
     method = method or problem.method
+    if method == "fly":
+        return fly_problem(problem, init, progress)
+    _load_builtin()
     if not available(problem, method):
         raise NotImplementedError(f"method {method!r} is not implemented for model {problem.model.name}")
-    sol = SOLVERS[method](problem, **options)
+    sol = SOLVERS[method](problem, init=init, progress=progress, **options)
     if not sol.verification:
-        sol.verification = verify_solution(sol)
+        sol = sol.with_(verification=verify_solution(sol))
     return sol

@@ -2,7 +2,6 @@
 
 from ..solvers import register
 from .mlm import solve_mlm
-from .options import MLMOptions
 
 
 def _supports(problem) -> bool:
@@ -12,4 +11,4 @@ def _supports(problem) -> bool:
 solve_mlm.supports = _supports
 register("mlm")(solve_mlm)
 
-__all__ = ["MLMOptions", "solve_mlm"]
+__all__ = ["solve_mlm"]

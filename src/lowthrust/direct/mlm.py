@@ -33,6 +33,7 @@ other bad step; nothing returns NaN.
 
 from __future__ import annotations
 
+import functools
 import time
 from pathlib import Path
 
@@ -44,6 +45,7 @@ from scipy.optimize import linprog
 from ..flight import (
     Discretisation,
     NotFlyable,
+    direct_controls,
     end_guess,
     flyable_until,
     initial_controls,
@@ -54,72 +56,73 @@ from ..flight import (
 from ..problem import Problem, load_problem
 from ..solution import Solution, solution_from_flight
 from .adjoint import costate_estimate
-from .options import MLMOptions
 
 # HiGHS statuses through scipy.optimize.linprog, mapped once (scipy's own codes).
 LP_STATUS = {0: "optimal", 1: "iteration_limit", 2: "infeasible", 3: "unbounded", 4: "numerical_difficulty"}
 
 
-def controls_from_solution(init: Solution, nodes_new) -> np.ndarray:
-    """Controls of a previous solution on a new grid (piecewise constant or dense samples)."""
+def controls_from_solution(problem: Problem, init: Solution, nodes_new) -> np.ndarray:
+    """Controls of a previous solution (piecewise constant or dense samples, the model's own
+    controls) on a new grid, in the direct method's variables (`Model.direct`)."""
     ctl = init.control
     if ctl["kind"] == "piecewise_constant":
-        return regrid(ctl["nodes"], ctl["values"], np.asarray(nodes_new))
-    nodes = np.asarray(ctl["nodes"], float)
-    vals = np.asarray(ctl["values"], float).reshape(len(nodes), -1)
-    nn = np.asarray(nodes_new)
-    mid = 0.5 * (nn[:-1] + nn[1:])
-    return np.column_stack([np.interp(mid, nodes, vals[:, j]) for j in range(vals.shape[1])])
+        U = regrid(ctl["nodes"], ctl["values"], np.asarray(nodes_new))
+    else:
+        nodes = np.asarray(ctl["nodes"], float)
+        vals = np.asarray(ctl["values"], float).reshape(len(nodes), -1)
+        keep = np.concatenate([np.diff(nodes) > 0, [True]])  # a repeated node (a jump): keep the later value
+        nodes, vals = nodes[keep], vals[keep]
+        nn = np.asarray(nodes_new)
+        mid = 0.5 * (nn[:-1] + nn[1:])
+        U = np.column_stack([np.interp(mid, nodes, vals[:, j]) for j in range(vals.shape[1])])
+    V = direct_controls(problem, U)
+    if problem.model.control_map is not None:
+        # past the end of the previous flight (a fixed end later than a guidance flight's): coast,
+        # which keeps the orbit reached (the throttle is the first direct variable)
+        nn = np.asarray(nodes_new)
+        past = 0.5 * (nn[:-1] + nn[1:]) > float(init.independent["end"])
+        V[past, 0] = 0.0
+    return V
 
 
 class _Problem:
-    """The NLP seen by the LP steps: flat variables z = (U.ravel(), [end]); ``n_act`` segments flown."""
+    """The NLP seen by the LP steps: flat variables z = (U.ravel(), [end]); ``n_act`` segments flown.
+
+    Its jitted functions take the discretisation's ``params`` as an argument, so that every
+    problem of the same structure shares them (`lowthrust.flight.structure_key`)."""
 
     def __init__(self, problem: Problem, disc: Discretisation):
         self.problem, self.disc = problem, disc
         self.n, self.m = disc.n, problem.model.n_control
         self.free = problem.final.free
-        obj, res = disc.functions()
-        n, m, free = self.n, self.m, self.free
-        fixed_end = None if free else float(problem.final.value)
+        self.fixed_end = None if self.free else float(problem.final.value)
+        self._value, self._value_and_jac, self._value_and_jacrev = _nlp_functions(disc, self.free)
 
-        def split(z):
-            U = z[: n * m].reshape(n, m)
-            end = z[n * m] if free else fixed_end
-            return U, end
+    def split(self, z):
+        n, m = self.n, self.m
+        U = z[: n * m].reshape(n, m)
+        end = z[n * m] if self.free else self.fixed_end
+        return U, end
 
-        def outputs(z, n_act):
-            U, end = split(z)
-            return jnp.concatenate([jnp.reshape(obj(U, end, n_act), (1,)), res(U, end, n_act)])
-
-        sens = disc.outputs_and_jacobian()
-
-        def value_and_jac(z, n_act):
-            U, end = split(z)
-            G, jac_U, jac_end, Ls = sens(U, end, n_act)
-            return G, (jnp.concatenate([jac_U, jac_end[:, None]], axis=1) if free else jac_U), Ls
-
-        self.split = split
-        self._value = jax.jit(outputs)
-        self._value_and_jac = jax.jit(value_and_jac)
-        self._value_and_jacrev = jax.jit(lambda z, n_act: (outputs(z, n_act), jax.jacrev(outputs)(z, n_act)))
+    def _end_arg(self):
+        return jnp.asarray(0.0 if self.free else self.fixed_end)
 
     def end(self, z) -> float:
         return float(z[-1]) if self.free else float(self.problem.final.value)
 
     def value(self, z, n_act):
-        return np.asarray(self._value(jnp.asarray(z), jnp.int32(n_act)))
+        return np.asarray(self._value(self.disc.params, jnp.asarray(z), self._end_arg(), jnp.int32(n_act)))
 
     def value_and_jac(self, z, n_act):
         """Outputs and their Jacobian by per-segment transition matrices (the fast path); the
         outputs' gradients with respect to every node state are kept in ``node_adjoints``."""
-        v, j, Ls = self._value_and_jac(jnp.asarray(z), jnp.int32(n_act))
+        v, j, Ls = self._value_and_jac(self.disc.params, jnp.asarray(z), self._end_arg(), jnp.int32(n_act))
         self.node_adjoints = Ls
         return np.asarray(v), np.asarray(j)
 
     def value_and_jacrev(self, z, n_act):
         """The same by reverse-mode AD through the whole flight (the reference in tests)."""
-        v, j = self._value_and_jacrev(jnp.asarray(z), jnp.int32(n_act))
+        v, j = self._value_and_jacrev(self.disc.params, jnp.asarray(z), self._end_arg(), jnp.int32(n_act))
         return np.asarray(v), np.asarray(j)
 
     def regrid(self, z, n_old, n_new, *per_variable):
@@ -135,6 +138,42 @@ class _Problem:
             a[: n * m] = block
             out.append(a)
         return out
+
+
+@functools.lru_cache(maxsize=32)
+def _nlp_cached(compiled_id, n, m, free):
+    obj, res, sens = _NLP_SOURCES.pop(compiled_id)
+
+    def split(z, fixed_end):
+        U = z[: n * m].reshape(n, m)
+        return U, (z[n * m] if free else fixed_end)
+
+    def outputs(params, z, fixed_end, n_act):
+        U, end = split(z, fixed_end)
+        return jnp.concatenate([jnp.reshape(obj(params, U, end, n_act), (1,)), res(params, U, end, n_act)])
+
+    def value_and_jac(params, z, fixed_end, n_act):
+        U, end = split(z, fixed_end)
+        G, jac_U, jac_end, Ls = sens(params, U, end, n_act)
+        return G, (jnp.concatenate([jac_U, jac_end[:, None]], axis=1) if free else jac_U), Ls
+
+    def value_and_jacrev(params, z, fixed_end, n_act):
+        return outputs(params, z, fixed_end, n_act), jax.jacrev(outputs, argnums=1)(params, z, fixed_end, n_act)
+
+    return jax.jit(outputs), jax.jit(value_and_jac), jax.jit(value_and_jacrev)
+
+
+_NLP_SOURCES: dict = {}
+
+
+def _nlp_functions(disc: Discretisation, free: bool):
+    """The NLP's jitted functions, one set per compiled discretisation (shared across problems)."""
+    obj, res = disc.functions()
+    key = id(disc._compiled)
+    _NLP_SOURCES[key] = (obj, res, disc.outputs_and_jacobian())
+    out = _nlp_cached(key, disc.n, disc.model.n_control, free)
+    _NLP_SOURCES.pop(key, None)
+    return out
 
 
 def _lp_step(cJ, A, g, lo, hi, penalty):
@@ -156,7 +195,7 @@ def _lp_step(cJ, A, g, lo, hi, penalty):
 def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print, **overrides) -> Solution:
     """Solve ``problem`` by the modified linearization method; always returns a Solution."""
     t_start = time.perf_counter()
-    opts = MLMOptions.from_problem(problem, overrides)
+    opts = problem.options("mlm", overrides)
     say = progress or (lambda *_: None)
     if init is None and opts.warm_start:
         first = Path(problem.path).parent / opts.warm_start
@@ -172,7 +211,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     disc = Discretisation(problem, n_segments=segment_capacity(problem, end0))
     n_act = disc.flown(end0)
     nodes0 = np.asarray(disc.nodes(end0, n_act))
-    U0 = initial_controls(problem, disc.n) if init is None else controls_from_solution(init, nodes0)
+    U0 = initial_controls(problem, disc.n) if init is None else controls_from_solution(problem, init, nodes0)
     U0 = np.clip(U0, problem.control_lower, problem.control_upper)
     nlp = _Problem(problem, disc)
     n, m, free = nlp.n, nlp.m, nlp.free
@@ -204,7 +243,8 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     t_compile = time.perf_counter()
     vals, jac = nlp.value_and_jac(z, n_act)
     t_compile = time.perf_counter() - t_compile
-    sJ = abs(vals[0]) if abs(vals[0]) > 0 else 1.0
+    scale = problem.objective.scale(problem)
+    sJ = scale if scale else (abs(vals[0]) if abs(vals[0]) > 0 else 1.0)
     M = opts.penalty
 
     def merit(v):
@@ -402,6 +442,5 @@ def _finish(problem, disc, nlp, z, n_act, status, message, iterations, history, 
     sol = solution_from_flight(problem, disc, np.asarray(U), end, status, method="mlm", message=message,
                                iterations=iterations, wall_time=time.perf_counter() - t_start, history=history,
                                n_act=n_act,
-                               extra={**extra, "residual_names": names,
-                                      "options": {k: getattr(opts, k) for k in opts.__dataclass_fields__}})
+                               extra={**extra, "residual_names": names, "options": dict(opts)})
     return sol

@@ -5,8 +5,8 @@ initial guesses for the direct method (``--init``) and costate seeds for the ind
 """
 
 from ..solvers import register
-from .qlaw import OPTIONS, QLaw, read_options, solve_qlaw
+from .qlaw import QLaw, read_options, solve_qlaw
 
 register("qlaw")(solve_qlaw)
 
-__all__ = ["OPTIONS", "QLaw", "read_options", "solve_qlaw"]
+__all__ = ["QLaw", "read_options", "solve_qlaw"]

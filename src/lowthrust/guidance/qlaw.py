@@ -75,115 +75,66 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..flight import Discretisation, end_guess, segment_capacity, target_residuals
+from ..flight import Discretisation, NotFlyable, end_guess, segment_capacity, target_residuals
 from ..integrate import TABLEAUS, integrate_fixed
-from ..models.mee import ELEMENTS, thrust_acceleration
+from ..models.mee import ELEMENTS, direction_angles
 from ..problem import Problem, ProblemError
-from ..solution import Solution, solution_from_flight, verify_solution
+from ..solution import Solution, Status, solution_from_flight, verify_solution
 
 SECTION = "qlaw"
+#: quantities the law can steer (its Q): the orbit's; a target on l (phase) or m is not its job
+ORBIT_QUANTITIES = ("p", "ex", "ey", "ix", "iy", "e", "i", "a")
 
 
-class Option:
-    """One ``[solver.qlaw]`` option: default, type, lower bound (``None``: any), meaning."""
-
-    def __init__(self, default, kind, minimum, doc, strict=False):
-        self.default, self.kind, self.minimum, self.doc, self.strict = default, kind, minimum, doc, strict
-
-
-OPTIONS = {
-    "tolerance": Option(1e-2, float, 0.0, "stop when every scaled target residual "
-                        "(q - target)/max(1, |target|) is below this: near the target", strict=True),
-    "budget": Option(3.0, float, 0.0, "give up at start + budget * (end guess - start) of the "
-                     "independent variable (the file's [final] guess)", strict=True),
-    "w_p": Option(1.0, float, 0.0, "weight of p in Q"),
-    "w_ex": Option(1.0, float, 0.0, "weight of ex in Q"),
-    "w_ey": Option(1.0, float, 0.0, "weight of ey in Q"),
-    "w_ix": Option(1.0, float, 0.0, "weight of ix in Q"),
-    "w_iy": Option(1.0, float, 0.0, "weight of iy in Q"),
-    "w_penalty": Option(0.0, float, 0.0, "weight of the periapsis penalty P (0: no penalty)"),
-    "rp_min": Option(0.0, float, 0.0, "smallest periapsis radius [m] of the penalty (needed when w_penalty > 0)"),
-    "k_penalty": Option(100.0, float, 0.0, "steepness k of P = exp(k (1 - r_p / rp_min))", strict=True),
-    "sp_m": Option(3.0, float, 0.0, "S_p = (1 + (|p - p_T| / (m p_T))^n)^(1/r): m", strict=True),
-    "sp_n": Option(4.0, float, 0.0, "S_p: n", strict=True),
-    "sp_r": Option(2.0, float, 0.0, "S_p: r", strict=True),
-    "longitude_samples": Option(64, int, 8, "true longitudes of the grid on which d_max is taken"),
-    "normalisation": Option("auto", str, None, "orbit on which d_max is taken: 'osculating' (the current "
-                            "elements), 'target' (the targeted elements at their target values, the others "
-                            "current) or 'auto' (target when the thrust acceleration exceeds "
-                            "target_normalisation_ratio times the gravity at the target p, else osculating)"),
-    "target_normalisation_ratio": Option(0.05, float, 0.0, "the switch of 'auto' normalisation (thrust "
-                                         "acceleration / gravity at the target p; GEO: 3 N is 0.009, 60 N 0.18)"),
-}
-NORMALISATIONS = ("auto", "osculating", "target")
-
-
-def read_options(problem: Problem, overrides: dict | None = None) -> dict:
-    """``[solver.qlaw]`` over the defaults, checked; an error names ``solver.qlaw.KEY``."""
-    given = {**problem.solver_options(SECTION), **(overrides or {})}
-    out = {k: o.default for k, o in OPTIONS.items()}
-    for key, value in given.items():
-        where = f"solver.{SECTION}.{key}"
-        if key not in OPTIONS:
-            import difflib
-
-            near = difflib.get_close_matches(key, list(OPTIONS), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
-            raise ProblemError(problem.path, where, f"unknown option{hint}; known: {', '.join(OPTIONS)}")
-        o = OPTIONS[key]
-        if o.kind is str:
-            if value not in NORMALISATIONS:
-                raise ProblemError(problem.path, where, f"expected one of {', '.join(map(repr, NORMALISATIONS))}, "
-                                   f"got {value!r}")
-            out[key] = value
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                (o.kind is int and not isinstance(value, int)):
-            raise ProblemError(problem.path, where, f"expected {'an integer' if o.kind is int else 'a number'}, "
-                               f"got {value!r}")
-        value = o.kind(value)
-        if not math.isfinite(value):
-            raise ProblemError(problem.path, where, f"expected a finite number, got {value}")
-        if o.minimum is not None and (value <= o.minimum if o.strict else value < o.minimum):
-            raise ProblemError(problem.path, where, f"expected {'>' if o.strict else '>='} {o.minimum}, got {value}")
-        out[key] = value
+def read_options(problem: Problem, overrides: dict | None = None):
+    """``[solver.qlaw]`` over the defaults (`lowthrust.problem.options.QLAW`), checked; an error names
+    ``solver.qlaw.KEY``."""
+    out = problem.options(SECTION, overrides)
     if out["w_penalty"] > 0 and not out["rp_min"] > 0:
         raise ProblemError(problem.path, f"solver.{SECTION}.rp_min",
                            "a periapsis penalty (w_penalty > 0) needs rp_min > 0 [m]")
+    if out["effectivity"] > 0 and problem.model.control_map is None:
+        raise ProblemError(problem.path, f"solver.{SECTION}.effectivity",
+                           f"coasting needs a throttle: model {problem.model.name} always thrusts (use model mee)")
     return out
 
 
 def _basis():
-    # control angles (theta, psi) of the thrust directions +tau, -tau, +r, +n
-    return jnp.array([[0.0, 0.0], [math.pi, 0.0], [0.5 * math.pi, 0.0], [0.0, 0.5 * math.pi]])
+    # unit thrust directions (tau, r, n): +tau, -tau, +r, +n
+    return jnp.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
 
 
 def angles(d):
-    """Unit direction (tau, r, n) -> the model's (theta, psi)."""
-    return jnp.stack([jnp.arctan2(d[1], d[0]), jnp.arctan2(d[2], jnp.hypot(d[0], d[1]))])
+    """Unit direction (tau, r, n) -> paper 001's (theta, psi)."""
+    return direction_angles(d)
 
 
 class QLaw:
-    """The law for one MEE problem file: pure JAX functions of ``(s, x)`` in the model's SI state."""
+    """The law for one MEE-family problem file: pure JAX functions of ``(s, x)`` in the model's SI
+    state, for any model of the family (``mee_longitude``, ``mee_time``, ``mee``)."""
 
-    def __init__(self, problem: Problem, opts: dict):
+    def __init__(self, problem: Problem, opts):
         model = problem.model
-        if model.name not in ("mee_longitude", "mee_time"):
+        if model.family != "mee" or model.direction_control is None:
             raise NotImplementedError(f"the Q-law needs an MEE model, not {model.name}")
         self.problem, self.opts, self.model = problem, opts, model
         self.lform = model.independent == "l"
         self.k = jnp.asarray(problem.k)
+        names = model.state_names
         x0 = np.asarray(problem.x0, float)
-        # the initial time: d_max is evaluated there (module docstring)
-        self.t_ref = float(x0[5]) if self.lform else float(problem.s0)
-        targeted = [n for n in ELEMENTS if n in problem.targets]
-        self.idx = np.array([ELEMENTS.index(n) for n in targeted], int)
-        self.target = jnp.asarray([float(problem.targets[n]) for n in targeted])
-        self.weights = jnp.asarray([opts[f"w_{n}"] for n in targeted])
-        self.p_slot = targeted.index("p") if "p" in targeted else None
+        self.x_ref = jnp.asarray(x0)
+        # the initial time: d_max is evaluated there, at the initial mass (module docstring)
+        self.t_ref = float(x0[names.index("t")]) if self.lform else float(problem.s0)
+        self.l_slot = None if self.lform else names.index("l")
+        targeted = [c for c in problem.conditions if c.quantity in ORBIT_QUANTITIES]
+        self.names = [c.quantity for c in targeted]
+        self.target = jnp.asarray([float(c.value) for c in targeted])
+        self.weights = jnp.asarray([opts[f"w_{n}"] for n in self.names])
+        self.p_slot = self.names.index("p") if "p" in self.names else None
         n = opts["longitude_samples"]
         self.l_grid = jnp.asarray(2.0 * math.pi * np.arange(n) / n)
         self.normalisation = self._normalisation(problem, opts)
+        self.coasting = opts["effectivity"] > 0
 
     def _normalisation(self, problem, opts):
         """'auto' resolved (module docstring): the thrust acceleration at the start against the
@@ -192,70 +143,143 @@ class QLaw:
             return opts["normalisation"]
         if self.p_slot is None:
             return "osculating"
-        acc = float(thrust_acceleration(self.t_ref, self.k))
-        ratio = acc / (float(self.k[0]) / float(self.target[self.p_slot]) ** 2)  # k[0] = mu
+        k = problem.constants
+        acc = k["thrust"] / float(self.model.mass(problem.s0, problem.x0, problem.k))
+        ratio = acc / (k["mu"] / float(self.target[self.p_slot]) ** 2)
         return "target" if ratio > opts["target_normalisation_ratio"] else "osculating"
+
+    def state(self, el, lon, x=None):
+        """``(s, x)`` with the elements ``el`` at true longitude ``lon`` (the rest of ``x``, or of the
+        initial state: the initial time and mass)."""
+        x = self.x_ref if x is None else x
+        x = jnp.concatenate([el, x[5:]])
+        if self.lform:
+            return lon, x
+        return self.t_ref, x.at[self.l_slot].set(lon)
+
+    def quantities(self, el):
+        """The targeted quantities of the elements (the model's own `quantities`)."""
+        _, x = self.state(el, 0.0)
+        q = self.model.quantities(x, self.k)
+        return jnp.stack([q[n] for n in self.names])
 
     # -- element time rates, affine in the direction: d oe/dt = b + B d
     def rates(self, s, x):
         """``(b, B)``: the time rates of (p, ex, ey, ix, iy) at (s, x) are ``b + B d``; ``B`` is (5, 3)."""
-        F = jax.vmap(lambda u: self.model.rhs(s, x, u, self.k))(_basis())
+        F = jax.vmap(lambda d: self.model.rhs(s, x, self.model.direction_control(d), self.k))(_basis())
         R = F[:, :5] / F[:, 5:6] if self.lform else F[:, :5]  # longitude form: d/dl divided by dt/dl
         b = 0.5 * (R[0] + R[1])
         return b, jnp.stack([0.5 * (R[0] - R[1]), R[2] - b, R[3] - b], axis=1)
 
     def d_max(self, el):
-        """Largest time rate of each element over directions and true longitudes, initial mass."""
-        def row_norms2(lon, e=el):
-            if self.lform:
-                s, x = lon, jnp.concatenate([e, jnp.reshape(self.t_ref, (1,))])
-            else:
-                s, x = self.t_ref, jnp.concatenate([e, jnp.reshape(lon, (1,))])
-            return jnp.sum(self.rates(s, x)[1] ** 2, axis=1)
+        """Largest time rate of each targeted quantity over directions and true longitudes, at the
+        initial time and mass."""
+        G = jax.jacfwd(self.quantities)(el)  # (q, 5): the quantities' gradients in the elements
+
+        def row_norms2(lon):
+            s, x = self.state(el, lon)
+            return jnp.sum((G @ self.rates(s, x)[1]) ** 2, axis=1)
 
         # squared norms, the root at the end: a norm's derivative is 0/0 where a row vanishes
         # (e.g. d iy/dt at sin l = 0), which would poison the gradient even off the maximum
-        grid = jax.vmap(row_norms2, in_axes=(0, None))(self.l_grid, el)  # (L, 5)
+        grid = jax.vmap(row_norms2)(self.l_grid)  # (L, q)
         return jnp.sqrt(jnp.max(grid, axis=0))
 
     def Q(self, el):
         o = self.opts
+        q = self.quantities(el)
         if self.normalisation == "target":  # the rates' scale at the target, held fixed
-            scale = self.d_max(jax.lax.stop_gradient(el.at[self.idx].set(self.target)))
+            scale = self.d_max(jax.lax.stop_gradient(self._at_target(el)))
         else:
             scale = self.d_max(el)
-        err = (el[self.idx] - self.target) / scale[self.idx]
+        err = (q - self.target) / scale
         S = jnp.ones_like(err)
         if self.p_slot is not None:
             pt = self.target[self.p_slot]
             S = S.at[self.p_slot].set((1.0 + (jnp.abs(el[0] - pt) / (o["sp_m"] * pt)) ** o["sp_n"])
                                       ** (1.0 / o["sp_r"]))
-        q = jnp.sum(self.weights * S * err**2)
+        out = jnp.sum(self.weights * S * err**2)
         if o["w_penalty"] > 0:
             rp = el[0] / (1.0 + jnp.hypot(el[1], el[2]))
-            q = q * (1.0 + o["w_penalty"] * jnp.exp(o["k_penalty"] * (1.0 - rp / o["rp_min"])))
-        return q
+            out = out * (1.0 + o["w_penalty"] * jnp.exp(o["k_penalty"] * (1.0 - rp / o["rp_min"])))
+        return out
+
+    def _at_target(self, el):
+        """The elements with each targeted element at its target (derived quantities: unchanged)."""
+        for name, value in zip(self.names, self.target):
+            if name in ELEMENTS:
+                el = el.at[ELEMENTS.index(name)].set(value)
+        return el
 
     def direction(self, s, x):
         """The unit thrust direction (tau, r, n) minimising dQ/dt."""
         v = self.rates(s, x)[1].T @ jax.grad(self.Q)(x[:5])
         return -v / jnp.linalg.norm(v)
 
+    def effectivity(self, s, x):
+        """Petropoulos' absolute effectivity: the best rate of descent of Q here over the best on the
+        osculating orbit (the same elements and mass at every true longitude), in [0, 1]."""
+        g = jax.grad(self.Q)(x[:5])
+
+        def best(lon):
+            s2, x2 = self.state(x[:5], lon, x)
+            return jnp.linalg.norm(self.rates(s2, x2)[1].T @ g)
+
+        here = jnp.linalg.norm(self.rates(s, x)[1].T @ g)
+        return here / jnp.max(jax.vmap(best)(self.l_grid))
+
     def control(self, s, x):
-        return angles(self.direction(s, x))
+        """The law's control in the direct method's variables (`Model.direct`)."""
+        d = self.direction(s, x)
+        if self.model.control_map is None:
+            return self.model.direction_control(d)
+        throttle = jnp.where(self.effectivity(s, x) >= self.opts["effectivity"], 1.0, 0.0) if self.coasting else 1.0
+        return self.model.control_map.from_direction(d, throttle)
 
     def costate(self, s, x):
-        """The costate estimate at (s, x), SI, model state order, ``lam0 = -1`` (module docstring)."""
+        """The costate estimate at (s, x), SI, model state order, ``lam0 = -1`` (module docstring):
+        the elements' from Q, ``t`` (longitude form) -1, ``l`` and ``m`` 0."""
         g = jax.grad(self.Q)(x[:5])
         lam_el = -g / jnp.linalg.norm(self.rates(s, x)[1].T @ g)
-        # longitude form: lam_t = lam0 = -1; time form: lam_l = 0
-        return jnp.concatenate([lam_el, jnp.full((1,), -1.0 if self.lform else 0.0)])
+        rest = [-1.0 if n == "t" else 0.0 for n in self.model.state_names[5:]]
+        return jnp.concatenate([lam_el, jnp.asarray(rest)])
 
     def residuals(self, x):
         return target_residuals(self.problem, x, self.k)
 
 
-def budget_end(problem: Problem, opts: dict) -> float:
+def time_scale(problem: Problem) -> float:
+    """A transfer time [s] from the orbits and the thrust, for a free end the file does not guess:
+    Edelbaum's circle-to-circle delta-v between the initial and target sizes and inclinations, plus
+    half the mean circular speed per unit change of eccentricity, at the initial acceleration."""
+    k = problem.constants
+    mu = k["mu"]
+    x0 = dict(zip(problem.model.state_names, problem.x0))
+    q0 = {n: float(v) for n, v in problem.model.quantities(problem.x0, problem.k).items() if np.ndim(v) == 0}
+    tg = problem.targets
+    a0 = q0["p"] / (1 - q0.get("e", math.hypot(x0["ex"], x0["ey"])) ** 2) if "a" not in q0 else q0["a"]
+    e0 = math.hypot(x0["ex"], x0["ey"])
+    eT = tg["e"] if "e" in tg else (math.hypot(tg.get("ex", x0["ex"]), tg.get("ey", x0["ey"])))
+    if "a" in tg:
+        aT = tg["a"]
+    elif "p" in tg:
+        aT = tg["p"] / (1 - eT**2)
+    else:
+        aT = a0
+    i0 = 2 * math.atan(math.hypot(x0["ix"], x0["iy"]))
+    iT = tg["i"] if "i" in tg else 2 * math.atan(math.hypot(tg.get("ix", x0["ix"]), tg.get("iy", x0["iy"])))
+    v0, v1 = math.sqrt(mu / a0), math.sqrt(mu / aT)
+    dv = math.sqrt(max(v0 * v0 + v1 * v1 - 2 * v0 * v1 * math.cos(0.5 * math.pi * abs(iT - i0)), 0.0))
+    dv += 0.25 * (v0 + v1) * abs(eT - e0)
+    acc = k["thrust"] / float(problem.model.mass(problem.s0, problem.x0, problem.k))
+    return max(dv / acc, 2 * math.pi * math.sqrt(a0**3 / mu))
+
+
+def budget_end(problem: Problem, opts) -> float:
+    """Where the law gives up: ``budget`` times the end guess's range, or (no guess) times
+    `time_scale`."""
+    if problem.final.free and not problem.final.has_guess:
+        return problem.s0 + opts["budget"] * time_scale(problem)
     return problem.s0 + opts["budget"] * (end_guess(problem) - problem.s0)
 
 
@@ -287,8 +311,10 @@ def _sampled_flight(law: QLaw, n_max: int):
     F = jnp.asarray(fr)
     at_node = int(np.flatnonzero(fr == 1.0)[0])  # the stop point that is the next node
 
+    rhs = model.direct.rhs  # the law's controls are the direct method's variables (`Model.direct`)
+
     def closed(s, x):
-        return model.rhs(s, x, law.control(s, x), k)
+        return rhs(s, x, law.control(s, x), k)
 
     def worst(x):
         r = jnp.max(jnp.abs(law.residuals(x)))
@@ -297,7 +323,7 @@ def _sampled_flight(law: QLaw, n_max: int):
     def stop_states(x, a, u):
         # the segment's control flown to each stop point a + f h, as the written flight would
         # (the file's scheme, `sub` steps over the last segment's whole length)
-        return jax.vmap(lambda f: integrate_fixed(lambda s, xx: model.rhs(s, xx, u, k), x, a, a + f * h,
+        return jax.vmap(lambda f: integrate_fixed(lambda s, xx: rhs(s, xx, u, k), x, a, a + f * h,
                                                   sub, tab))(F)
 
     def body(carry):
@@ -310,6 +336,8 @@ def _sampled_flight(law: QLaw, n_max: int):
         # a segment whose orbit opens (xi -> 0: the state turns non-finite) is not kept: the
         # flight ends at its start, and the caller says so
         bad = ~jnp.all(jnp.isfinite(x1)) | ~jnp.all(jnp.isfinite(u))
+        if model.valid is not None:  # the mass used up, the orbit opened
+            bad = bad | ~model.valid(a + h, x1, k)
         r = jax.vmap(worst)(xs)
         m = jnp.argmin(r)
         closer = ~bad & (r[m] < best[0])
@@ -350,7 +378,8 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
     U, X, n_flown, best = _sampled_flight(law, n_max)(jnp.asarray(problem.x0), tol)
     n_flown, best = int(n_flown), np.asarray(best)
     if n_flown == 0 or not np.isfinite(best[0]):
-        raise RuntimeError("qlaw: the first segment already opens the orbit; nothing to write")
+        raise NotFlyable(f"{problem.path}: qlaw: the first segment already leaves the model's valid states "
+                         "(the orbit opens or the mass runs out); nothing to write")
     # the flight written ends at the closest approach (the stop itself when near the target): the
     # best starting point for --init, also when the target is not reached
     j, f = int(best[1]), float(best[2])
@@ -359,7 +388,7 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
     end = float(problem.s0 + (j + f) * problem.step)
     s0 = float(problem.s0)
     lam = np.asarray(law.costate(s0, jnp.asarray(problem.x0)))
-    extra = {"qlaw": {"options": opts, "normalisation": law.normalisation, "segments": n,
+    extra = {"qlaw": {"options": dict(opts), "normalisation": law.normalisation, "segments": n,
                       "segments_flown": n_flown},
              "costate_estimate": {"s": [s0], "values": [lam.tolist()], "objective_multiplier": -1.0,
                                   "units": "SI", "source": "qlaw"}}
@@ -374,34 +403,41 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
     reached = worst < tol
     s_flown = float(problem.s0 + n_flown * problem.step)
     escaped = not reached and s_flown < s_end - 0.5 * problem.step
-    status = "near_target" if reached else ("escaped" if escaped else "budget_exhausted")
+    x_next = np.asarray(X)[min(n_flown + 1, len(X) - 1)] if escaped else None
+    why = "opens the orbit (e >= 1)"
+    if escaped and problem.model.invalid_reason is not None and x_next is not None and np.all(np.isfinite(x_next)):
+        why = problem.model.invalid_reason(s_flown + problem.step, jnp.asarray(x_next), problem.k)
+    depleted = escaped and "mass" in why
+    status = Status.NEAR_TARGET if reached else (
+        (Status.MASS_DEPLETED if depleted else Status.ESCAPED) if escaped else Status.BUDGET_EXHAUSTED)
     t_h = hours(end, x_end)
     closest = f"closest approach at {name} = {end:.6g} ({t_h:.4f} h), written up to there"
     if escaped:
-        message = (f"Q-law guidance stopped at {name} = {s_flown:.6g}: the next segment opens the orbit (e >= 1); "
+        message = (f"Q-law guidance stopped at {name} = {s_flown:.6g}: the next segment {why}; "
                    f"worst scaled residual {worst:.2e} > tolerance {tol:g} at its {closest}; "
-                   "try other [solver.qlaw] weights")
+                   + ("check the exhaust velocity and the mass" if depleted else "try other [solver.qlaw] weights"))
     elif reached:
         message = (f"Q-law guidance (a feedback law, not an optimum): near the target, worst scaled residual "
                    f"{worst:.2e} < tolerance {tol:g}, at {name} = {end:.6g} after {n} segments ({t_h:.4f} h); "
                    f"a starting point for --init, not a solution")
     else:
         message = (f"Q-law guidance stopped at its budget {name} = {s_flown:.6g} ([solver.qlaw] budget = "
-                   f"{opts['budget']:g} times the end guess) without reaching the target: worst scaled residual "
-                   f"{worst:.2e} > tolerance {tol:g} at its {closest}")
+                   f"{opts['budget']:g} times the end guess or time scale) without reaching the target: worst "
+                   f"scaled residual {worst:.2e} > tolerance {tol:g} at its {closest}")
     say(f"qlaw: sampled law ({n} segments of {problem.step:.6g}): {status} at {name} = {end:.6g}, "
         f"t = {t_h:.4f} h, worst residual {worst:.2e}")
-    sol.status, sol.message = status, message
-    sol.extra["qlaw"].update(worst_residual=worst, final_time_hours=t_h)
-    sol.verification = verify_solution(sol)
-    sol.wall_time = time.perf_counter() - t_start
-    return sol
+    sol = sol.with_(status=status, message=message,
+                    extra={**sol.extra, "qlaw": {**sol.extra["qlaw"], "worst_residual": worst,
+                                                 "final_time_hours": t_h}})
+    return sol.with_(verification=verify_solution(sol), wall_time=time.perf_counter() - t_start)
 
 
 def supports(problem: Problem) -> bool:
-    return problem.model.name in ("mee_longitude", "mee_time")
+    """An MEE-family model and an orbit target (the law steers orbital elements, not the phase)."""
+    qs = {c.quantity for c in problem.conditions}
+    return problem.model.family == "mee" and bool(qs & set(ORBIT_QUANTITIES)) and not qs & {"l", "m"}
 
 
 solve_qlaw.supports = supports
 
-__all__ = ["OPTIONS", "QLaw", "angles", "budget_end", "read_options", "solve_qlaw", "supports"]
+__all__ = ["ORBIT_QUANTITIES", "QLaw", "angles", "budget_end", "read_options", "solve_qlaw", "supports", "time_scale"]

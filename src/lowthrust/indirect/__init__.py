@@ -42,12 +42,12 @@ def supports(problem: Problem) -> bool:
 
 @solvers.register("indirect")
 def solve_indirect(problem: Problem, *, init=None, progress=print, **options):
-    """Solve ``problem`` by the maximum principle; returns a `Solution` (its ``extra["_others"]``
-    lists the other extremals found, ranked by the objective)."""
+    """Solve ``problem`` by the maximum principle; returns a `Solution` (its ``others`` are the
+    other extremals found, ranked by the objective)."""
     mod = _module(problem)
     if mod is None or not mod.supports(problem):
         raise NotImplementedError(f"the indirect method does not handle model {problem.model.name} "
-                                  f"with objective {problem.objective}")
+                                  f"with objective {problem.objective.name}")
     return mod.solve(problem, init=init, progress=progress or (lambda *a: None), **options)
 
 

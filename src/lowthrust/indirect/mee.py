@@ -20,7 +20,7 @@ maximum ``h`` over ``|d| = 1`` solves ``|a - h c| = h e - b``, i.e. the larger r
 primer vector of the time form with ``lam_l = -h``). The coefficients ``a, b, c, e`` are read off
 the model's own rhs at the four directions ``±tau, r, n`` — no equation is retyped.
 
-The chain run by `solve` (every option in ``[solver.indirect]``, see `EXTRA`):
+The chain run by `solve` (every option in ``[solver.indirect]``, see `lowthrust.problem.options.INDIRECT_FAMILY`):
 
 1. cold start where the transfer is short (the file's end guess is at most
    ``cold_start_max_revolutions``), else at an easy thrust (the acceleration
@@ -64,34 +64,10 @@ from ..flight import end_guess, target_residuals
 from ..problem import Problem
 from ..solution import verify_solution
 from .continuation import ContinuationResult, pseudo_arclength
-from .options import Option, make_integrator, read_options
+from .options import make_integrator, read_options
 from .output import build_solution
 from .pmp import BoundaryProblem, scaled_model
 from .shooting import ShootingResult, newton_gd
-
-EXTRA = {
-    "cold_start_max_revolutions": Option(3.0, float, "cold start (multi-start) only when the end guess "
-                                         "is at most this many revolutions; else continuation"),
-    "continuation_start_acceleration": Option(0.04, float, "initial thrust acceleration [m/s^2] of the "
-                                              "thrust continuation (0.04 = 60 N on 1500 kg)"),
-    "continuation_step": Option(0.05, float, "first step of the thrust continuation (fraction of the path)"),
-    "continuation_rtol": Option(1e-9, float, "integration tolerance (rtol = atol) along continuations; every "
-                                "point kept is polished at rtol/atol"),
-    "continuation_corrector_tolerance": Option(1e-8, float, "residual tolerance of the continuation corrector"),
-    "continuation_end_exponent": Option(0.9, float, "the fixed end along the thrust continuation: "
-                                        "l_f - l0 proportional to thrust^-exponent. On the GEO transfer "
-                                        "60 N -> 3 N: 0.85 folds at 4.75 N (too few revolutions for the "
-                                        "thrust), 1.0 wanders through extremals that waste revolutions, "
-                                        "0.9 reaches 3 N (1485 steps); on a fold it is retried once +0.05"),
-    "continuation_max_steps": Option(3000, int, "step budget of one continuation"),
-    "global_search": Option(True, bool, "trace t_f(l_f) over revolution counts and return the shortest"),
-    "search_revolutions": Option(12.0, float, "revolutions of the end search below the continued end (it stops "
-                                 "earlier at a fold: too few revolutions for the thrust)"),
-    "search_revolutions_above": Option(1.0, float, "revolutions of the end search above the continued end"),
-    "search_step": Option(0.25, float, "first step of the l_f continuation [rad]"),
-    "end_guess_inverse_acceleration": Option(0.1689, float, "a mee_time file's end guess for the longitude "
-                                             "form: l_f = coefficient / a0 + l0 (paper 001's rule)"),
-}
 
 
 def _direction_basis():
@@ -458,11 +434,11 @@ def thrust_continuation(tr: MeeTransfer, z_free, P0, P1, progress, kappa=None):
     return cont
 
 
-__all__ = ["EXTRA", "MeeTransfer", "cold_start", "direction_law", "search_ends", "solve", "supports"]
+__all__ = ["MeeTransfer", "cold_start", "direction_law", "search_ends", "solve", "supports"]
 
 
 def supports(problem: Problem) -> bool:
-    return problem.model.name in ("mee_longitude", "mee_time") and problem.objective == "final_time" \
+    return problem.model.name in ("mee_longitude", "mee_time") and problem.objective.name == "final_time" \
         and problem.final.free
 
 
@@ -475,7 +451,7 @@ def longitude_problem(problem: Problem, opts: dict | None = None) -> Problem:
     f = problem.final
     coef = f.guess_inverse_acceleration
     if coef is None:  # the file gives its end in time: the longitude form takes the paper's rule
-        coef = (opts or {}).get("end_guess_inverse_acceleration", EXTRA["end_guess_inverse_acceleration"].default)
+        coef = (opts or read_options(problem))["end_guess_inverse_acceleration"]
     final = FinalSpec(free=True, guess_inverse_acceleration=coef)
     return dataclasses.replace(problem, model=MEE_LONGITUDE, s0=float(x0[5]),
                                x0=np.concatenate([x0[:5], [problem.s0]]), final=final)
@@ -522,7 +498,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
     """The whole chain (module docstring) with the file's options; returns the shortest transfer."""
     t_start = time.perf_counter()
     say = progress or (lambda *a: None)
-    opts = read_options(problem, EXTRA, overrides)
+    opts = read_options(problem, overrides)
     lprob = problem if problem.model.name == "mee_longitude" else longitude_problem(problem, opts)
     tr = MeeTransfer(lprob, opts)
     P1 = tr.thrust
@@ -628,15 +604,13 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         best, sols = cross, [cross]
     else:
         if cross is not None:
-            best.extra["time_form_check"] = {"final_time_hours": cross.extra["final_time_hours"],
-                                             "relative_difference": abs(cross.objective["value"] -
-                                                                        best.objective["value"]) /
-                                             best.objective["value"],
-                                             "residual": cross.extra["shooting_residual_norm"]}
-    for other in sols[1:]:
-        other.verification = verify_solution(other)
-    best.extra["_others"] = sols[1:]
-    best.wall_time = time.perf_counter() - t_start
+            best = best.with_extra(time_form_check={
+                "final_time_hours": cross.extra["final_time_hours"],
+                "relative_difference": abs(cross.objective["value"] - best.objective["value"]) /
+                best.objective["value"],
+                "residual": cross.extra["shooting_residual_norm"]})
+    others = tuple(o.with_(verification=verify_solution(o)) for o in sols[1:])
+    best = best.with_(others=others, wall_time=time.perf_counter() - t_start)
     say(f"indirect/mee: shortest t_f = {best.extra['final_time_hours']:.6f} h "
         f"({best.extra['revolutions']:.3f} revolutions); {len(sols)} minima")
     return best
@@ -672,7 +646,7 @@ def _failure(problem, tr, message, t_start):
                     initial_state=x0.tolist(), final_state=x0.tolist(),
                     control={"kind": "piecewise_constant", "nodes": [float(problem.s0), float(problem.s0) + 1.0],
                              "values": [np.asarray(problem.control_guess).tolist()]},
-                    objective={"name": problem.objective, "value": 0.0},
+                    objective={"name": problem.objective.name, "value": 0.0},
                     trajectory={"s": [float(problem.s0), float(problem.s0) + 1.0],
                                 "states": [x0.tolist(), x0.tolist()]},
                     targets={q: float(v) for q, v in problem.targets.items()},

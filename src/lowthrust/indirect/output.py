@@ -19,7 +19,8 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ..flight import target_names, target_residuals
-from ..solution import Solution
+from ..solution import Solution, Status
+from ..solution.build import free_parameters, problem_record, targets_of
 
 CHUNK = 64
 
@@ -116,24 +117,17 @@ def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, object
     xf = xs[-1]
     k = jnp.asarray(problem.k)
     res = np.asarray(target_residuals(problem, jnp.asarray(xf), k))
-    if problem.objective == "energy":
-        obj = float(zs[-1, 2 * n]) * objective_scale
-        total = obj + problem.time_weight * float(model.final_time(s_phys[-1], xf, k))
-    else:
-        obj = float(model.final_time(s_phys[-1], xf, k))
-        total = obj
+    objective = problem.objective
+    J = float(zs[-1, 2 * n]) * objective_scale if objective.running(model) is not None else 0.0
+    obj = float(objective.file_value(model, problem.s0, problem.x0, s_phys[-1], xf, J, k))
+    total = float(objective.value(model, problem.s0, problem.x0, s_phys[-1], xf, J, k))
     status = result.status if ok else "integration_failed"
     if status == "converged" and err > control_tol:
         message += f" (control samples reach only {err:.1e} interpolation error)"
-    free = {}
-    if problem.final.free:
-        free[f"final_{model.independent}"] = float(s_phys[-1])
-    if model.name in ("polar_power", "solar_sail"):
-        free["final_phi"] = float(xf[3])
-    if model.name == "mee_longitude":
-        free["final_time_hours"] = float(xf[5]) / 3600.0
-    if model.name == "mee_time":
-        free["final_l"] = float(xf[5])
+    free = free_parameters(problem, s_phys[-1], xf)
+    if model.independent == "t" and "l" in model.state_names:
+        free["final_l"] = float(xf[model.state_names.index("l")])
+    targets, derived = targets_of(problem)
     costates0 = np.asarray(bp.normalised_costates(jnp.asarray(z)))
     lam_scale = 1.0 / (-float(lam0)) if bp.normalise else 1.0
     return Solution(
@@ -145,18 +139,18 @@ def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, object
         initial_state=np.asarray(problem.x0).tolist(),
         final_state=xf.tolist(),
         control={"kind": "samples", "interpolation": "cubic", "nodes": s_phys.tolist(), "values": us.tolist()},
-        objective={"name": problem.objective, "value": obj},
-        targets={q: (np.asarray(v).tolist() if q == "orientation" else float(v)) for q, v in problem.targets.items()},
-        status=status,
+        objective={"name": objective.name, "value": obj},
+        targets=targets,
+        derived_targets=derived,
+        status=Status(status) if status in Status._value2member_map_ else Status.NOT_CONVERGED,
         message=message or result.message,
         method="indirect",
-        problem={"name": problem.name, "path": problem.path, "source": problem.source,
-                 "objective": problem.objective, "time_weight": problem.time_weight,
-                 "published": problem.published, "text": problem.text},
+        problem=problem_record(problem),
         iterations=int(result.iterations),
         wall_time=float(wall_time),
         free_parameters=free,
         residuals=dict(zip(target_names(problem), res.tolist())),
+        warnings=list(problem.warnings),
         history=list(result.history),
         trajectory={"s": s_phys.tolist(), "states": xs.tolist(),
                     "costates": (zs[:, n:2 * n] * lam_scale).tolist(),

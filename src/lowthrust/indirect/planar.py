@@ -31,15 +31,10 @@ import numpy as np
 from ..flight import end_guess, target_residuals
 from ..problem import Problem
 from ..solution import verify_solution
-from .options import Option, make_integrator, read_options
+from .options import make_integrator, read_options
 from .output import build_solution
 from .pmp import BoundaryProblem, energy_law
 from .shooting import multi_start, newton_gd
-
-EXTRA = {
-    "explore": Option(False, bool, "run the multi-start even when the cold start converged (more extremals)"),
-    "start_scale": Option(1.0, float, "standard deviation of the multi-start's random costates (polar_power)"),
-}
 
 
 def sail_law(s, x, lam, k):
@@ -101,7 +96,7 @@ def starts(problem: Problem, bp: BoundaryProblem, opts: dict) -> np.ndarray:
 
 def solve(problem: Problem, *, init=None, progress=print, **overrides):
     t0 = time.perf_counter()
-    opts = read_options(problem, EXTRA, overrides)
+    opts = read_options(problem, overrides)
     bp = boundary_problem(problem, opts)
     rj = bp.residual_and_jacobian()
     res_fn = bp.residual_function()
@@ -147,10 +142,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
                            wall_time=time.perf_counter() - t0, message=f.message,
                            extra={"extremal_rank": i + 1, "extremals_found": len(found)})
             for i, f in enumerate(found)]
-    best = sols[0]
-    for other in sols[1:]:
-        other.verification = verify_solution(other)
-    best.extra["_others"] = sols[1:]
+    best = sols[0].with_(others=tuple(o.with_(verification=verify_solution(o)) for o in sols[1:]))
     progress(f"indirect: {len(found)} extremal(s); best J = {best.objective['value']:.12g}")
     return best
 
@@ -182,9 +174,9 @@ def _admissible(bp: BoundaryProblem, r) -> bool:
 def supports(problem: Problem) -> bool:
     m = problem.model.name
     if m == "polar_power":
-        return problem.objective == "energy" and not problem.final.free
+        return problem.objective.name == "energy" and not problem.final.free
     if m == "solar_sail":
-        return problem.objective == "final_time" and problem.final.free
+        return problem.objective.name == "final_time" and problem.final.free
     return False
 
 

@@ -65,19 +65,10 @@ from ..flight import target_residuals
 from ..models import quat_conj, quat_mul
 from ..problem import Problem
 from .continuation import pseudo_arclength
-from .options import Option, make_integrator
+from .options import make_integrator
 from .pmp import BoundaryProblem, hamiltonian
 from .shooting import ShootingResult, batched_newton, newton_gd
 
-EXTRA = {
-    "homotopy": Option(True, bool, "continue the target orientation from Lambda0 to +-Lambda* (slerp)"),
-    "end_signs": Option("both", str, "ends tried by the homotopy: 'both', 'plus' (+Lambda*) or 'minus'"),
-    "start_scale": Option(1.0, float, "standard deviation of the multi-start's random reduced costates"),
-    "polish": Option(True, bool, "polish every extremal in the full 8-costate formulation"),
-    "scan_points": Option(17, int, "durations of the J(T), H(T) scan (free duration, no price on time)"),
-    "weight_factor": Option(2.0, float, "growth of the price on time per continuation step (minimum time)"),
-    "rk4_steps": Option([], list, "RK4 step counts for the RK4-against-adaptive J table (fixed duration)"),
-}
 ENERGY, WEIGHTED, TIME = "energy", "weighted", "time"
 POLISH_ACCEPT = 1e-10  # a polished extremal whose Newton stalls below this residual is kept (issue 4's bar)
 
@@ -554,6 +545,6 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
     return solve_quaternion(problem, init=init, progress=progress, **overrides)
 
 
-__all__ = ["EXTRA", "Extremal", "Params", "Reorientation", "along", "conic_invariant",
+__all__ = ["Extremal", "Params", "Reorientation", "along", "conic_invariant",
            "dedupe_and_rank", "embed_costates", "energy_law", "find_energy_extremals", "invariants", "polish",
            "reduce_costates", "slerp", "solve", "supports", "switching_vector", "target_sign", "time_law"]

@@ -138,7 +138,7 @@ def scan_free_duration(problem, opts, energy: Reorientation, exts, progress=prin
         sol = to_solution(problem, wbvp, wext, opts, rank=1, count=len(found), wall=time.perf_counter() - t_start)
         rows.append(f"stationary duration found: T = {wext.end:.10g}, J = {wext.J:.10g}, H(T) = "
                     f"{sol.extra['hamiltonian_end']:.2e}")
-        sol.message = rows[-1]
+        sol = sol.with_(message=rows[-1])
     else:
         best = min((p for pts in families for p in pts if abs(p[0] - T0) < 1e-12), key=lambda p: p[1].J)
         ext = polish(energy, best[1], progress)
@@ -149,13 +149,10 @@ def scan_free_duration(problem, opts, energy: Reorientation, exts, progress=prin
                    "problem as posed has no solution there; the solution written is the extremal at the "
                    f"guess T = {T0:g}")
         rows.append(finding)
-        sol.status = "no_stationary_duration"
-        sol.message = finding
+        sol = sol.with_(status="no_stationary_duration", message=finding)
         rows += feature_rows(problem, profile(energy, ext))
-    sol.extra["duration_scan"] = scan
-    sol.extra["report_rows"] = rows
-    sol.wall_time = time.perf_counter() - t_start
-    sol.verification = verify_solution(sol)
+    sol = sol.with_extra(duration_scan=scan, report_rows=rows).with_(wall_time=time.perf_counter() - t_start)
+    sol = sol.with_(verification=verify_solution(sol))
     for r in rows:
         progress("  " + r)
     return sol

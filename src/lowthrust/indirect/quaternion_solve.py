@@ -37,7 +37,6 @@ from .output import build_solution
 from .pmp import FixedIntegrator, hamiltonian
 from .quaternion import (
     ENERGY,
-    EXTRA,
     TIME,
     WEIGHTED,
     Extremal,
@@ -58,7 +57,7 @@ def _quiet(*a, **k):
 
 
 def mode_of(problem: Problem) -> str:
-    if problem.objective == "final_time":
+    if problem.objective.name == "final_time":
         return "time"
     if problem.final.free:
         return "weighted" if problem.time_weight > 0 else "scan"
@@ -323,19 +322,15 @@ def to_solution(problem: Problem, bvp: Reorientation, ext: Extremal, opts, *, ra
     sol = build_solution(problem, bp, res, control_tol=opts["control_tolerance"], n_max=opts["max_samples"],
                          wall_time=wall, message=res.message, extra=info)
     H = np.asarray(sol.trajectory["hamiltonian"])
-    sol.extra["hamiltonian_end"] = float(H[-1])
-    sol.extra["hamiltonian_spread"] = float(np.max(H) - np.min(H))
+    more = {"hamiltonian_end": float(H[-1]), "hamiltonian_spread": float(np.max(H) - np.min(H))}
     if bvp.kind == TIME:
-        T = float(sol.independent["end"])
-        # the shared verifier knows only the energy objective for this model (REQUESTS.md #3):
-        # with |p| = 1 throughout, J = T
+        # the file's objective is final_time (the end of t), which the verifiers recompute
         U = np.asarray(sol.control["values"])
-        sol.objective = {"name": "energy", "value": T}
-        sol.extra["minimum_time"] = T
-        sol.extra["max_abs_pnorm_minus_1"] = float(np.max(np.abs(np.linalg.norm(U, axis=1) - 1.0)))
+        more.update(minimum_time=float(sol.independent["end"]),
+                    max_abs_pnorm_minus_1=float(np.max(np.abs(np.linalg.norm(U, axis=1) - 1.0))))
     if bvp.kind == WEIGHTED:
-        sol.extra["price_on_time"] = float(p.w)
-    return sol
+        more["price_on_time"] = float(p.w)
+    return sol.with_extra(**more)
 
 
 def rk4_rows(problem, opts, bvp: Reorientation, ext: Extremal, steps_list, progress=_quiet):
@@ -359,7 +354,7 @@ def rk4_rows(problem, opts, bvp: Reorientation, ext: Extremal, steps_list, progr
 def solve_quaternion(problem: Problem, *, init=None, progress=print, **overrides):
     t0 = time.perf_counter()
     progress = progress or _quiet
-    opts = read_options(problem, EXTRA, overrides)
+    opts = read_options(problem, overrides)
     print_scales(problem, progress)
     mode = mode_of(problem)
     target = _target(problem)
@@ -432,11 +427,8 @@ def solve_quaternion(problem: Problem, *, init=None, progress=print, **overrides
     for i, f in enumerate(finals):
         frows = feature_rows(problem, profile(bvp, f))
         rows += [f"extremal {i + 1}: {r}" for r in frows] if len(finals) > 1 else frows
-    best.extra["report_rows"] = rows
-    best.wall_time = time.perf_counter() - t0
-    for s in sols[1:]:
-        s.verification = verify_solution(s)
-    best.extra["_others"] = sols[1:]
+    best = best.with_extra(report_rows=rows).with_(
+        wall_time=time.perf_counter() - t0, others=tuple(s.with_(verification=verify_solution(s)) for s in sols[1:]))
     for r in rows:
         progress("  " + r)
     return best
@@ -447,12 +439,9 @@ def _failure(problem, mode, t0):
     from ..solvers import fly_problem
 
     sol = fly_problem(problem)
-    sol.status = "not_converged"
-    sol.method = "indirect"
-    sol.message = (f"no {mode} extremal found: try more multi-start points ([solver.indirect] multistart), "
-                   "a larger start_scale, or --init with a solution of a nearby problem")
-    sol.wall_time = time.perf_counter() - t0
-    return sol
+    return sol.with_(status="not_converged", method="indirect", wall_time=time.perf_counter() - t0,
+                     message=(f"no {mode} extremal found: try more multi-start points ([solver.indirect] multistart), "
+                              "a larger start_scale, or --init with a solution of a nearby problem"))
 
 
 __all__ = ["feature_rows", "mode_of", "profile", "rk4_rows", "solve_quaternion", "time_from_energy", "to_solution",

@@ -47,6 +47,9 @@ class ControlMap:
     from_model: Callable
     rhs: Callable
     angles: tuple[int, ...] = ()
+    #: ``from_direction(d, throttle)``: the variables of a unit thrust direction ``d = (tau, r, n)``
+    #: at a throttle (JAX), for guidance laws
+    from_direction: Callable | None = None
 
 
 @dataclass(frozen=True)

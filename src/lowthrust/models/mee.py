@@ -277,6 +277,8 @@ MEE_CONTROL_MAP = ControlMap(
     from_model=u_to_throttle_angles,
     rhs=mee_rhs_throttle_angles,
     angles=(1,),
+    from_direction=lambda d, throttle: jnp.concatenate([jnp.reshape(jnp.asarray(throttle, float), (1,)),
+                                                        direction_angles(d)]),
 )
 
 MEE = Model(

@@ -1,5 +1,11 @@
-"""What the user asks for: problem files loaded into frozen, validated specs."""
+"""What the user asks for: problem files loaded into frozen, validated specs; objectives and
+terminal conditions as components; the option schema of every method; units and bodies."""
 
-from .spec import FinalSpec, Problem, ProblemError, load_problem, parse_problem
+from .bodies import BODIES, Body
+from .objectives import OBJECTIVES, Objective
+from .options import Option, Options
+from .spec import METHODS, FinalSpec, Problem, ProblemError, load_problem, parse_problem
+from .terminal import CONDITIONS, Target
 
-__all__ = ["FinalSpec", "Problem", "ProblemError", "load_problem", "parse_problem"]
+__all__ = ["BODIES", "CONDITIONS", "METHODS", "OBJECTIVES", "Body", "FinalSpec", "Objective", "Option", "Options",
+           "Problem", "ProblemError", "Target", "load_problem", "parse_problem"]

@@ -1,25 +1,31 @@
 """Problem files: TOML with ``schema = "lowthrust.problem/1"``, loaded into a frozen `Problem`.
 
 Validation is strict: an unknown key, a missing key, a wrong type or length, or a non-physical value
-raises `ProblemError`, whose message names the file, the key, what was expected and what was found.
-Every number of a problem comes from its file; the loader adds nothing but the model's own names.
+raises `ProblemError`, whose message names the file, the key, what was expected and what was found
+(an unknown key is reported as unknown, with the nearest known key, before anything is reported
+missing). Every number of a problem comes from its file; the loader adds nothing but the model's
+own names and, where the file names a central body, that body's tabulated constants. Implausible
+values (a periapsis inside the body, an exhaust velocity no thruster has, more propellant at full
+thrust than the mass) are not errors: they are warning lines in ``Problem.warnings``.
 
-Layout (see ``problems/*.toml`` for complete examples)::
+Layout (see ``problems/*.toml`` for complete examples, ``docs/problem-files.md`` for every key)::
 
     schema = "lowthrust.problem/1"
     name = "..."            model = "polar_power"      method = "mlm"     source = "..."
-    [constants]             the model's constants by name (none for polar_power)
+    epoch = "2030-01-01T00:00:00Z"   (optional: the calendar time of the start, ISO 8601 UTC)
+    [constants]             the model's constants by name (model mee: mission style, see mission.py)
     [initial]               the model's states by name, plus the independent variable's start
     [target]                terminal conditions {quantity = value}; value "initial" means the
                             quantity's value at the start; `orientation = [4 numbers]`
-    [objective]             name = "energy" | "final_time"; time_weight (energy + w * T, optional)
+    [objective]             name = "energy" | "final_time" | "fuel"; time_weight (energy + w * T)
     [final]                 end of the independent variable: value = X (fixed), or free = true with
                             one of guess = X | guess_when = {quantity, value} |
-                            guess_inverse_acceleration = coefficient; lower/upper (optional)
+                            guess_inverse_acceleration = coefficient (model mee: no guess needed,
+                            the guidance gives it); lower/upper (optional)
     [control]               step (segment length in the independent variable), guess (constant
-                            initial control, control order), lower/upper (box, optional)
+                            initial control, control order), lower/upper (box, optional), grid
     [integrator]            scheme = "rk8" | "rk4", substeps per control segment
-    [solver.NAME]           options of one method, checked by that method
+    [solver.NAME]           options of one method (problem/options.py), checked here
     [published]             the source's values, free-form tables of numbers and strings
 """
 
@@ -28,6 +34,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -35,18 +42,23 @@ import numpy as np
 
 from ..integrate.tableau import TABLEAUS
 from ..models import MODELS, Model
+from . import mission
+from . import options as options_mod
+from .objectives import OBJECTIVES, Objective, make_objective
+from .terminal import Target, make_condition
 
 SCHEMA = "lowthrust.problem/1"
-METHODS = ("mlm", "indirect", "fly", "qlaw")
-# the [solver.NAME] tables: each checked by its method (direct/options.py, indirect/options.py, guidance/qlaw.py)
-SOLVER_TABLES = ("mlm", "indirect", "qlaw")
-TOP_KEYS = {"schema", "name", "model", "method", "source", "description", "constants", "initial",
-            "target", "objective", "final", "control", "integrator", "solver", "published", "dimensional"}
+#: every method a file or the command line can name (the solvers register under these names)
+METHODS = ("mlm", "indirect", "qlaw", "fly")
+TOP_KEYS = ("schema", "name", "model", "method", "source", "description", "epoch", "constants", "initial",
+            "target", "objective", "final", "control", "integrator", "solver", "published", "dimensional")
 REQUIRED = ("schema", "name", "model", "source", "initial", "target", "objective", "final", "control")
 # Quantities that must be positive wherever they appear, with the reason shown to the user.
 POSITIVE = {"mass": "a mass", "thrust": "a thrust", "exhaust_velocity": "an exhaust velocity",
             "mu": "a gravitational parameter", "p": "a semi-latus rectum", "r": "a radius",
-            "c": "an angular momentum", "Nb": "a thrust parameter", "a0": "a sail acceleration"}
+            "c": "an angular momentum", "Nb": "a thrust parameter", "a0": "a sail acceleration", "m": "a mass",
+            "a": "a semi-major axis"}
+DEFAULT_EPOCH = "2000-01-01T12:00:00Z"  # J2000.0, used when a file gives no epoch
 
 
 class ProblemError(ValueError):
@@ -68,9 +80,18 @@ class FinalSpec:
     lower: float = -math.inf
     upper: float = math.inf
 
+    @property
+    def has_guess(self) -> bool:
+        return not self.free or any(v is not None for v in (self.guess, self.guess_when,
+                                                            self.guess_inverse_acceleration))
+
 
 @dataclass(frozen=True)
 class Problem:
+    """A validated problem. Controls (``control_guess``, ``control_lower``, ``control_upper``) are
+    in the direct method's variables (`Model.direct`: the model's controls, or for ``mee`` the
+    throttle and two angles)."""
+
     path: str
     name: str
     model: Model
@@ -80,9 +101,8 @@ class Problem:
     constants: dict[str, float]
     s0: float
     x0: np.ndarray
-    targets: dict[str, Any]  # quantity -> float, or 4-array for orientation
-    objective: str
-    time_weight: float
+    conditions: tuple  # terminal conditions (problem/terminal.py)
+    objective: Objective
     final: FinalSpec
     step: float
     control_guess: np.ndarray
@@ -97,21 +117,54 @@ class Problem:
     #: the last segment absorbing the remainder (see lowthrust.flight)
     grid: str = "scaled"
     scales: dict = field(default_factory=dict)  # derived from [dimensional] (see expand_dimensional)
+    #: the file gave [control] guess (else a method may start from its own, e.g. guidance)
+    control_guess_given: bool = True
+    epoch: str = DEFAULT_EPOCH
+    epoch_given: bool = False
+    body: str | None = None
+    body_radius: float | None = None
+    warnings: tuple[str, ...] = ()
 
     @property
     def k(self) -> np.ndarray:
-        return np.array([self.constants[n] for n in self.model.constant_names], float)
+        return np.array(self.model.constant_vector(self.constants), float)
+
+    @property
+    def targets(self) -> dict[str, Any]:
+        """``{quantity: value}`` of every terminal condition (the orientation as 4 numbers)."""
+        return {c.quantity: (np.asarray(c.value) if c.size > 1 else c.value) for c in self.conditions}
+
+    @property
+    def time_weight(self) -> float:
+        return self.objective.time_weight
+
+    def options(self, section: str, overrides: dict | None = None) -> options_mod.Options:
+        """The checked options of ``[solver.SECTION]`` (`lowthrust.problem.options`), keyword
+        ``overrides`` over the file's table."""
+        schema = options_mod.schema(section, self.model)
+        given = {**self.solver.get(section, {}), **(overrides or {})}
+        try:
+            return options_mod.read(schema, given)
+        except options_mod.OptionError as exc:
+            where = "option" if exc.key in (overrides or {}) else "file"
+            raise ProblemError(self.path if where == "file" else f"{self.path} (keyword option)",
+                               f"solver.{section}.{exc.key}", str(exc)) from None
 
     def solver_options(self, method: str) -> dict:
         return dict(self.solver.get(method, {}))
 
 
 class _Reader:
-    """Typed access to one TOML table, remembering which keys were read (the rest are unknown)."""
+    """Typed access to one TOML table. ``known``: the keys the table may hold; any other key is
+    reported at once as unknown (with the nearest known key), before a missing one."""
 
-    def __init__(self, path, table: dict, prefix: str):
+    def __init__(self, path, table: dict, prefix: str, known=None):
         self.path, self.table, self.prefix = path, table, prefix
         self.used: set[str] = set()
+        if known is not None:
+            for key in table:
+                if key not in known:
+                    self.fail(key, "unknown key" + _suggest(key, known))
 
     def key(self, name):
         return f"{self.prefix}{name}"
@@ -221,41 +274,70 @@ def load_problem(path) -> Problem:
     return parse_problem(data, path, text)
 
 
-def parse_problem(data: dict, path="<problem>", text="") -> Problem:
-    data, scales = expand_dimensional(data, path)
+def _expand_mission(data, path):
+    """Model ``mee``: mission-style [constants], [initial], [target], times with units (mission.py)."""
     top = _Reader(path, data, "")
+    new = dict(data)
+    try:
+        consts, info = mission.constants(top.table_of("constants", {}))
+        x0 = mission.initial(top.table_of("initial"))
+        new["constants"], new["initial"] = consts, x0
+        new["target"] = mission.target(top.table_of("target"), x0)
+        for name in ("final", "control"):
+            if name in data:
+                new[name] = mission.time_keys(top.table_of(name), name)
+    except mission.MissionError as exc:
+        raise ProblemError(path, exc.key, str(exc)) from None
+    return new, info
+
+
+def parse_problem(data: dict, path="<problem>", text="") -> Problem:
+    """Validate a problem given as a TOML table (what `load_problem` reads); raises `ProblemError`."""
+    top = _Reader(path, data, "", known=TOP_KEYS)
+    if "model" not in data:
+        top.fail("model", "missing (required key)")
+    model_name = top.string("model", choices=tuple(MODELS))
+    data, scales = expand_dimensional(data, path)
     for key in REQUIRED:
         if key not in data:
             top.fail(key, "missing (required key)")
-    for key in data:
-        if key not in TOP_KEYS:
-            top.fail(key, "unknown key" + _suggest(key, TOP_KEYS))
-    top.used |= TOP_KEYS
+    info = {}
+    if model_name == "mee":
+        data, info = _expand_mission(data, path)
+    top = _Reader(path, data, "")
+    top.used |= set(TOP_KEYS)
     schema = top.string("schema")
     if schema != SCHEMA:
         top.fail("schema", f"expected {SCHEMA!r}, got {schema!r}")
-    model_name = top.string("model", choices=tuple(MODELS))
     model = MODELS[model_name]
     method = top.string("method", "mlm" if model_name != "quaternion" else "indirect", choices=METHODS)
+    epoch_given = "epoch" in data
+    epoch = top.string("epoch", DEFAULT_EPOCH)
+    try:
+        datetime.fromisoformat(epoch.replace("Z", "+00:00"))
+    except ValueError:
+        top.fail("epoch", f"expected an ISO 8601 date and time (UTC), e.g. {DEFAULT_EPOCH!r}, got {epoch!r}")
 
     # constants
-    cr = _Reader(path, top.table_of("constants", {}), "constants.")
+    names = model.all_constant_names
+    cr = _Reader(path, top.table_of("constants", {}), "constants.", known=names)
     constants = {}
     for n in model.constant_names:
         constants[n] = cr.number(n)
         _positive(cr, n, constants[n])
-    cr.done()
+    for n in model.optional_constants:
+        if cr.has(n):
+            constants[n] = cr.number(n)
 
     # initial state
-    ir = _Reader(path, top.table_of("initial"), "initial.")
+    ir = _Reader(path, top.table_of("initial"), "initial.", known=(model.independent, *model.state_names))
     s0 = ir.number(model.independent)
     x0 = np.array([ir.number(n) for n in model.state_names])
     for n, v in zip(model.state_names, x0):
         _positive(ir, n, v)
-    ir.done()
     if model_name == "quaternion":
         _check_unit(path, "initial.L0..L3", x0[4:8])
-    if model_name.startswith("mee"):
+    if model.family == "mee":
         e0 = math.hypot(x0[1], x0[2])
         if e0 >= 1.0:
             ir.fail("ex", f"the initial orbit must be closed (e < 1), got e = {e0:.6g}")
@@ -266,50 +348,51 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
             ir.fail("v1", f"the initial orbit must be closed (e < 1), got e = {e0:.6g}")
 
     # targets
-    tr = _Reader(path, top.table_of("target"), "target.")
-    probe = model.quantities(x0, np.array([constants[n] for n in model.constant_names]))
-    targets: dict[str, Any] = {}
-    for q in data["target"]:
+    probe = model.quantities(x0, np.array(model.constant_vector(constants)))
+    for q in top.table_of("target"):
         if q not in probe:
-            tr.fail(q, f"not a quantity of model {model_name} (known: {', '.join(probe)})")
+            top.fail(f"target.{q}", f"not a quantity of model {model_name}{_suggest(q, probe)} (known: "
+                                    f"{', '.join(probe)})")
+    tr = _Reader(path, top.table_of("target"), "target.")
+    conditions = []
+    for q in data["target"]:
         if q == "orientation":
-            targets[q] = tr.vector(q, 4)
-            _check_unit(path, "target.orientation", targets[q])
-            continue
-        v = tr.get(q, "a number or \"initial\"")
-        if v == "initial":
-            targets[q] = float(np.asarray(probe[q]))
+            value = tr.vector(q, 4)
+            _check_unit(path, "target.orientation", value)
         else:
-            targets[q] = tr.number(q)
-        if q == "e" and not 0 <= targets[q] < 1:
-            tr.fail(q, f"the target orbit must be closed (0 <= e < 1), got {targets[q]}")
-        _positive(tr, q, targets[q])
-    tr.done()
-    if not targets:
+            v = tr.get(q, "a number or \"initial\"")
+            value = float(np.asarray(probe[q])) if v == "initial" else tr.number(q)
+            if q == "e" and not 0 <= value < 1:
+                tr.fail(q, f"the target orbit must be closed (0 <= e < 1), got {value}")
+            _positive(tr, q, value)
+        conditions.append(make_condition(q, value))
+    if not conditions:
         top.fail("target", "expected at least one terminal condition")
 
     # objective
-    orr = _Reader(path, top.table_of("objective"), "objective.")
-    objective = orr.string("name", choices=model.objectives + (("final_time",) if model_name == "quaternion" else ()))
+    orr = _Reader(path, top.table_of("objective"), "objective.", known=("name", "time_weight"))
+    objective_name = orr.string("name", choices=tuple(n for n in OBJECTIVES if n in model.objectives))
     time_weight = orr.number("time_weight", 0.0)
     if time_weight < 0:
         orr.fail("time_weight", f"a price on time must be >= 0, got {time_weight}")
-    orr.done()
+    if time_weight and objective_name != "energy":
+        orr.fail("time_weight", f"a price on time applies to the energy objective, not {objective_name}")
+    objective = make_objective(objective_name, time_weight)
 
     # final
-    fr = _Reader(path, top.table_of("final"), "final.")
+    fr = _Reader(path, top.table_of("final"), "final.",
+                 known=("free", "value", "guess", "guess_when", "guess_inverse_acceleration", "lower", "upper"))
     free = fr.boolean("free", False)
     if free:
         opts = [n for n in ("guess", "guess_when", "guess_inverse_acceleration") if fr.has(n)]
-        if len(opts) != 1:
+        if len(opts) > 1 or (not opts and model_name != "mee"):
             fr.fail("guess", "a free end needs exactly one of guess, guess_when, guess_inverse_acceleration; "
                     f"got {opts or 'none'}")
         gw = None
         if fr.has("guess_when"):
-            gt = _Reader(path, fr.table_of("guess_when"), "final.guess_when.")
+            gt = _Reader(path, fr.table_of("guess_when"), "final.guess_when.", known=("quantity", "value"))
             qn = gt.string("quantity", choices=model.state_names)
             gw = (qn, gt.number("value"))
-            gt.done()
         final = FinalSpec(free=True, guess=fr.number("guess", None),
                           guess_when=gw,
                           guess_inverse_acceleration=fr.number("guess_inverse_acceleration", None),
@@ -320,6 +403,8 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
             fr.fail("lower", f"expected lower < upper, got {final.lower} and {final.upper}")
         if final.guess is not None and not final.lower <= final.guess <= final.upper:
             fr.fail("guess", f"the guess {final.guess} lies outside [{final.lower}, {final.upper}]")
+        if final.guess is not None and not final.guess > s0:
+            fr.fail("guess", f"the end must lie after the start {s0}, got {final.guess}")
         if final.guess_inverse_acceleration is not None and model_name != "mee_longitude":
             # paper 001's rule l_k = coefficient / a0 + l0 is a final true longitude: for any other
             # independent variable (mee_time's t) it would silently give a nonsense end
@@ -327,58 +412,105 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
                     f"longitude), not {model_name}")
     else:
         final = FinalSpec(free=False, value=fr.number("value"))
+        for n in ("guess", "guess_when", "guess_inverse_acceleration", "lower", "upper"):
+            if fr.has(n):
+                fr.fail(n, "a fixed end (free = false) takes value only")
         if final.value <= s0:
             fr.fail("value", f"the end must lie after the start {s0}, got {final.value}")
-    if objective == "final_time" and not free and model_name != "mee_longitude":
-        fr.fail("free", "a final_time objective needs a free end (free = true)")
-    fr.done()
+    problem_msg = objective.check(model, free, final.upper)
+    if problem_msg:
+        fr.fail("free" if objective_name == "final_time" else "upper", problem_msg)
 
-    # control
-    ctr = _Reader(path, top.table_of("control"), "control.")
+    # control (in the direct method's variables: Model.direct)
+    direct = model.direct
+    ctr = _Reader(path, top.table_of("control"), "control.",
+                  known=("step", "guess", "grid") + (("max_throttle",) if model.control_map else ("lower", "upper")))
     step = ctr.number("step")
     if step <= 0:
         ctr.fail("step", f"expected a positive step, got {step}")
     m = model.n_control
-    guess = ctr.vector("guess", m, np.zeros(m))
-    lower = ctr.vector("lower", m, np.array(model.control_lower))
-    upper = ctr.vector("upper", m, np.array(model.control_upper))
-    if np.any(lower >= upper):
-        ctr.fail("lower", f"expected lower < upper, got {lower.tolist()} and {upper.tolist()}")
-    if np.any(lower < np.array(model.control_lower)) or np.any(upper > np.array(model.control_upper)):
-        ctr.fail("lower", f"the box must lie inside the model's "
-                          f"{list(model.control_lower)}..{list(model.control_upper)}")
-    if np.any(guess < lower) or np.any(guess > upper):
-        ctr.fail("guess", f"the initial control {guess.tolist()} lies outside the box")
+    given = ctr.has("guess")
+    guess_u = ctr.vector("guess", m, np.zeros(m))
+    if model.control_map is not None:
+        # the model's control set is a ball (|u| <= 1): the box is on throttle and angles
+        if float(np.linalg.norm(guess_u)) > 1.0 + 1e-12:
+            ctr.fail("guess", f"|u| must be <= 1 (the throttle), got {float(np.linalg.norm(guess_u)):.6g}")
+        guess = np.asarray(direct.from_model(guess_u[None, :]))[0] if given else _default_direct_guess(model)
+        top_throttle = ctr.number("max_throttle", 1.0)
+        if not 0 < top_throttle <= 1:
+            ctr.fail("max_throttle", f"expected 0 < max_throttle <= 1, got {top_throttle}")
+        lower = np.array(direct.lower, float)
+        upper = np.array(direct.upper, float)
+        upper[0] = top_throttle
+        guess[0] = min(guess[0], top_throttle)
+    else:
+        guess = guess_u
+        lower = ctr.vector("lower", m, np.array(model.control_lower))
+        upper = ctr.vector("upper", m, np.array(model.control_upper))
+        if np.any(lower >= upper):
+            ctr.fail("lower", f"expected lower < upper, got {lower.tolist()} and {upper.tolist()}")
+        if np.any(lower < np.array(model.control_lower)) or np.any(upper > np.array(model.control_upper)):
+            ctr.fail("lower", f"the box must lie inside the model's "
+                              f"{list(model.control_lower)}..{list(model.control_upper)}")
+        if np.any(guess < lower) or np.any(guess > upper):
+            ctr.fail("guess", f"the initial control {guess.tolist()} lies outside the box")
     grid = ctr.string("grid", "scaled", choices=("scaled", "fixed"))
-    ctr.done()
 
     # integrator
-    ig = _Reader(path, top.table_of("integrator", {}), "integrator.")
+    ig = _Reader(path, top.table_of("integrator", {}), "integrator.", known=("scheme", "substeps"))
     scheme = ig.string("scheme", "rk8", choices=tuple(TABLEAUS))
     substeps = ig.integer("substeps", 1, minimum=1)
-    ig.done()
 
+    # solver options: checked now, against the one schema of each table (problem/options.py)
     solver = top.table_of("solver", {})
     for k, v in solver.items():
-        if k not in SOLVER_TABLES:
-            raise ProblemError(path, f"solver.{k}", f"unknown solver (known: {', '.join(SOLVER_TABLES)})")
+        if k not in options_mod.SECTIONS:
+            raise ProblemError(path, f"solver.{k}", "unknown solver" + _suggest(k, options_mod.SECTIONS)
+                               + f" (known: {', '.join(options_mod.SECTIONS)})")
         if not isinstance(v, dict):
             raise ProblemError(path, f"solver.{k}", f"expected a table, got {_show(v)}")
+        try:
+            options_mod.read(options_mod.schema(k, model), v)
+        except options_mod.OptionError as exc:
+            raise ProblemError(path, f"solver.{k}.{exc.key}", str(exc)) from None
 
-    return Problem(
+    published = top.table_of("published", {})
+    problem = Problem(
         path=str(path), name=top.string("name"), model=model, method=method,
         source=top.string("source"), description=top.string("description", ""),
-        constants=constants, s0=s0, x0=x0, targets=targets, objective=objective,
-        time_weight=time_weight, final=final, step=step, control_guess=guess,
+        constants=constants, s0=s0, x0=x0, conditions=tuple(conditions), objective=objective,
+        final=final, step=step, control_guess=guess,
         control_lower=lower, control_upper=upper, scheme=scheme, substeps=substeps,
-        solver=solver, published=top.table_of("published", {}), text=text, scales=scales, grid=grid,
+        solver=solver, published=published, text=text, scales=scales, grid=grid,
+        control_guess_given=given or model.control_map is None, epoch=epoch, epoch_given=epoch_given,
+        body=info.get("body"), body_radius=info.get("body_radius"),
     )
+    from .plausibility import warnings_of
+
+    warns = warnings_of(problem, info.get("keys", {}))
+    if warns:
+        import dataclasses
+
+        problem = dataclasses.replace(problem, warnings=tuple(warns))
+    return problem
+
+
+def _default_direct_guess(model):
+    """The direct variables' start when a file gives no guess: model mee at half throttle along the
+    velocity (tangential; a guidance law usually replaces it, see [solver.mlm] guidance)."""
+    v = np.zeros(len(model.direct.names))
+    v[0] = 0.5
+    return v
 
 
 def _check_unit(path, key, q):
     n = float(np.linalg.norm(q))
     if abs(n - 1.0) > 1e-6:
         raise ProblemError(path, key, f"a unit quaternion is required, got norm {n:.9f} (off by {abs(n - 1):.2e})")
+
+
+__all__ = ["DEFAULT_EPOCH", "FinalSpec", "METHODS", "Problem", "ProblemError", "SCHEMA", "Target", "load_problem",
+           "parse_problem"]
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,8 +1,14 @@
 """Re-fly a solution with SciPy's adaptive DOP853 and measure its defects.
 
-This shares the model's right-hand side with the solvers but nothing of their integrators or
-discretisation: it measures how far the solver's own flight is from the true trajectory of the
-control it reports. (``shared/verify/verify_solution.py`` goes further and shares nothing.)
+This shares the model's right-hand side and the objective and terminal-condition components with
+the solvers but nothing of their integrators or discretisation: it measures how far the solver's
+own flight is from the true trajectory of the control it reports. (The independent verifier in
+the project's shared folder goes further and shares nothing.)
+
+Controls: ``piecewise_constant`` is flown segment by segment; ``samples`` are interpolated
+(cubic, or linear with ``"interpolation": "linear"``) piece by piece between jumps (a node
+repeated marks a jump: a bang-bang switch), and flown sample interval by sample interval, never
+across a kink or a jump.
 """
 
 from __future__ import annotations
@@ -15,51 +21,77 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline, interp1d
 
-from ..models import get_model, quat_conj, quat_mul
-from .io import Solution
+from ..models import get_model
+from ..problem.objectives import OBJECTIVES
+from ..problem.terminal import make_condition
+from .solution import Solution
 
 
-def _residual(model, x, k, name, target):
-    if name == "orientation":
-        lam, lt = np.asarray(x[4:8]), np.asarray(target, float)
-        v = np.asarray(quat_mul(quat_conj(jnp.asarray(lam)), jnp.asarray(lt)))[1:]
-        return float(np.linalg.norm(v) / (np.linalg.norm(lam) * np.linalg.norm(lt)))
-    q = float(np.asarray(model.quantities(jnp.asarray(x), k)[name]))
-    return abs(q - float(target)) / max(1.0, abs(float(target)))
+def _pieces(ctl):
+    """``[(nodes, values, interpolant or None)]``: segments of constant control, or sample pieces."""
+    nodes = np.asarray(ctl["nodes"], float)
+    values = np.asarray(ctl["values"], float).reshape(len(ctl["values"]), -1)
+    if ctl["kind"] == "piecewise_constant":
+        return [(nodes[i:i + 2], values[i], None) for i in range(len(nodes) - 1)]
+    cuts = [0, *[i + 1 for i in np.flatnonzero(np.diff(nodes) == 0)], len(nodes)]
+    out = []
+    for lo, hi in zip(cuts[:-1], cuts[1:]):
+        pn, pv = nodes[lo:hi], values[lo:hi]
+        if len(pn) < 2:
+            continue
+        linear = ctl.get("interpolation", "cubic") == "linear" or len(pn) < 4
+        out.append((pn, pv, interp1d(pn, pv, axis=0) if linear else CubicSpline(pn, pv, axis=0)))
+    return out
+
+
+def _piece_rhs(f, pn, pv, interp):
+    """The rhs for SciPy on one piece: a constant control, or the piece's interpolant (clamped to it)."""
+    if interp is None:
+        u = jnp.asarray(pv)
+
+        def fun(s, y):
+            return np.asarray(f(s, y, u))
+    else:
+        lo, hi = pn[0], pn[-1]
+
+        def fun(s, y):
+            return np.asarray(f(s, y, jnp.asarray(interp(min(max(s, lo), hi)))))
+    return fun
 
 
 def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
-    """Defects of ``sol``: objective recomputed, final-state difference, target residuals."""
+    """Defects of ``sol``: objective recomputed, final-state difference, target residuals (derived
+    targets included), the control's bound."""
     t0 = time.perf_counter()
     model = get_model(sol.model)
-    k = jnp.asarray([float(sol.constants[n]) for n in model.constant_names])
+    k = jnp.asarray(model.constant_vector(sol.constants))
     f = jax.jit(lambda s, y, u: model.augmented_rhs(s, y, u, k))
     y = np.concatenate([np.asarray(sol.initial_state, float), [0.0]])
-    nodes = np.asarray(sol.control["nodes"], float)
-    values = np.asarray(sol.control["values"], float).reshape(len(sol.control["values"]), -1)
-    kind = sol.control["kind"]
-    if kind == "samples":
-        interp = (interp1d(nodes, values, axis=0) if sol.control.get("interpolation") == "linear"
-                  else CubicSpline(nodes, values, axis=0))
-        ctrl = lambda s, i: interp(s)  # noqa: E731
-    else:
-        ctrl = lambda s, i: values[i]  # noqa: E731
-    for i, (a, b) in enumerate(zip(nodes[:-1], nodes[1:])):
-        atol = rtol * np.maximum(np.abs(y), 1.0)
-        r = solve_ivp(lambda s, yy, i=i: np.asarray(f(s, yy, ctrl(s, i))), (a, b), y,
-                      method="DOP853", rtol=rtol, atol=atol)
-        if not r.success or not np.all(np.isfinite(r.y)):
-            return {"ok": False, "message": f"re-flight failed on [{a}, {b}]: {r.message}"}
-        y = r.y[:, -1]
+    for pn, pv, interp in _pieces(sol.control):
+        fun = _piece_rhs(f, pn, pv, interp)
+        for a, b in zip(pn[:-1], pn[1:]):
+            atol = rtol * np.maximum(np.abs(y), 1.0)
+            r = solve_ivp(fun, (a, b), y, method="DOP853", rtol=rtol, atol=atol)
+            if not r.success or not np.all(np.isfinite(r.y)):
+                return {"ok": False, "message": f"re-flight failed on [{a}, {b}]: {r.message}"}
+            y = r.y[:, -1]
     x = y[:-1]
     name = sol.objective["name"]
-    if name == "energy":
-        recomputed = float(y[-1])  # the energy integral alone; a price on time is reported apart
-    else:
-        recomputed = float(model.final_time(float(sol.independent["end"]), x, k))
+    objective = OBJECTIVES[name]()
+    s0, s1 = float(sol.independent["start"]), float(sol.independent["end"])
+    recomputed = float(objective.file_value(model, s0, np.asarray(sol.initial_state, float), s1, jnp.asarray(x),
+                                            float(y[-1]), k))
     claimed = float(sol.objective["value"])
     fs = np.asarray(sol.final_state, float)
-    residuals = {n: _residual(model, x, k, n, t) for n, t in sol.targets.items()}
+    residuals = {}
+    for q, target in {**sol.targets, **sol.derived_targets}.items():
+        c = make_condition(q, target)
+        residuals[q] = c.measure(np.asarray(c.residual(model, jnp.asarray(x), k)))
+    umax = float(np.max(np.linalg.norm(np.asarray(sol.control["values"], float).reshape(len(sol.control["values"]),
+                                                                                        -1), axis=1)))
+    bound_ok = True
+    if model.control_map is not None:  # the control set is the unit ball (model mee)
+        bound_ok = umax <= 1.0 + 1e-9
     return {
         "ok": True,
         "integrator": f"scipy DOP853 rtol={rtol:g}",
@@ -70,5 +102,7 @@ def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
         "final_state_max_rel_diff": float(np.max(np.abs(fs - x) / np.maximum(np.abs(x), 1.0))),
         "target_residuals": residuals,
         "max_target_residual": max(residuals.values()) if residuals else 0.0,
+        "max_control_norm": umax,
+        "control_bound_ok": bool(bound_ok),
         "seconds": time.perf_counter() - t0,
     }

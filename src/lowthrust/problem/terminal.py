@@ -1,0 +1,127 @@
+"""Terminal conditions as components: ``quantity(x_end) = value``, each with its residual, its
+labels and the scalar a verifier reports. Used by every method, the verifier wrapper and the
+reports.
+
+A condition knows
+
+- ``size`` and ``labels``: how many residual components it contributes, and their names;
+- ``residual(model, x, k)``: the components (JAX), scaled as the verifiers measure them;
+- ``measure(r)``: one number from its components (the verifier's residual);
+- ``file_value()``: the target as written in a solution file.
+
+A scalar target is measured ``(q - value) / max(1, |value|)``: relative for large quantities
+(``p`` in metres, ``m`` in kg, ``l`` counted in absolute radians), absolute for small ones
+(eccentricity components). A new condition is one class here and one line in `CONDITIONS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..models import quat_conj, quat_mul
+
+
+@dataclass(frozen=True)
+class Target:
+    """``quantity(x_end) = value`` for a scalar quantity of the model."""
+
+    quantity: str
+    value: float
+
+    size: ClassVar[int] = 1
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return (self.quantity,)
+
+    def residual(self, model, x, k):
+        q = model.quantities(x, k)[self.quantity]
+        v = jnp.asarray(self.value)  # may be traced (`with_values`): no Python max here
+        return jnp.reshape((q - v) / jnp.maximum(1.0, jnp.abs(v)), (1,))
+
+    def measure(self, r) -> float:
+        return float(abs(np.asarray(r)[0]))
+
+    def file_value(self):
+        return float(self.value)
+
+
+@dataclass(frozen=True)
+class Orientation(Target):
+    """The orientation quaternion ``Lambda(end) = ±Lambda*`` (quaternion model): the vector part of
+    ``conj(Lambda) ∘ Lambda* / (|Lambda| |Lambda*|)``, zero for either sign."""
+
+    value: tuple
+
+    size: ClassVar[int] = 3
+
+    @property
+    def labels(self):
+        return tuple(f"orientation[{i}]" for i in (1, 2, 3))
+
+    def residual(self, model, x, k):
+        lam = model.quantities(x, k)["orientation"]
+        lt = jnp.asarray(self.value)
+        return quat_mul(quat_conj(lam), lt)[1:] / (jnp.linalg.norm(lam) * jnp.linalg.norm(lt))
+
+    def measure(self, r):
+        return float(np.linalg.norm(np.asarray(r)))
+
+    def file_value(self):
+        return [float(v) for v in self.value]
+
+
+#: quantity -> condition class (any other scalar quantity is a `Target`)
+CONDITIONS: dict[str, type[Target]] = {"orientation": Orientation}
+
+
+def make_condition(quantity: str, value) -> Target:
+    cls = CONDITIONS.get(quantity, Target)
+    if cls is Orientation:
+        return Orientation(quantity, tuple(float(v) for v in value))
+    return cls(quantity, float(value))
+
+
+def values_of(conditions) -> np.ndarray:
+    """Every condition's target value(s), stacked (the part that may change without recompiling)."""
+    return np.concatenate([np.atleast_1d(np.asarray(c.value, float)) for c in conditions]) if conditions \
+        else np.zeros(0)
+
+
+def with_values(conditions, values):
+    """The same conditions with the stacked ``values`` (JAX arrays inside a jitted function)."""
+    out, i = [], 0
+    for c in conditions:
+        n = len(np.atleast_1d(np.asarray(c.value)))
+        v = values[i:i + n]
+        out.append(type(c)(c.quantity, v if n > 1 else v[0]))
+        i += n
+    return tuple(out)
+
+
+def structure(conditions) -> tuple:
+    """What a compiled function depends on (kind and quantity of each condition), not the values."""
+    return tuple((type(c).__name__, c.quantity) for c in conditions)
+
+
+def residual_vector(conditions, model, x, k):
+    """Every condition's components, in order, as one vector (JAX)."""
+    return jnp.concatenate([c.residual(model, x, k) for c in conditions])
+
+
+def residual_labels(conditions) -> list[str]:
+    return [label for c in conditions for label in c.labels]
+
+
+def measures(conditions, r) -> dict[str, float]:
+    """The verifier's residual per condition from the stacked components ``r``."""
+    out, i = {}, 0
+    r = np.asarray(r)
+    for c in conditions:
+        out[c.quantity] = c.measure(r[i:i + c.size])
+        i += c.size
+    return out

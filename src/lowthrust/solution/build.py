@@ -1,0 +1,123 @@
+"""Solutions from a flight of piecewise-constant controls on a `Discretisation` (the direct
+method, guidance laws, ``fly``), with the problem's objective and terminal conditions
+(`lowthrust.problem.objectives`, `lowthrust.problem.terminal`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..flight import NotFlyable
+from ..problem.terminal import measures
+from .solution import Solution, Status
+
+
+def targets_of(problem) -> tuple[dict, dict]:
+    """``(targets, derived_targets)``: the conditions the solution-file schema knows for the model
+    (and the independent verifier checks), and the derived ones only lowthrust's verifier checks."""
+    known, derived = {}, {}
+    for c in problem.conditions:
+        (known if problem.model.knows_target(c.quantity) else derived)[c.quantity] = c.file_value()
+    return known, derived
+
+
+def problem_record(problem, **more) -> dict:
+    """What a solution file says of its problem (name, file, source, objective, the file's text)."""
+    return {"name": problem.name, "path": problem.path, "source": problem.source,
+            "objective": problem.objective.name, "time_weight": problem.objective.time_weight,
+            "published": problem.published, "text": problem.text, "body": problem.body,
+            "body_radius": problem.body_radius, "epoch": problem.epoch, **more}
+
+
+def free_parameters(problem, end, xf) -> dict:
+    """The free parameters a report shows: the free end, a final polar angle, the time in hours."""
+    model = problem.model
+    out = {}
+    if problem.final.free:
+        out[f"final_{model.independent}"] = float(end)
+    if "phi" in model.state_names and model.family == "planar":
+        out["final_phi"] = float(xf[model.state_names.index("phi")])
+    if model.dimensional:
+        out["final_time_hours"] = float(model.final_time(end, xf, problem.k)) / 3600.0
+    return out
+
+
+def solution_from_flight(problem, disc, U, end, status, *, method, message="", iterations=0,
+                         wall_time=0.0, history=None, extra=None, n_act=None) -> Solution:
+    """A Solution of the piecewise-constant control ``U`` (direct variables, `Model.direct`) flown
+    on ``disc`` to ``end`` (``n_act`` segments). Raises `NotFlyable` if the flight leaves the
+    model's valid states (`truncate_invalid` says where)."""
+    U = np.asarray(U, float)
+    end = float(end)
+    k = int(n_act) if n_act is not None else disc.flown(end)
+    # one flight, dense: node states, the final state, objective and residuals all come from it
+    dense = np.asarray(disc.dense(U, end, k))[:k]  # (k, substeps + 1, n + 1); zero-length segments dropped
+    nodes = np.asarray(disc.nodes(end, k))[: k + 1]
+    states = np.concatenate([dense[:, 0, :], dense[-1:, -1, :]])
+    ok = np.asarray(disc.valid_nodes(np.concatenate([states, np.repeat(states[-1:], disc.n - k, 0)]), end, k))[: k + 1]
+    if not (np.all(np.isfinite(dense)) and ok.all()):
+        bad = int(np.argmin(ok)) if not ok.all() else int(np.argmin(np.all(np.isfinite(dense), axis=(1, 2)))) + 1
+        var = problem.model.independent
+        raise NotFlyable(f"{problem.path}: the control does not fly to {var} = {end:.6g}: "
+                         f"{invalid_reason(problem, nodes, states, bad)} at node {bad} of {k} "
+                         f"({var} = {nodes[min(bad, k)]:.6g})")
+    J, res = disc.finalize(states[-1], end)
+    U = U[:k]
+    sub = disc.substeps
+    s_dense = np.concatenate([np.linspace(a, b, sub + 1)[:-1] for a, b in zip(nodes[:-1], nodes[1:])] + [nodes[-1:]])
+    y_dense = np.concatenate([dense[:, :-1, :].reshape(-1, dense.shape[-1]), dense[-1, -1:, :]])
+    model = problem.model
+    xf = states[-1, :-1]
+    objective = problem.objective
+    file_value = float(objective.file_value(model, problem.s0, problem.x0, end, xf, states[-1, -1], problem.k))
+    targets, derived = targets_of(problem)
+    return Solution(
+        model=model.name,
+        constants=dict(problem.constants),
+        independent={"name": model.independent, "start": float(problem.s0), "end": end},
+        state_names=list(model.state_names),
+        control_names=list(model.control_names),
+        initial_state=np.asarray(problem.x0).tolist(),
+        final_state=xf.tolist(),
+        control={"kind": "piecewise_constant", "nodes": nodes.tolist(), "values": disc.to_model(U).tolist()},
+        # the file's objective is what the verifier recomputes: the energy integral alone (a price
+        # on time, J + w T, is reported as extra.total_cost), the final time or the propellant
+        objective={"name": objective.name, "value": file_value},
+        targets=targets,
+        derived_targets=derived,
+        status=Status(status),
+        message=message,
+        method=method,
+        problem=problem_record(problem, step=problem.step, segments=int(k), scheme=problem.scheme,
+                               substeps=int(problem.substeps)),
+        iterations=int(iterations),
+        wall_time=float(wall_time),
+        free_parameters=free_parameters(problem, end, xf),
+        residuals=measures(problem.conditions, np.asarray(res)),
+        history=list(history or []),
+        trajectory={"s": s_dense.tolist(), "states": y_dense[:, :-1].tolist(),
+                    "running_cost": y_dense[:, -1].tolist()},
+        extra={"total_cost": float(J), "direct_controls": list(model.direct.names), **(extra or {})},
+        warnings=list(problem.warnings),
+    )
+
+
+def invalid_reason(problem, nodes, states, index) -> str:
+    """Why the state at node ``index`` is not valid (`Model.invalid_reason`)."""
+    model = problem.model
+    i = min(index, len(states) - 1)
+    if model.invalid_reason is None or not np.all(np.isfinite(states[i])):
+        return "the state becomes non-finite"
+    return model.invalid_reason(float(nodes[i]), states[i, :-1], problem.k)
+
+
+def truncate_invalid(problem, disc, U, end, n_act=None):
+    """``(n_valid, end_valid, reason)`` of the longest part of the flight of ``U`` whose node states
+    are all valid: the whole flight returns ``(n_act, end, None)``."""
+    k = disc.flown(end) if n_act is None else int(n_act)
+    ys = np.asarray(disc.fly(U, end, k))
+    ok = np.asarray(disc.valid_nodes(ys, end, k))
+    nodes = np.asarray(disc.nodes(end, k))
+    if ok[: k + 1].all():
+        return k, float(end), None
+    bad = int(np.argmin(ok))
+    return bad - 1, float(nodes[bad - 1]), invalid_reason(problem, nodes, ys, bad)

@@ -1,0 +1,166 @@
+"""The one result type every method returns: a frozen `Solution` whose `Status` says what happened
+and what to try next.
+
+A Solution is never changed after it is made: a method that adds to one (its verification, other
+extremals, a status found later) makes a new one with `dataclasses.replace` (or `Solution.with_`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+
+import numpy as np
+
+
+class Status(StrEnum):
+    """How a solve ended. The value is the word written to solution files (``"converged"`` and the
+    rest); `advice` says what to try next. Anything but CONVERGED is exit status 1 on the command
+    line, with what the method has written and marked."""
+
+    CONVERGED = "converged"
+    FLOWN = "flown"
+    NEAR_TARGET = "near_target"
+    BUDGET_EXHAUSTED = "budget_exhausted"
+    ESCAPED = "escaped"
+    MASS_DEPLETED = "mass_depleted"
+    NOT_STATIONARY = "not_stationary"
+    MAX_ITERATIONS = "max_iterations"
+    BOX_COLLAPSED = "box_collapsed"
+    LP_FAILED = "lp_failed"
+    NONFINITE = "nonfinite"
+    NOT_FEASIBLE = "not_feasible"
+    NOT_CONVERGED = "not_converged"
+    INTEGRATION_FAILED = "integration_failed"
+    NO_STATIONARY_DURATION = "no_stationary_duration"
+    AT_SEARCH_EDGE = "at_search_edge"
+
+    @property
+    def advice(self) -> str:
+        return _ADVICE[self]
+
+
+_ADVICE = {
+    Status.CONVERGED: "nothing: the method's stopping criteria are met and the solution is verified",
+    Status.FLOWN: "a flight of a given control, not an optimum: solve the file (lowthrust solve) to optimise it",
+    Status.NEAR_TARGET: "a guidance flight near the target, not an optimum: use it as --init of the MLM",
+    Status.BUDGET_EXHAUSTED: "the guidance did not reach the target within its budget: raise [solver.qlaw] budget, "
+                             "change its weights, or use the closest approach written as --init",
+    Status.ESCAPED: "the flight opens the orbit (e >= 1): another initial guess, a smaller step or other weights",
+    Status.MASS_DEPLETED: "the propellant runs out before the end: check the exhaust velocity (isp) and the mass, "
+                          "or shorten the time of flight",
+    Status.NOT_STATIONARY: "the LP still predicts progress: try another initial guess (--init) or a smaller step",
+    Status.MAX_ITERATIONS: "the iteration budget is spent: raise max_iterations or start from a better guess",
+    Status.BOX_COLLAPSED: "the trust box collapsed: try another initial guess (--init), penalty or box",
+    Status.LP_FAILED: "HiGHS did not solve the step's LP: try a larger box or another guess",
+    Status.NONFINITE: "the sensitivities became non-finite: another initial guess or a smaller step",
+    Status.NOT_FEASIBLE: "the terminal conditions are not met to the tolerance: more polish steps, another guess",
+    Status.NOT_CONVERGED: "the shooting did not converge: more multi-start points, continuation, or --init from "
+                          "the direct method",
+    Status.INTEGRATION_FAILED: "an extremal could not be integrated: tighter tolerances or another start",
+    Status.NO_STATIONARY_DURATION: "the problem as stated has no stationary duration (a finding): solve a fixed "
+                                   "duration, minimum time or a price on time instead",
+    Status.AT_SEARCH_EDGE: "the best minimum lies at the edge of the searched range: widen the search",
+}
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A solution of one problem by one method: the fields of ``lowthrust.solution/1`` that the
+    independent verifier reads (model, constants, independent, names, states, control, objective,
+    targets, status), and what rides along (message, iterations, history, trajectory, extra,
+    verification, warnings). ``others``: other extremals found (written as their own files)."""
+
+    model: str
+    constants: dict
+    independent: dict  # {"name", "start", "end"}
+    state_names: list
+    control_names: list
+    initial_state: list
+    final_state: list
+    control: dict  # {"kind", "nodes", "values"[, "interpolation"]}
+    objective: dict  # {"name", "value"}
+    targets: dict
+    status: Status
+    message: str = ""
+    method: str = ""
+    problem: dict = field(default_factory=dict)
+    iterations: int = 0
+    wall_time: float = 0.0
+    free_parameters: dict = field(default_factory=dict)
+    residuals: dict = field(default_factory=dict)
+    history: list = field(default_factory=list)
+    trajectory: dict = field(default_factory=dict)  # {"s": [...], "states": [[...]]}
+    extra: dict = field(default_factory=dict)
+    verification: dict = field(default_factory=dict)
+    #: targets on derived quantities the schema does not know (e.g. "e" with a free apse line);
+    #: lowthrust's own verifier checks them
+    derived_targets: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    others: tuple = field(default=(), repr=False)
+
+    def __post_init__(self):
+        if not isinstance(self.status, Status):
+            object.__setattr__(self, "status", Status(self.status))
+
+    @property
+    def converged(self) -> bool:
+        return self.status == Status.CONVERGED
+
+    @property
+    def success(self) -> bool:
+        return self.converged
+
+    def with_(self, **changes) -> Solution:
+        """A copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    def with_extra(self, **entries) -> Solution:
+        """A copy with entries added to ``extra``."""
+        return dataclasses.replace(self, extra={**self.extra, **entries})
+
+    def to_dict(self) -> dict:
+        """The JSON object of the file (``others`` are written as files of their own)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "others"}
+        d["status"] = str(self.status)
+        return {"schema": SCHEMA, **plain(d)}
+
+    def save(self, path) -> Path:
+        """Write the file atomically: a temporary file beside it, then renamed, so that a partial
+        file never looks like a result."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        text = json.dumps(self.to_dict(), indent=1, allow_nan=False)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+        return path
+
+
+SCHEMA = "lowthrust.solution/1"
+
+
+def plain(v):
+    """JSON-ready copy: numpy arrays and scalars to lists and floats; NaN is refused loudly."""
+    if isinstance(v, dict):
+        return {str(k): plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [plain(x) for x in v]
+    if isinstance(v, StrEnum):
+        return str(v)
+    if isinstance(v, np.ndarray) or hasattr(v, "__array__") and not isinstance(v, (str, bytes)):
+        return plain(np.asarray(v).tolist())
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        if not np.isfinite(f):
+            raise ValueError("a solution value is not finite")
+        return f
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
