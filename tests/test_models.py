@@ -25,7 +25,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from conftest import VERIFIER
-from lowthrust.models import MODELS, get_model
+from lowthrust.models import FILE_MODELS, get_model
 from lowthrust.models import conversions as cv
 
 MU = 3.98600470e14  # m^3/s^2, as in problems/geo_*.toml
@@ -266,7 +266,7 @@ def _case(name, seed=7):
         lambda s, x: cv.quaternion_state_to_cartesian(x)
 
 
-@pytest.mark.parametrize("name", [m for m in MODELS if m != "mee"])  # mee: tests/test_mee_model.py
+@pytest.mark.parametrize("name", [m for m in FILE_MODELS if m != "mee"])  # mee: tests/test_mee_model.py
 def test_random_thrust_agrees_with_cartesian(name, measured):
     model = get_model(name)
     x0, k, nodes, ctl, mu, thrust, to_cart = _case(name)
@@ -370,7 +370,7 @@ def _points(name, rng):
     return rng.uniform(0, 5), x, rng.uniform(-0.6, 0.6, 3), np.array([0.35]), np.ones(8), 1.0
 
 
-@pytest.mark.parametrize("name", list(MODELS))
+@pytest.mark.parametrize("name", list(FILE_MODELS))
 def test_jacobians_match_finite_differences(name, measured):
     model = get_model(name)
     rng = np.random.default_rng(5)
@@ -427,7 +427,7 @@ def _verifier_module():
     return mod
 
 
-@pytest.mark.parametrize("name", list(MODELS))
+@pytest.mark.parametrize("name", list(FILE_MODELS))
 def test_model_matches_the_shared_verifier(name):
     """Names and equations agree with ../shared/verify/verify_solution.py (its own copy of the
     equations, written independently): same order of states, controls, constants, and the same

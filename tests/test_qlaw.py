@@ -19,6 +19,7 @@ from lowthrust import load_problem
 from lowthrust.cli import main as cli_main
 from lowthrust.flight import end_guess
 from lowthrust.guidance import qlaw
+from lowthrust.problem.options import QLAW
 from lowthrust.indirect import mee
 from lowthrust.problem import ProblemError, parse_problem
 
@@ -206,11 +207,12 @@ def test_budget_exhausted_is_said(tmp_path, capsys):
                                              ("normalisation", "sideways", "expected one of 'auto'"),
                                              ("normalisation", 1.0, "expected one of 'auto'")])
 def test_bad_option_names_the_key(key, value, fault):
+    """Refused when the file is loaded (one schema per [solver.*] table), or for the combination
+    w_penalty without rp_min when the law reads its options."""
     data = tomllib.loads(GEO60.read_text())
     data["solver"]["qlaw"] = {key: value}
-    problem = parse_problem(data, "geo.toml")
     with pytest.raises(ProblemError) as err:
-        qlaw.read_options(problem)
+        qlaw.read_options(parse_problem(data, "geo.toml"))
     where = "rp_min" if key == "w_penalty" else key
     assert str(err.value).startswith(f"geo.toml: solver.qlaw.{where}: ") and fault in str(err.value)
     assert "\n" not in str(err.value)
@@ -226,7 +228,7 @@ def test_unknown_solver_table_is_refused():
 def test_problem_files_without_a_qlaw_table_take_the_defaults():
     for name in ("geo_60N.toml", "geo_3N_14deg.toml"):
         problem = load_problem(PROBLEMS_DIR / name)
-        assert qlaw.read_options(problem) == {k: o.default for k, o in qlaw.OPTIONS.items()}
+        assert dict(qlaw.read_options(problem)) == {k: o.default for k, o in QLAW.items()}
         assert dataclasses.is_dataclass(problem)
 
 

@@ -100,13 +100,20 @@ def solve(problem: Problem, method: str | None = None, *, init: Solution | None 
     Returns a `Solution`, verified (``solution.verification``); ``solution.status`` says whether
     it converged and, if not, what to try (``solution.status.advice``).
     """
+    from . import pipeline
+
     method = method or problem.method
-    if method == "fly":
-        return fly_problem(problem, init, progress)
     _load_builtin()
     if not available(problem, method):
         raise NotImplementedError(f"method {method!r} is not implemented for model {problem.model.name}")
-    sol = SOLVERS[method](problem, init=init, progress=progress, **options)
+    sol = pipeline.run(problem, method, init, progress, _call, **options)
     if not sol.verification:
         sol = sol.with_(verification=verify_solution(sol))
     return sol
+
+
+def _call(problem: Problem, method: str, init: Solution | None, progress=None, **options) -> Solution:
+    """One method on one problem, nothing around it."""
+    if method == "fly":
+        return fly_problem(problem, init, progress)
+    return SOLVERS[method](problem, init=init, progress=progress, **options)

@@ -75,10 +75,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..flight import Discretisation, NotFlyable, end_guess, segment_capacity, target_residuals
+from ..flight import Discretisation, NotFlyable, end_guess, segment_capacity
 from ..integrate import TABLEAUS, integrate_fixed
 from ..models.mee import ELEMENTS, direction_angles
 from ..problem import Problem, ProblemError
+from ..problem.forms import time_scale
+from ..problem.terminal import residual_vector
 from ..solution import Solution, Status, solution_from_flight, verify_solution
 
 SECTION = "qlaw"
@@ -127,6 +129,7 @@ class QLaw:
         self.t_ref = float(x0[names.index("t")]) if self.lform else float(problem.s0)
         self.l_slot = None if self.lform else names.index("l")
         targeted = [c for c in problem.conditions if c.quantity in ORBIT_QUANTITIES]
+        self.conditions = tuple(targeted)
         self.names = [c.quantity for c in targeted]
         self.target = jnp.asarray([float(c.value) for c in targeted])
         self.weights = jnp.asarray([opts[f"w_{n}"] for n in self.names])
@@ -245,34 +248,8 @@ class QLaw:
         return jnp.concatenate([lam_el, jnp.asarray(rest)])
 
     def residuals(self, x):
-        return target_residuals(self.problem, x, self.k)
-
-
-def time_scale(problem: Problem) -> float:
-    """A transfer time [s] from the orbits and the thrust, for a free end the file does not guess:
-    Edelbaum's circle-to-circle delta-v between the initial and target sizes and inclinations, plus
-    half the mean circular speed per unit change of eccentricity, at the initial acceleration."""
-    k = problem.constants
-    mu = k["mu"]
-    x0 = dict(zip(problem.model.state_names, problem.x0))
-    q0 = {n: float(v) for n, v in problem.model.quantities(problem.x0, problem.k).items() if np.ndim(v) == 0}
-    tg = problem.targets
-    a0 = q0["p"] / (1 - q0.get("e", math.hypot(x0["ex"], x0["ey"])) ** 2) if "a" not in q0 else q0["a"]
-    e0 = math.hypot(x0["ex"], x0["ey"])
-    eT = tg["e"] if "e" in tg else (math.hypot(tg.get("ex", x0["ex"]), tg.get("ey", x0["ey"])))
-    if "a" in tg:
-        aT = tg["a"]
-    elif "p" in tg:
-        aT = tg["p"] / (1 - eT**2)
-    else:
-        aT = a0
-    i0 = 2 * math.atan(math.hypot(x0["ix"], x0["iy"]))
-    iT = tg["i"] if "i" in tg else 2 * math.atan(math.hypot(tg.get("ix", x0["ix"]), tg.get("iy", x0["iy"])))
-    v0, v1 = math.sqrt(mu / a0), math.sqrt(mu / aT)
-    dv = math.sqrt(max(v0 * v0 + v1 * v1 - 2 * v0 * v1 * math.cos(0.5 * math.pi * abs(iT - i0)), 0.0))
-    dv += 0.25 * (v0 + v1) * abs(eT - e0)
-    acc = k["thrust"] / float(problem.model.mass(problem.s0, problem.x0, problem.k))
-    return max(dv / acc, 2 * math.pi * math.sqrt(a0**3 / mu))
+        """The scaled residuals of the conditions the law steers (the orbit's; not t or l)."""
+        return residual_vector(self.conditions, self.model, x, self.k)
 
 
 def budget_end(problem: Problem, opts) -> float:
@@ -433,7 +410,8 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
 
 
 def supports(problem: Problem) -> bool:
-    """An MEE-family model and an orbit target (the law steers orbital elements, not the phase)."""
+    """An MEE-family model and an orbit target (the law steers orbital elements, not the phase l
+    or the mass; a fixed time, a condition on t, it leaves to the method it starts)."""
     qs = {c.quantity for c in problem.conditions}
     return problem.model.family == "mee" and bool(qs & set(ORBIT_QUANTITIES)) and not qs & {"l", "m"}
 

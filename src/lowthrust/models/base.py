@@ -17,7 +17,9 @@ Hooks a new model may supply (each optional; the defaults are right for the pape
 4. ``direction_control(d, throttle)``: the model's control for a unit thrust direction
    ``d = (tau, r, n)`` at a throttle, for guidance laws and the indirect direction law;
 5. ``schema_quantities``: the target quantities the solution-file schema knows for the model
-   (others, derived, are checked by lowthrust's own verifier only).
+   (others, derived, are checked by lowthrust's own verifier only);
+6. ``longitude_form``: the same equations with true longitude independent, on which the direct
+   methods fly a grid phase-locked to the orbit (`lowthrust.problem.forms`).
 """
 
 from __future__ import annotations
@@ -96,6 +98,11 @@ class Model:
     direction_control: Callable | None = None
     schema_quantities: tuple[str, ...] | None = None
     dimensional: bool = False
+    #: the same model with true longitude independent and time a state (``l`` and ``t`` swap
+    #: places): the direct methods' phase-locked grid (``[control] grid = "longitude"``)
+    longitude_form: Model | None = None
+    #: used inside lowthrust only (never in problem or solution files)
+    internal: bool = False
 
     @property
     def n_state(self) -> int:

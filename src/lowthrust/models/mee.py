@@ -36,6 +36,7 @@ trajectory of ``mee_time`` (a test checks it).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax.numpy as jnp
@@ -281,6 +282,54 @@ MEE_CONTROL_MAP = ControlMap(
                                                         direction_angles(d)]),
 )
 
+# The longitude form of `mee` (internal: the direct methods' phase-locked grid, `lowthrust.flight`):
+# true longitude independent, time a state. The same equations, every rate divided by dl/dt.
+
+def _to_time_state(l, y):
+    """The longitude form's state (p, ex, ey, ix, iy, t, m) at l -> (t, mee's state)."""
+    return y[5], jnp.concatenate([y[:5], jnp.stack([l, y[6]])])
+
+
+def _longitude_form(rhs_t):
+    def rhs(l, y, v, k):
+        t, x = _to_time_state(l, y)
+        f = rhs_t(t, x, v, k)
+        dl = f[5]
+        return jnp.concatenate([f[:5] / dl, jnp.stack([1.0 / dl, f[6] / dl])])
+
+    return rhs
+
+
+def _mee_l_quantities(y, k):
+    q = _mee_quantities(jnp.concatenate([y[:5], jnp.stack([0.0, y[6]])]), k)
+    q.pop("l")
+    return {**q, "t": y[5]}
+
+
+MEE_L = Model(
+    name="mee_l",
+    family="mee",
+    independent="l",
+    state_names=(*ELEMENTS, "t", "m"),
+    control_names=("u_r", "u_t", "u_n"),
+    constant_names=MEE_CONSTANTS,
+    optional_constants=MEE_OPTIONAL,
+    rhs=_longitude_form(mee_rhs),
+    objectives=("final_time", "fuel"),
+    quantities=_mee_l_quantities,
+    control_lower=(-1.0, -1.0, -1.0),
+    control_upper=(1.0, 1.0, 1.0),
+    final_time=lambda s, x, k: x[5],
+    mass=lambda s, x, k: x[6],
+    valid=lambda l, y, k: _mee_valid(y[5], _to_time_state(l, y)[1], k),
+    invalid_reason=lambda l, y, k: _mee_reason(float(y[5]), np.concatenate([np.asarray(y[:5]), [l, y[6]]]), k),
+    control_map=dataclasses.replace(MEE_CONTROL_MAP, rhs=_longitude_form(mee_rhs_throttle_angles)),
+    direction_control=direction_u,
+    dimensional=True,
+    internal=True,
+    units="SI: m, s, rad, kg, N",
+)
+
 MEE = Model(
     name="mee",
     family="mee",
@@ -301,5 +350,6 @@ MEE = Model(
     control_map=MEE_CONTROL_MAP,
     direction_control=direction_u,
     dimensional=True,
+    longitude_form=MEE_L,
     units="SI: m, s, rad, kg, N",
 )

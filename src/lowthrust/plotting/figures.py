@@ -26,7 +26,8 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from ..models.conversions import mee_to_cartesian, quat_to_matrix, quaternion_state_to_cartesian  # noqa: E402
 
 PLANAR = ("polar_power", "solar_sail")
-MEE = ("mee_time", "mee_longitude")
+MEE = ("mee_time", "mee_longitude", "mee")
+ANGLE_MEE = ("mee_time", "mee_longitude")  # controls are angles (mee: a thrust vector)
 EARTH_RADIUS_KM = 6378.137
 TU_DAYS = 365.25 / (2.0 * math.pi)  # the planar models' time unit, days
 SOLAR_G_MM_S2 = 5.930  # mu_sun / (1 AU)^2 in mm/s^2: the planar models' acceleration unit
@@ -39,6 +40,7 @@ _CONTROL_LABELS = {
     "mee_time": ("θ, in-plane, from the transverse direction", "ψ, out of the orbit plane"),
     "mee_longitude": ("θ, in-plane, from the transverse direction", "ψ, out of the orbit plane"),
     "quaternion": ("p1 (radial)", "p2 (transverse)", "p3 (along c)"),
+    "mee": ("u_r (radial)", "u_t (transverse)", "u_n (normal)"),
 }
 
 
@@ -69,7 +71,7 @@ def _to_display_time(sol, s):
     if sol.model == "mee_longitude":
         s_d, y = _dense(sol)
         return np.interp(s, s_d, y[:, 5]) / 3600.0
-    if sol.model == "mee_time":
+    if sol.model in ("mee_time", "mee"):
         return s / 3600.0
     return s
 
@@ -138,7 +140,7 @@ def _cartesian(sol):
         return np.column_stack([r * np.cos(phi), r * np.sin(phi), 0 * r]), "AU"
     if sol.model == "mee_longitude":
         return _mee_positions(*y[:, :5].T, s) / 1e6, "10³ km"
-    if sol.model == "mee_time":
+    if sol.model in ("mee_time", "mee"):
         return _mee_positions(*y[:, :6].T) / 1e6, "10³ km"
     return np.array([quaternion_state_to_cartesian(row)[0] for row in y]), "R"
 
@@ -288,9 +290,9 @@ def add_controls(sol, ax, which=None):
     nodes, vals = _control_table(sol)
     which = list(range(vals.shape[1])) if which is None else list(which)
     t_nodes = _to_display_time(sol, nodes)
-    angles = sol.model in ("solar_sail", *MEE)
+    angles = sol.model in ("solar_sail", *ANGLE_MEE)
     shown = np.degrees(vals) if angles else vals.copy()
-    if sol.model in MEE:  # theta is unbounded: show it modulo one turn, in (-180, 180]
+    if sol.model in ANGLE_MEE:  # theta is unbounded: show it modulo one turn, in (-180, 180]
         shown[:, 0] = -((-shown[:, 0] + 180.0) % 360.0 - 180.0)
     labels = _CONTROL_LABELS.get(sol.model, tuple(sol.control_names))
     pwc = sol.control["kind"] == "piecewise_constant"
@@ -302,9 +304,9 @@ def add_controls(sol, ax, which=None):
             ax.step(t_nodes, np.append(shown[:, j], shown[-1, j]), where="post", **style)
         else:
             ax.plot(t_nodes, shown[:, j], **style)
-    if sol.model in ("polar_power", "quaternion") and len(which) == vals.shape[1]:
+    if sol.model in ("polar_power", "quaternion", "mee") and len(which) == vals.shape[1]:
         mag = np.linalg.norm(vals, axis=1)
-        label = "|a|" if sol.model == "polar_power" else "|p|"
+        label = {"polar_power": "|a|", "quaternion": "|p|", "mee": "throttle |u|"}[sol.model]
         if pwc:
             ax.step(t_nodes, np.append(mag, mag[-1]), where="post", color="k", ls="--", lw=0.9, label=label)
         else:
@@ -317,11 +319,12 @@ def add_controls(sol, ax, which=None):
             lo, hi = np.degrees(box["lower"][0]), np.degrees(box["upper"][0])
             ax.axhline(lo, color="tab:red", ls="--", lw=0.8, label=f"box of the problem file [{lo:.1f}°, {hi:.1f}°]")
             ax.axhline(hi, color="tab:red", ls="--", lw=0.8)
-    if sol.model in MEE and len(which) == 1 and which[0] == 1:
+    if sol.model in ANGLE_MEE and len(which) == 1 and which[0] == 1:
         ax.set_ylim(-95, 95)
     ax.set_xlabel(_time_unit_label(sol))
     ylabel = {"polar_power": f"acceleration [μ/AU² ≈ {SOLAR_G_MM_S2:.2f} mm/s²]",
-              "quaternion": "thrust acceleration [p_max]"}.get(sol.model)
+              "quaternion": "thrust acceleration [p_max]",
+              "mee": "thrust / maximum thrust (RTN components)"}.get(sol.model)
     if ylabel is None:
         ylabel = ", ".join(_GREEK.get(sol.control_names[j], sol.control_names[j]) for j in which) + " [deg]"
     ax.set_ylabel(ylabel)
@@ -348,8 +351,9 @@ def _longitude_axis(sol, ax):
 def _control_title(sol, which=None):
     what = {"polar_power": "thrust acceleration, polar frame", "solar_sail": "sail cone angle",
             "mee_time": "thrust direction angles", "mee_longitude": "thrust direction angles",
-            "quaternion": "thrust acceleration, orbital frame"}.get(sol.model, "control")
-    if sol.model in MEE and which is not None and len(which) == 1:
+            "quaternion": "thrust acceleration, orbital frame",
+            "mee": "thrust vector (radial, transverse, normal)"}.get(sol.model, "control")
+    if sol.model in ANGLE_MEE and which is not None and len(which) == 1:
         what = ("in-plane angle θ", "out-of-plane angle ψ")[which[0]]
     if sol.control["kind"] != "piecewise_constant":
         return what + " (continuous)"
@@ -396,7 +400,8 @@ def _element_series(sol):
         l = s if sol.model == "mee_longitude" else y[:, 5]
         c = sol.constants
         t_s = y[:, 5] if sol.model == "mee_longitude" else s
-        mass = float(c["mass"]) - float(c["thrust"]) / float(c["exhaust_velocity"]) * t_s
+        mass = y[:, 6] if sol.model == "mee" else \
+            float(c["mass"]) - float(c["thrust"]) / float(c["exhaust_velocity"]) * t_s
 
         def tgt(name, f=1.0):
             return float(tg[name]) * f if name in tg else None
@@ -562,9 +567,9 @@ def plot_solution(sol, out, prefix="solution") -> list[Path]:
     fig.suptitle(f"{title}\n({sub})")
     written.append(_save(fig, out / f"{prefix}_trajectory.png"))
 
-    rows = 2 if sol.model in (*PLANAR, *MEE) else 1
+    rows = 2 if sol.model in (*PLANAR, *ANGLE_MEE) else 1
     fig, axs = plt.subplots(rows, 1, figsize=(11, 4.2 * rows), squeeze=False, layout="constrained")
-    if sol.model in MEE:  # as paper 001's Figures 11-14: theta(t) and psi(t) apart
+    if sol.model in ANGLE_MEE:  # as paper 001's Figures 11-14: theta(t) and psi(t) apart
         add_controls(sol, axs[0, 0], which=[0])
         add_controls(sol, axs[1, 0], which=[1])
     else:

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from ..integrate.tableau import TABLEAUS
-from ..models import MODELS, Model
+from ..models import FILE_MODELS, MODELS, Model
 from . import mission
 from . import options as options_mod
 from .objectives import OBJECTIVES, Objective, make_objective
@@ -296,7 +296,7 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
     top = _Reader(path, data, "", known=TOP_KEYS)
     if "model" not in data:
         top.fail("model", "missing (required key)")
-    model_name = top.string("model", choices=tuple(MODELS))
+    model_name = top.string("model", choices=FILE_MODELS)
     data, scales = expand_dimensional(data, path)
     for key in REQUIRED:
         if key not in data:
@@ -454,7 +454,8 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
                               f"{list(model.control_lower)}..{list(model.control_upper)}")
         if np.any(guess < lower) or np.any(guess > upper):
             ctr.fail("guess", f"the initial control {guess.tolist()} lies outside the box")
-    grid = ctr.string("grid", "scaled", choices=("scaled", "fixed"))
+    grids = ("scaled", "fixed") + (("longitude",) if model.longitude_form is not None else ())
+    grid = ctr.string("grid", "longitude" if model.longitude_form is not None else "scaled", choices=grids)
 
     # integrator
     ig = _Reader(path, top.table_of("integrator", {}), "integrator.", known=("scheme", "substeps"))
@@ -465,8 +466,8 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
     solver = top.table_of("solver", {})
     for k, v in solver.items():
         if k not in options_mod.SECTIONS:
-            raise ProblemError(path, f"solver.{k}", "unknown solver" + _suggest(k, options_mod.SECTIONS)
-                               + f" (known: {', '.join(options_mod.SECTIONS)})")
+            raise ProblemError(path, f"solver.{k}", f"unknown solver (known: {', '.join(options_mod.SECTIONS)})"
+                               + _suggest(k, options_mod.SECTIONS))
         if not isinstance(v, dict):
             raise ProblemError(path, f"solver.{k}", f"expected a table, got {_show(v)}")
         try:

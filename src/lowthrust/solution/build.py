@@ -4,10 +4,12 @@ method, guidance laws, ``fly``), with the problem's objective and terminal condi
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..flight import NotFlyable
-from ..problem.terminal import measures
+from ..problem.terminal import measures, residual_vector
 from .solution import Solution, Status
 
 
@@ -121,3 +123,85 @@ def truncate_invalid(problem, disc, U, end, n_act=None):
         return k, float(end), None
     bad = int(np.argmin(ok))
     return bad - 1, float(nodes[bad - 1]), invalid_reason(problem, nodes, ys, bad)
+
+
+# --------------------------------------------------------------------------------------------
+# The longitude form (`lowthrust.problem.forms`): solutions back and forth
+
+
+def in_time_form(sol_l: Solution, problem) -> Solution:
+    """A solution of the longitude form (``mee_l``: ``l`` independent, ``t`` a state) written in the
+    time form of ``problem`` (model ``mee``): the same piecewise-constant controls, switching at the
+    times ``t(l_k)`` of the longitude nodes, so that the trajectory flown in time is exactly the
+    one flown in longitude."""
+    model = problem.model
+    i_l = model.state_names.index("l")
+    s = np.asarray(sol_l.trajectory["s"], float)
+    Y = np.asarray(sol_l.trajectory["states"], float)
+    nodes_l = np.asarray(sol_l.control["nodes"], float)
+    t_nodes = _at_nodes(s, Y[:, i_l], nodes_l)
+    X = Y.copy()
+    X[:, i_l] = s
+    xf = np.asarray(sol_l.final_state, float).copy()
+    t_end = float(xf[i_l])
+    xf[i_l] = float(sol_l.independent["end"])
+    xf_j = xf
+    res = measures(problem.conditions, np.asarray(residual_vector(problem.conditions, model, xf_j, problem.k)))
+    targets, derived = targets_of(problem)
+    t_nodes[0], t_nodes[-1] = float(problem.s0), t_end  # exact ends (samples: jumps map to one time)
+    control = {**sol_l.control, "nodes": t_nodes.tolist()}
+    problem_rec = problem_record(problem, **{k: v for k, v in sol_l.problem.items()
+                                             if k in ("step", "segments", "scheme", "substeps")})
+    problem_rec["grid"] = "longitude"
+    problem_rec["longitude_step"] = sol_l.problem.get("step")
+    problem_rec["step"] = problem.step
+    return dataclasses.replace(
+        sol_l, model=model.name, independent={"name": "t", "start": float(problem.s0), "end": t_end},
+        state_names=list(model.state_names), control_names=list(model.control_names),
+        initial_state=np.asarray(problem.x0).tolist(), final_state=xf.tolist(), control=control,
+        targets=targets, derived_targets=derived, residuals=res,
+        free_parameters=free_parameters(problem, t_end, xf),
+        trajectory={**sol_l.trajectory, "s": Y[:, i_l].tolist(), "states": X.tolist()},
+        problem=problem_rec,
+        extra={**sol_l.extra, "longitude_nodes": nodes_l.tolist(),
+               "form": "solved in the longitude form (nodes at equal steps of true longitude), written in time"},
+        verification={})
+
+
+def in_longitude_form(sol: Solution, lproblem) -> Solution:
+    """A time-form solution (model ``mee``) as a start of the longitude form ``lproblem``: its
+    control nodes mapped to true longitude along its own trajectory."""
+    i_l = list(sol.state_names).index("l")
+    t = np.asarray(sol.trajectory["s"], float)
+    X = np.asarray(sol.trajectory["states"], float)
+    lmodel = lproblem.model
+    control = dict(sol.control)
+    control["nodes"] = _at_nodes(t, X[:, i_l], np.asarray(sol.control["nodes"], float)).tolist()
+    Y = X.copy()
+    Y[:, i_l] = t
+    yf = np.asarray(sol.final_state, float).copy()
+    l_end = float(yf[i_l])
+    yf[i_l] = float(sol.independent["end"])
+    control["nodes"][0], control["nodes"][-1] = float(lproblem.s0), l_end
+    return dataclasses.replace(
+        sol, model=lmodel.name, independent={"name": "l", "start": float(lproblem.s0), "end": l_end},
+        state_names=list(lmodel.state_names), initial_state=np.asarray(lproblem.x0).tolist(),
+        final_state=yf.tolist(), control=control,
+        trajectory={**sol.trajectory, "s": X[:, i_l].tolist(), "states": Y.tolist()}, verification={})
+
+
+def _at_nodes(s, v, nodes):
+    """``v`` (monotonic along the dense trajectory ``s``) at each of ``nodes`` (values of ``s``)."""
+    return np.interp(nodes, s, v)
+
+
+def extend_with_coast(sol: Solution, end: float) -> Solution:
+    """The solution's piecewise-constant control with one coast segment (zero thrust) appended up to
+    ``end`` (a start for a longer fixed end than the flight's: the orbit reached is kept)."""
+    if sol.control["kind"] != "piecewise_constant" or end <= float(sol.independent["end"]):
+        return sol
+    control = dict(sol.control)
+    control["nodes"] = [*sol.control["nodes"], float(end)]
+    zero = [0.0] * len(sol.control["values"][0])
+    control["values"] = [*sol.control["values"], zero]
+    return dataclasses.replace(sol, control=control, independent={**sol.independent, "end": float(end)})

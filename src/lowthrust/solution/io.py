@@ -48,14 +48,14 @@ _REQUIRED = {"model": str, "constants": dict, "independent": dict, "state_names"
 
 
 def _check_fields(path, d):
-    from ..models import MODELS
+    from ..models import FILE_MODELS, MODELS
 
     for key, kind in _REQUIRED.items():
         if key not in d:
             raise SolutionError(f"{path}: {key}: missing")
         if not isinstance(d[key], kind):
             raise SolutionError(f"{path}: {key}: expected {kind.__name__}, got {type(d[key]).__name__}")
-    model = MODELS.get(d["model"])
+    model = MODELS.get(d["model"]) if d["model"] in FILE_MODELS else None
     if model is None:
         raise SolutionError(f"{path}: model: unknown model {d['model']!r}")
     for n in model.constant_names:
