@@ -54,9 +54,41 @@ _MEASURED: list[tuple[str, str, float, float]] = []
 
 
 def require_verifier() -> Path:
+    """The independent verifier's path, or skip: a user's clone has no shared/ beside it, and only
+    these second-opinion checks need it."""
     if not VERIFIER.is_file():
         pytest.skip(f"the shared verifier is absent: expected {VERIFIER} (shared/ beside the repository)")
     return VERIFIER
+
+
+class _OwnVerifier:
+    """Stand-in for the shared verifier where shared/ is absent (a user's clone): lowthrust's own
+    DOP853 re-flight, with the same report keys. It shares the model equations with the solvers,
+    so it is a weaker check; the warning says the second opinion was not taken."""
+
+    def check(self, d, rtol):
+        from lowthrust.solution import solution_from_dict, verify_solution
+
+        rep = verify_solution(solution_from_dict(d), rtol=rtol)
+        if not rep.get("ok"):
+            raise RuntimeError(rep.get("message"))
+        return rep
+
+
+def shared_verifier():
+    """The independent verifier as a module (its ``check(solution_dict, rtol)``); where shared/ is
+    absent, lowthrust's own re-flight with a warning (the test's other checks still run)."""
+    import importlib.util
+    import warnings
+
+    if not VERIFIER.is_file():
+        warnings.warn(f"second opinion not taken: the shared verifier is absent ({VERIFIER}); lowthrust's own "
+                      "re-flight checks instead", stacklevel=2)
+        return _OwnVerifier()
+    spec = importlib.util.spec_from_file_location("shared_verify_solution", VERIFIER)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 @pytest.fixture

@@ -3,7 +3,6 @@ machinery. The 60 N transfer (problems/geo_60N.toml: geo_3N_14deg.toml with 60 N
 case; the 3 N chain is a slow reproduction."""
 
 import dataclasses
-import importlib.util
 import json
 from pathlib import Path
 
@@ -13,13 +12,13 @@ import numpy as np
 import pytest
 
 import lowthrust
+from conftest import shared_verifier
 from lowthrust import load_problem
 from lowthrust.indirect import mee
 from lowthrust.indirect.continuation import pseudo_arclength
 from lowthrust.indirect.options import read_options
 from lowthrust.indirect.output import build_solution
 
-VERIFY = Path(__file__).resolve().parents[2] / "shared" / "verify" / "verify_solution.py"
 QUIET = dict(progress=lambda *a: None)
 # the 60 N extremal found by lowthrust's own cold start (Newton homotopy from signed random
 # costates, seed 0): (lam(6), l_f, lam0) in the scaled longitude form; used as a warm start here
@@ -29,10 +28,7 @@ T60_HOURS = 14.800364469  # its final time (both forms agree to 1e-12 relative)
 
 
 def _verifier():
-    spec = importlib.util.spec_from_file_location("shared_verify_solution", VERIFY)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return shared_verifier()
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,6 @@ for the published numbers (0.538 / 0.540 at T = 1.741; phi = 6.660 at T = 9.138;
 """
 
 import dataclasses
-import importlib.util
 import json
 from pathlib import Path
 
@@ -15,21 +14,18 @@ import numpy as np
 import pytest
 
 import lowthrust
+from conftest import shared_verifier
 from lowthrust import ProblemError, load_problem
 from lowthrust.indirect import planar
 from lowthrust.indirect.options import read_options
 from lowthrust.indirect.shooting import newton_gd
 from lowthrust.models import SOLAR_SAIL
 
-VERIFY = Path(__file__).resolve().parents[2] / "shared" / "verify" / "verify_solution.py"
 QUIET = dict(progress=lambda *a: None)
 
 
 def _verifier():
-    spec = importlib.util.spec_from_file_location("shared_verify_solution", VERIFY)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return shared_verifier()
 
 
 def verify_file(sol, tmp_path, name):

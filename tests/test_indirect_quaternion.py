@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from conftest import shared_verifier
 from lowthrust.indirect.options import read_options
 from lowthrust.indirect.pmp import FixedIntegrator, costate_rhs, extremal_rhs, hamiltonian, saturated_energy_law
 from lowthrust.indirect.quaternion import (
@@ -46,7 +47,6 @@ from lowthrust.problem import ProblemError, load_problem, parse_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
-VERIFIER = ROOT.parent / "shared" / "verify" / "verify_solution.py"
 NB = 0.35
 K = jnp.array([NB])
 # Variant 1 at T = 0.652198 (problems/quaternion_variant1.toml): J of the energy extremal, measured
@@ -331,10 +331,7 @@ def test_variant1_solution_file_passes_the_shared_verifier(variant1, tmp_path):
     assert sol.control["kind"] == "samples" and len(sol.extra["costates0"]) == 8
     assert abs(sol.extra["chi_minus_N3_over_2_at_0"]) >= 0.0  # recorded (nonzero in the full gauge)
     path = sol.save(tmp_path / "v1.json")
-    out = subprocess.run([sys.executable, str(VERIFIER), str(path), "--target-tol", "1e-7", "--json"],
-                         capture_output=True, text=True)
-    assert out.returncode == 0, out.stdout + out.stderr
-    rep = json.loads(out.stdout)
+    rep = shared_verifier().check(json.loads(path.read_text()), 1e-12)
     assert rep["max_target_residual"] < 1e-9 and abs(rep["objective_recomputed"] - J_VARIANT1) < 1e-9
 
 
@@ -343,9 +340,8 @@ def test_variant1_solution_file_passes_the_shared_verifier(variant1, tmp_path):
 
 
 def _verify(path, tol="1e-7"):
-    out = subprocess.run([sys.executable, str(VERIFIER), str(path), "--target-tol", tol], capture_output=True,
-                         text=True)
-    assert out.returncode == 0, out.stdout + out.stderr
+    rep = shared_verifier().check(json.loads(path.read_text()), 1e-12)
+    assert rep["objective_rel_diff"] <= 1e-6 and rep["max_target_residual"] <= float(tol), rep
 
 
 @pytest.mark.slow

@@ -170,3 +170,30 @@ def test_direct_variables_give_the_model_rates_and_the_exact_mass_flow():
     back = np.array([np.asarray(MEE_CONTROL_MAP.to_model(jnp.asarray(r))) for r in V])
     assert np.allclose(back, U, atol=1e-15)
     assert V[1, 0] == 0.0 and np.isfinite(V).all()
+
+
+def test_longitude_form_flies_the_same_trajectory(measured):
+    """mee_l (true longitude independent, time a state) and mee: the same trajectory, with J2 and a
+    coast, when the controls switch at the same points (the longitude nodes and their times)."""
+    ml = get_model("mee_l")
+    fl = jax.jit(ml.rhs)
+    k = [MU, 2.0, 17651.97, J2, RE]
+    kj = jnp.asarray(k)
+    el = np.array(cv.kepler_to_mee(24396e3, 0.7, np.radians(28.5), 0.3, 0.5, 0.0)[:5])
+    y0 = np.array([*el, 0.0, 1000.0])  # t = 0 at l = 1.0
+    nodes_l = 1.0 + np.linspace(0.0, 4 * np.pi, 7)
+    rng = np.random.default_rng(4)
+    u = rng.normal(size=(6, 3))
+    u *= (rng.uniform(0.3, 1.0, 6) / np.linalg.norm(u, axis=1))[:, None]
+    u[3] = 0.0
+    ys = [y0]
+    for a, b, uu in zip(nodes_l[:-1], nodes_l[1:], u):
+        uj = jnp.asarray(uu)
+        ys.append(dop853(lambda l, y, uj=uj: np.asarray(fl(l, y, uj, kj)), ys[-1], a, b))
+    ys = np.array(ys)
+    times = ys[:, 5]
+    xs = fly_mee(np.array([*el, 1.0, 1000.0]), times, u, k)
+    err = max(float(np.max(np.abs(xs[:, :5] - ys[:, :5]) / np.maximum(np.abs(ys[:, :5]), 1.0))),
+              float(np.max(np.abs(xs[:, 5] - nodes_l))), float(np.max(np.abs(xs[:, 6] - ys[:, 6]) / 1000.0)))
+    msg = measured("mee_l vs mee (switches at the longitude nodes' times)", err, 1e-10)
+    assert err < 1e-10, msg

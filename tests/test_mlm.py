@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import lowthrust as lt
-from conftest import PROBLEMS_DIR, require_verifier
+from conftest import PROBLEMS_DIR, shared_verifier
 from lowthrust.direct.mlm import _lp_step, _Problem, solve_mlm
 from lowthrust.flight import Discretisation, end_guess
 from lowthrust.problem import ProblemError
@@ -88,17 +88,12 @@ def test_unknown_option_is_a_problem_error(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text(text)
     with pytest.raises(ProblemError, match=r"solver\.mlm\.epsilonn: unknown option"):
-        solve_mlm(lt.load_problem(f), progress=None)
+        lt.load_problem(f)  # refused when the file is loaded
 
 
 def _verify(path):
-    """The shared verifier's own check (imported from its file: its --json output has a numpy-bool bug)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("verify_solution", require_verifier())
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    rep = mod.check(json.loads(path.read_text()), 1e-12)
+    """The shared verifier's own check (lowthrust's own re-flight, with a warning, where it is absent)."""
+    rep = shared_verifier().check(json.loads(path.read_text()), 1e-12)
     ok = rep["objective_rel_diff"] <= 1e-9 and rep["max_target_residual"] <= 1e-8
     return (0 if ok else 1), rep
 

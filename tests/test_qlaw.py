@@ -4,7 +4,6 @@ conditions at the start, the flight reaches near the target and writes a file th
 accepts, and bad options or a short budget are said in one line."""
 
 import dataclasses
-import importlib.util
 import json
 import math
 import tomllib
@@ -14,14 +13,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import PROBLEMS_DIR, VERIFIER, require_verifier
+from conftest import PROBLEMS_DIR, shared_verifier
 from lowthrust import load_problem
 from lowthrust.cli import main as cli_main
 from lowthrust.flight import end_guess
 from lowthrust.guidance import qlaw
-from lowthrust.problem.options import QLAW
 from lowthrust.indirect import mee
 from lowthrust.problem import ProblemError, parse_problem
+from lowthrust.problem.options import QLAW
 
 GEO60 = PROBLEMS_DIR / "geo_60N.toml"
 
@@ -113,10 +112,7 @@ def test_the_law_decreases_Q_along_its_flight(law60):
 
 
 def _verifier():
-    spec = importlib.util.spec_from_file_location("shared_verify_solution", require_verifier())
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return shared_verifier()
 
 
 def _with_qlaw(path, tmp_path, table: dict):
@@ -146,7 +142,6 @@ def _check_file(d, f, tol):
     rep = _verifier().check(d, 1e-12)
     assert rep["objective_rel_diff"] < 1e-9 and rep["final_state_max_rel_diff"] < 1e-9, rep
     assert rep["max_target_residual"] < tol
-    assert VERIFIER.is_file()
 
 
 def test_60N_near_target_stops_inside_a_segment(tmp_path, capsys):

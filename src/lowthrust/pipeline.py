@@ -51,8 +51,12 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
 
 
 def needs_guidance(problem: Problem, method: str, init: Solution | None) -> bool:
-    """Whether ``method`` should start from a guidance flight (module docstring)."""
+    """Whether ``method`` should start from a guidance flight (module docstring). Not for a
+    rendezvous: the law steers the orbit, not the phase (a target on ``l``, or in the longitude
+    form a fixed end)."""
     if init is not None or method != "mlm" or problem.control_guess_given:
+        return False
+    if "l" in problem.targets or (problem.model.independent == "l" and not problem.final.free):
         return False
     if problem.options("mlm")["guidance"] == "none":
         return False

@@ -103,12 +103,20 @@ class Fuel(Objective):
         return "kg"
 
     def scale(self, problem):
-        # the propellant of full thrust over the range: the natural size of a fuel change
+        # the propellant of full thrust over the time of flight: the natural size of a fuel change
         k = problem.constants
-        span = problem.final.value if not problem.final.free else problem.final.upper
-        if "thrust" in k and "exhaust_velocity" in k and span is not None and math.isfinite(span):
-            return float(k["thrust"]) / float(k["exhaust_velocity"]) * (span - problem.s0)
-        return None
+        if "thrust" not in k or "exhaust_velocity" not in k:
+            return None
+        model = problem.model
+        if model.independent == "t":
+            end = problem.final.value if not problem.final.free else problem.final.upper
+            t0 = problem.s0
+        else:  # a longitude form: the time of flight is its condition on the state t
+            end = next((c.value for c in problem.conditions if c.quantity == "t"), None)
+            t0 = float(problem.x0[model.state_names.index("t")]) if "t" in model.state_names else None
+        if end is None or t0 is None or not math.isfinite(end) or end <= t0:
+            return None
+        return float(k["thrust"]) / float(k["exhaust_velocity"]) * (end - t0)
 
     def check(self, model, free_end, upper):
         if model.mass is None:

@@ -8,7 +8,8 @@ and again in its summary. The checks:
 - an exhaust velocity below any electric or most chemical thrusters' (2 km/s; an Isp in seconds
   typed as an exhaust velocity), or above any flown thruster's (200 km/s);
 - more propellant at full thrust over the time of flight than the initial mass;
-- a thrust acceleration above the local gravity: not a low-thrust transfer (N for mN).
+- a thrust acceleration above 1 % of the gravity at the initial periapsis: not a low-thrust
+  transfer (N for mN).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from .units import G0
 
 MIN_EXHAUST_VELOCITY = 2000.0  # m/s: a hydrazine monopropellant thruster's is ~2.2 km/s
 MAX_EXHAUST_VELOCITY = 2.0e5  # m/s: above any flown electric thruster (gridded ion ~ 3e4 - 1e5)
+MAX_THRUST_TO_GRAVITY = 0.01  # electric propulsion is ~1e-4 of the gravity in LEO-GEO; a kick stage ~1
 
 
 def _initial_mass(problem):
@@ -86,10 +88,10 @@ def warnings_of(problem, keys: dict) -> list[str]:
         if mu and p0:
             r0 = p0 / (1 + math.hypot(x0.get("ex", 0.0), x0.get("ey", 0.0)))
             ratio = thrust / m0 / (mu / r0**2)
-            if ratio > 1.0:
+            if ratio > MAX_THRUST_TO_GRAVITY:
                 say(f"constants.{keys.get('thrust', 'thrust')}", f"the thrust acceleration {thrust / m0:.3g} m/s^2 "
-                    f"is {ratio:.3g} times the gravity at the initial periapsis: not a low-thrust transfer "
-                    f"(a thrust in millinewtons goes in thrust_mN)")
+                    f"is {ratio:.3g} times the gravity at the initial periapsis (low thrust is below "
+                    f"{MAX_THRUST_TO_GRAVITY:g}): a thrust in millinewtons goes in thrust_mN")
     return out
 
 

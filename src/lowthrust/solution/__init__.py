@@ -1,9 +1,9 @@
 """The one Solution type every method returns, its JSON file and its independent verification."""
 
 from .build import solution_from_flight
-from .io import SolutionError, load_solution
+from .io import SolutionError, load_solution, solution_from_dict
 from .solution import SCHEMA, Solution, Status
 from .verify import verify_solution
 
-__all__ = ["SCHEMA", "Solution", "SolutionError", "Status", "load_solution", "solution_from_flight",
+__all__ = ["SCHEMA", "Solution", "SolutionError", "Status", "load_solution", "solution_from_dict", "solution_from_flight",
            "verify_solution"]

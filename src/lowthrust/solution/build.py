@@ -104,12 +104,30 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
 
 
 def invalid_reason(problem, nodes, states, index) -> str:
-    """Why the state at node ``index`` is not valid (`Model.invalid_reason`)."""
+    """Why the state at node ``index`` is not valid (`Model.invalid_reason`). A state that is no
+    longer finite is explained from the last valid node: by the mass, if full thrust from there
+    would use it up within the failing segment (the acceleration thrust/m grows without bound)."""
     model = problem.model
     i = min(index, len(states) - 1)
-    if model.invalid_reason is None or not np.all(np.isfinite(states[i])):
-        return "the state becomes non-finite"
-    return model.invalid_reason(float(nodes[i]), states[i, :-1], problem.k)
+    if np.all(np.isfinite(states[i])):
+        if model.invalid_reason is None:
+            return "the state leaves the model's valid states"
+        return model.invalid_reason(float(nodes[i]), states[i, :-1], problem.k)
+    c = problem.constants
+    if i >= 1 and model.mass is not None and "thrust" in c and "exhaust_velocity" in c:
+        k = problem.k
+        prev = states[i - 1, :-1]
+        t_prev = float(model.final_time(float(nodes[i - 1]), prev, k))
+        if model.independent == "t":
+            t_next = float(nodes[i])
+        else:  # the failing segment lasts about as long as the one before it
+            t_before = float(model.final_time(float(nodes[i - 2]), states[i - 2, :-1], k)) if i >= 2 else 0.0
+            t_next = t_prev + (t_prev - t_before)
+        left = float(model.mass(float(nodes[i - 1]), prev, k))
+        if left <= float(c["thrust"]) / float(c["exhaust_velocity"]) * (t_next - t_prev):
+            return (f"the mass is used up ({left:.6g} kg left at {model.independent} = {nodes[i - 1]:.6g} lasts "
+                    f"{left * float(c['exhaust_velocity']) / float(c['thrust']):.6g} s at full thrust)")
+    return "the state becomes non-finite (the orbit opens)"
 
 
 def truncate_invalid(problem, disc, U, end, n_act=None):

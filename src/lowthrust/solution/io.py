@@ -25,6 +25,12 @@ def load_solution(path) -> Solution:
         raise SolutionError(f"{path}: cannot read: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise SolutionError(f"{path}: not JSON: {exc}") from None
+    return solution_from_dict(d, path)
+
+
+def solution_from_dict(d: dict, path="<solution>") -> Solution:
+    """A `Solution` from the JSON object of a file (what `Solution.to_dict` gives)."""
+    d = dict(d)
     if d.get("schema") != SCHEMA:
         raise SolutionError(f"{path}: schema: expected {SCHEMA!r}, got {d.get('schema')!r}")
     d.pop("schema")
@@ -34,7 +40,7 @@ def load_solution(path) -> Solution:
     try:
         Status(d["status"])
     except ValueError:
-        d.setdefault("extra", {})["status_in_file"] = d["status"]
+        d["extra"] = {**d.get("extra", {}), "status_in_file": d["status"]}
         d["status"] = Status.NOT_CONVERGED.value
     try:
         return Solution(**d).with_extra(**unknown)
