@@ -5,5 +5,5 @@ from .io import SolutionError, load_solution, solution_from_dict
 from .solution import SCHEMA, Solution, Status
 from .verify import verify_solution
 
-__all__ = ["SCHEMA", "Solution", "SolutionError", "Status", "load_solution", "solution_from_dict", "solution_from_flight",
-           "verify_solution"]
+__all__ = ["SCHEMA", "Solution", "SolutionError", "Status", "load_solution", "solution_from_dict",
+           "solution_from_flight", "verify_solution"]
