@@ -322,3 +322,15 @@ def test_error_is_one_line_even_for_a_key_with_a_line_break(tmp_path):
     with pytest.raises(ProblemError) as info:
         load_problem(path)
     assert str(info.value) == f"{path}: a b: unknown key"
+
+
+def test_every_solver_option_is_documented():
+    """docs/problem-files.md lists every option of the one schema (lowthrust.problem.options)."""
+    from conftest import REPO
+    from lowthrust.problem import options
+
+    doc = (REPO / "docs" / "problem-files.md").read_text()
+    tables = {"mlm": options.MLM, "qlaw": options.QLAW, "indirect": options.INDIRECT_COMMON,
+              **{f"indirect.{k}": v for k, v in options.INDIRECT_FAMILY.items()}}
+    missing = [f"{t}.{k}" for t, schema in tables.items() for k in schema if f"`{k}`" not in doc]
+    assert not missing, missing

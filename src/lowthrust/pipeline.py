@@ -43,11 +43,46 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
     if needs_guidance(problem, method, init):
         init, stage = guidance_start(problem, say, call, progress)
         chain.append(stage)
+    elif init is None and method == "mlm" and not problem.control_guess_given:
+        problem = constant_start(problem, say)
     sol = call(problem, method, init, progress, **options)
     if chain:
         chain.append({"stage": method, "status": str(sol.status), "seconds": sol.wall_time})
         sol = sol.with_extra(chain=chain).with_(wall_time=time.perf_counter() - t0)
     return sol
+
+
+def constant_start(problem: Problem, say) -> Problem:
+    """A constant start for a problem with no guess and no guidance (a rendezvous): tangential thrust
+    at the throttle that spends the estimated delta-v over the time of flight (`time_scale`: the
+    transfer time at full thrust, over the time available), halved while the flight does not reach
+    the end (a spiral that escapes first), down to a coast."""
+    import dataclasses
+
+    import numpy as np
+
+    from .flight import Discretisation, end_guess, flyable_until, initial_controls, segment_capacity
+    from .problem.forms import time_scale
+
+    t_cond = next((c.value for c in problem.conditions if c.quantity == "t"), None)
+    tof = (t_cond - float(problem.x0[problem.model.state_names.index("t")])) if t_cond is not None else \
+        (problem.final.value - problem.s0 if not problem.final.free else None)
+    throttle = float(np.clip(time_scale(problem) / tof, 0.05, 1.0)) if tof else 0.5
+    end = end_guess(problem)
+    disc = Discretisation(problem, n_segments=segment_capacity(problem, end))
+    for _ in range(6):
+        guess = np.array(problem.control_guess, float)
+        guess[0] = throttle
+        trial = dataclasses.replace(problem, control_guess=guess)
+        if flyable_until(disc, initial_controls(trial, disc.n), end) is None:
+            say(f"start: tangential thrust at throttle {throttle:.3g} (the estimated delta-v over the time of "
+                "flight; the file gives no guess)")
+            return trial
+        throttle *= 0.5
+    say("start: a coast (no constant thrust flies to the end)")
+    guess = np.array(problem.control_guess, float)
+    guess[0] = 0.0
+    return dataclasses.replace(problem, control_guess=guess)
 
 
 def needs_guidance(problem: Problem, method: str, init: Solution | None) -> bool:

@@ -32,8 +32,9 @@ by JAX), always thrusting (minimum time), converted to the model's angles
 
 The flight (the one written, on the file's model and constants): piecewise-constant controls on
 the file's ``[control] step`` grid (nodes ``start + k step``), each segment's value the law at the
-segment's midpoint, the midpoint state predicted by flying the law itself over the first half of
-the segment from the segment's start (closed loop, so sampling errors do not accumulate); each
+segment's midpoint, the midpoint state predicted by flying the law's control at the segment's
+start over the first half of the segment (the law is closed on the state at every node, so sampling
+errors do not accumulate; two evaluations of the law per segment, not one per stage); each
 segment is then flown with its constant control by the file's ``[integrator]``, exactly the map
 `lowthrust.flight` flies, so the written trajectory is the one the piecewise-constant control
 gives. The stop is checked at 9 points of every segment, from half to one and a half steps past
@@ -290,8 +291,6 @@ def _sampled_flight(law: QLaw, n_max: int):
 
     rhs = model.direct.rhs  # the law's controls are the direct method's variables (`Model.direct`)
 
-    def closed(s, x):
-        return rhs(s, x, law.control(s, x), k)
 
     def worst(x):
         r = jnp.max(jnp.abs(law.residuals(x)))
@@ -306,7 +305,8 @@ def _sampled_flight(law: QLaw, n_max: int):
     def body(carry):
         i, x, U, X, _, tol, best = carry
         a = s0 + i * h
-        xm = integrate_fixed(closed, x, a, a + 0.5 * h, half, tab)
+        u0 = law.control(a, x)
+        xm = integrate_fixed(lambda s, xx: rhs(s, xx, u0, k), x, a, a + 0.5 * h, half, tab)
         u = law.control(a + 0.5 * h, xm)
         xs = stop_states(x, a, u)
         x1 = xs[at_node]

@@ -8,7 +8,7 @@ and again in its summary. The checks:
 - an exhaust velocity below any electric or most chemical thrusters' (2 km/s; an Isp in seconds
   typed as an exhaust velocity), or above any flown thruster's (200 km/s);
 - more propellant at full thrust over the time of flight than the initial mass;
-- a thrust acceleration above 1 % of the gravity at the initial periapsis: not a low-thrust
+- a thrust acceleration above 10 % of the gravity at the initial periapsis: not a low-thrust
   transfer (N for mN).
 """
 
@@ -20,7 +20,7 @@ from .units import G0
 
 MIN_EXHAUST_VELOCITY = 2000.0  # m/s: a hydrazine monopropellant thruster's is ~2.2 km/s
 MAX_EXHAUST_VELOCITY = 2.0e5  # m/s: above any flown electric thruster (gridded ion ~ 3e4 - 1e5)
-MAX_THRUST_TO_GRAVITY = 0.01  # electric propulsion is ~1e-4 of the gravity in LEO-GEO; a kick stage ~1
+MAX_THRUST_TO_GRAVITY = 0.1  # electric propulsion: ~1e-4 of the gravity in LEO-GEO, a few 1e-2 heliocentric
 
 
 def _initial_mass(problem):
