@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from lowthrust.direct.options import MLMOptions
 from scipy.optimize import minimize
 
 import lowthrust as lt
@@ -75,7 +74,7 @@ def main(argv=None):
     for case in args.cases:
         problem = lt.load_problem(ROOT / "problems" / f"{case}.toml")
         init = None
-        warm = MLMOptions.from_problem(problem).warm_start
+        warm = problem.options("mlm").warm_start
         if warm:  # a two-stage file: time the stage it refines separately, then the refinement alone
             t0 = time.perf_counter()
             init = solve_mlm(lt.load_problem(ROOT / "problems" / warm), progress=None)

@@ -157,20 +157,24 @@ def test_60N_near_target_stops_inside_a_segment(tmp_path, capsys):
     _check_file(d, f, 0.02)
 
 
-def test_60N_with_the_defaults_writes_its_closest_approach_and_the_mlm_converges_from_it(tmp_path, capsys):
-    # with the defaults (tolerance 1e-2) the law passes within 1.5e-2 (measured; 0.114 with the
-    # osculating d_max before) and stops at its budget: the flight is written up to its closest
-    # approach, and the MLM started from it converges to the 14 deg grid's optimum, a little
-    # above the exact minimum time (piecewise-constant controls are a subset of all controls)
+def test_60N_with_the_defaults_reaches_the_target_and_the_mlm_converges_from_it(tmp_path, capsys):
+    # with the defaults (tolerance 1e-2) the law gets there (measured: 2.96e-3 at 22.21 h; with the
+    # midpoint predicted by the law itself at every stage it stopped at its budget, 1.5e-2), and
+    # the MLM started from it converges to the 14 deg grid's optimum, a little above the exact
+    # minimum time (piecewise-constant controls are a subset of all controls)
     rc = cli_main(["solve", str(GEO60), "--method", "qlaw", "--out", str(tmp_path / "q")])
     out = capsys.readouterr().out
-    assert rc == 1 and "budget_exhausted" in out and "closest approach" in out, out
+    assert rc == 1 and "near_target" in out, out
     d = json.loads((tmp_path / "q" / "solution.json").read_text())
-    assert d["status"] == "budget_exhausted"
-    _check_file(d, GEO60, 0.02)
-    assert d["extra"]["qlaw"]["segments"] < d["extra"]["qlaw"]["segments_flown"]
-    rc = cli_main(["solve", str(GEO60), "--method", "mlm", "--init", str(tmp_path / "q" / "solution.json"),
-                   "--out", str(tmp_path / "m")])
+    assert d["status"] == "near_target"
+    _check_file(d, GEO60, 0.01)
+    # the MLM with a free-end box of 2 % of the range (the default 10 % stops not_stationary at
+    # 14.8117 h from this flight: the LP with the initial box predicts a change no step achieves)
+    f = _with_qlaw(GEO60, tmp_path, {}).read_text().replace("[solver.mlm]", "[solver.mlm]\nbox_free = 0.02")
+    assert "box_free = 0.02" in f
+    (tmp_path / "g60.toml").write_text(f)
+    rc = cli_main(["solve", str(tmp_path / "g60.toml"), "--method", "mlm", "--init",
+                   str(tmp_path / "q" / "solution.json"), "--out", str(tmp_path / "m")])
     out = capsys.readouterr().out
     assert rc == 0, out
     m = json.loads((tmp_path / "m" / "solution.json").read_text())

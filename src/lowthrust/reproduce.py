@@ -9,6 +9,7 @@ to ``OUT/report.md``; each case's solution file and plots go to ``OUT/<case>/``.
 
 from __future__ import annotations
 
+import math
 import time
 import traceback
 from pathlib import Path
@@ -27,6 +28,17 @@ def _free_parameter(problem, sol):
     if problem.model.name in ("polar_power", "solar_sail"):
         return sol.free_parameters.get("final_phi")
     return sol.free_parameters.get(f"final_{problem.model.independent}")
+
+
+def revolutions(sol) -> float | None:
+    """Revolutions of true longitude flown (MEE models), else None."""
+    names = list(sol.state_names)
+    if "l" in names:
+        i = names.index("l")
+        return (float(sol.final_state[i]) - float(sol.initial_state[i])) / (2 * math.pi)
+    if sol.independent.get("name") == "l":
+        return (float(sol.independent["end"]) - float(sol.independent["start"])) / (2 * math.pi)
+    return None
 
 
 def _fmt(v, digits=7):
@@ -90,9 +102,7 @@ def run_case(path: Path, out: Path, say=print, exact=True, full=False) -> dict:
         row["verdict"] = "verified; " + ("at or below published" if below else "above published")
     else:
         row["verdict"] = "verified"
-    if problem.model.name.startswith("mee"):
-        row["revolutions"] = (float(sol.independent["end"]) - problem.s0) / (2 * 3.141592653589793) \
-            if problem.model.independent == "l" else None
+    row["revolutions"] = revolutions(sol)
     for extra_row in sol.extra.get("report_rows", []):
         row.setdefault("extra_rows", []).append(extra_row)
     if problem.method == "mlm" and exact and solvers.available(problem, "indirect"):
