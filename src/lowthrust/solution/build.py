@@ -162,6 +162,10 @@ def in_time_form(sol_l: Solution, problem) -> Solution:
     X[:, i_l] = s
     xf = np.asarray(sol_l.final_state, float).copy()
     t_end = float(xf[i_l])
+    if not problem.final.free and abs(t_end - problem.final.value) <= 1e-6 * max(1.0, abs(problem.final.value)):
+        # a fixed final time, met by the longitude form's condition t = T to its tolerance: the
+        # file states the problem's own end (the last segment lasts those few ms longer)
+        t_end = float(problem.final.value)
     xf[i_l] = float(sol_l.independent["end"])
     xf_j = xf
     res = measures(problem.conditions, np.asarray(residual_vector(problem.conditions, model, xf_j, problem.k)))
