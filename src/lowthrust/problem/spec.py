@@ -41,7 +41,7 @@ METHODS = ("mlm", "indirect", "fly", "qlaw")
 # the [solver.NAME] tables: each checked by its method (direct/options.py, indirect/options.py, guidance/qlaw.py)
 SOLVER_TABLES = ("mlm", "indirect", "qlaw")
 TOP_KEYS = {"schema", "name", "model", "method", "source", "description", "constants", "initial",
-            "target", "objective", "final", "control", "integrator", "solver", "published", "dimensional"}
+            "target", "objective", "final", "control", "integrator", "solver", "published", "dimensional", "epoch"}
 REQUIRED = ("schema", "name", "model", "source", "initial", "target", "objective", "final", "control")
 # Quantities that must be positive wherever they appear, with the reason shown to the user.
 POSITIVE = {"mass": "a mass", "thrust": "a thrust", "exhaust_velocity": "an exhaust velocity",
@@ -97,6 +97,8 @@ class Problem:
     #: the last segment absorbing the remainder (see lowthrust.flight)
     grid: str = "scaled"
     scales: dict = field(default_factory=dict)  # derived from [dimensional] (see expand_dimensional)
+    #: the UTC instant of the start, ISO 8601 (optional top-level ``epoch``; lowthrust.epochs)
+    epoch: str = ""
 
     @property
     def k(self) -> np.ndarray:
@@ -365,8 +367,16 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
         if not isinstance(v, dict):
             raise ProblemError(path, f"solver.{k}", f"expected a table, got {_show(v)}")
 
+    epoch = ""
+    if "epoch" in data:  # optional: the UTC instant of the start (lowthrust.epochs)
+        from ..epochs import EpochError, normalise_epoch
+
+        try:
+            epoch = normalise_epoch(data["epoch"])
+        except EpochError as exc:
+            top.fail("epoch", str(exc))
     return Problem(
-        path=str(path), name=top.string("name"), model=model, method=method,
+        epoch=epoch, path=str(path), name=top.string("name"), model=model, method=method,
         source=top.string("source"), description=top.string("description", ""),
         constants=constants, s0=s0, x0=x0, targets=targets, objective=objective,
         time_weight=time_weight, final=final, step=step, control_guess=guess,

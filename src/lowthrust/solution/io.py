@@ -42,13 +42,20 @@ class Solution:
     trajectory: dict = field(default_factory=dict)  # {"s": [...], "states": [[...]]}
     extra: dict = field(default_factory=dict)
     verification: dict = field(default_factory=dict)
+    # what the numbers mean (solution/describe.py); written filled in, derived when left empty
+    units: dict = field(default_factory=dict)
+    central_body: str = ""
+    frame: str = ""
+    epoch: str = ""
 
     @property
     def converged(self) -> bool:
         return self.status == "converged"
 
     def to_dict(self) -> dict:
-        d = asdict(self)
+        from .describe import describe
+
+        d = {**asdict(self), **describe(self)}
         return {"schema": SCHEMA, **_plain(d)}
 
     def save(self, path) -> Path:
@@ -206,7 +213,8 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
         problem={"name": problem.name, "path": problem.path, "source": problem.source,
                  "objective": problem.objective, "time_weight": problem.time_weight,
                  "step": problem.step, "segments": int(k), "scheme": problem.scheme,
-                 "substeps": int(problem.substeps), "published": problem.published, "text": problem.text},
+                 "substeps": int(problem.substeps), "published": problem.published, "text": problem.text,
+                 "epoch": getattr(problem, "epoch", "")},
         iterations=int(iterations),
         wall_time=float(wall_time),
         free_parameters=free,

@@ -1,0 +1,150 @@
+"""What a solution's numbers mean: units, central body, reference frame and epoch.
+
+Solution files carry these beside the schema's fields (``units``, ``central_body``, ``frame``,
+``epoch``); the exporters and the plots read them through `describe`, which also derives them
+for files written before they existed (from the model, the problem text and ``mu``).
+
+- **units**: per name (states, controls, constants, the independent variable, the objective), the
+  model's own units: SI for the MEE models, the papers' dimensionless units for the planar
+  (AU, TU = year / 2 pi) and quaternion (R, V, C, T = R / V) models.
+- **central body**: a name from `BODIES`: the problem file's ``central_body`` (or ``body``) when it
+  names one, else the body whose gravitational parameter equals the solution's ``mu`` to 1e-4,
+  else the Sun for the heliocentric planar models; empty when none is known.
+- **frame**: the axes the Cartesian states are given in, a CCSDS OEM ``REF_FRAME`` name. The MEE
+  (and so the Cartesian states derived from them) are referred to the central body's inertial
+  frame whose reference plane is the elements' ``ix = iy = 0`` plane; lowthrust takes those axes as
+  ``EME2000`` (Earth mean equator and equinox of J2000), centred on the central body, for every
+  body (as GMAT's ``MJ2000Eq`` axes). The dimensionless models have no frame (``""``).
+- **epoch**: the problem file's ``epoch`` (ISO 8601 UTC), else `lowthrust.epochs.DEFAULT_EPOCH`.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+
+from ..epochs import DEFAULT_EPOCH, EpochError, normalise_epoch
+
+
+@dataclass(frozen=True)
+class Body:
+    name: str  # lower case, as problem files name it
+    ccsds: str  # CCSDS OEM CENTER_NAME
+    mu: float  # m^3/s^2
+    radius: float  # equatorial radius, m
+    color: str  # for plots
+
+
+# IAU 2015 / IERS 2010 values (mu: DE430-era constants), equatorial radii
+BODIES = {b.name: b for b in (
+    Body("earth", "EARTH", 3.986004418e14, 6378137.0, "tab:blue"),
+    Body("sun", "SUN", 1.32712440018e20, 6.957e8, "gold"),
+    Body("moon", "MOON", 4.9028e12, 1737400.0, "0.6"),
+    Body("mercury", "MERCURY", 2.2032e13, 2439700.0, "0.5"),
+    Body("venus", "VENUS", 3.24859e14, 6051800.0, "goldenrod"),
+    Body("mars", "MARS", 4.282837e13, 3396190.0, "tab:red"),
+    Body("jupiter", "JUPITER", 1.26686534e17, 71492000.0, "tan"),
+    Body("saturn", "SATURN", 3.7931187e16, 60268000.0, "khaki"),
+)}
+
+AU_M = 149_597_870_700.0  # m (IAU 2012)
+DAY_S = 86_400.0
+TU_DAYS = 365.25 / (2.0 * 3.141592653589793)  # the planar models' time unit (year / 2 pi), days
+
+PLANAR = ("polar_power", "solar_sail")
+MEE_MODELS = ("mee_time", "mee_longitude", "mee")
+DIMENSIONAL = MEE_MODELS  # models whose numbers are SI
+
+FRAME = "EME2000"
+
+_PLANAR_UNITS = {"t": "TU", "v_r": "AU/TU", "v_phi": "AU/TU", "r": "AU", "phi": "rad",
+                 "a_r": "AU/TU^2", "a_phi": "AU/TU^2", "theta": "rad", "a0": "AU/TU^2"}
+_MEE_UNITS = {"t": "s", "p": "m", "ex": "1", "ey": "1", "ix": "1", "iy": "1", "l": "rad", "m": "kg",
+              "theta": "rad", "psi": "rad", "u_r": "1", "u_t": "1", "u_n": "1",
+              "mu": "m^3/s^2", "mass": "kg", "thrust": "N", "exhaust_velocity": "m/s", "j2": "1", "radius": "m"}
+_QUATERNION_UNITS = {"t": "T", "r": "R", "v1": "V", "c": "C", "phi": "rad", "L0": "1", "L1": "1", "L2": "1",
+                     "L3": "1", "p1": "p_max", "p2": "p_max", "p3": "p_max", "Nb": "1"}
+_UNIT_SYSTEMS = {
+    "polar_power": ("AU, TU = year/2π (μ_sun = 1)", _PLANAR_UNITS),
+    "solar_sail": ("AU, TU = year/2π (μ_sun = 1)", _PLANAR_UNITS),
+    "mee_time": ("SI", _MEE_UNITS),
+    "mee_longitude": ("SI", _MEE_UNITS),
+    "mee": ("SI", _MEE_UNITS),
+    "quaternion": ("R, V = sqrt(μ/R), C = R V, T = R/V (μ = 1)", _QUATERNION_UNITS),
+}
+_OBJECTIVE_UNITS = {("mee_time", "final_time"): "s", ("mee_longitude", "final_time"): "s",
+                    ("mee", "final_time"): "s", ("mee", "fuel"): "kg", ("solar_sail", "final_time"): "TU",
+                    ("polar_power", "energy"): "AU^2/TU^3", ("quaternion", "energy"): "p_max^2 T",
+                    ("quaternion", "final_time"): "T"}
+
+
+def units(model: str, names=()) -> dict:
+    """``{"system": ..., name: unit}`` for ``names`` (states, controls, constants, independent)."""
+    system, table = _UNIT_SYSTEMS.get(model, ("", {}))
+    out = {"system": system}
+    for n in names:
+        if n in table:
+            out[n] = table[n]
+    return out
+
+
+def unit_of(sol, name: str) -> str:
+    """The unit of one name of a solution (``""`` when unknown or dimensionless-by-model)."""
+    return _UNIT_SYSTEMS.get(sol.model, ("", {}))[1].get(name, "")
+
+
+def _problem_toml(sol) -> dict:
+    try:
+        return tomllib.loads((sol.problem or {}).get("text") or "")
+    except tomllib.TOMLDecodeError:
+        return {}
+
+
+def central_body(sol) -> Body | None:
+    """The central body of a solution (module docstring), or None."""
+    name = getattr(sol, "central_body", "") or ""
+    if not name:
+        data = _problem_toml(sol)
+        for key in ("central_body", "body"):
+            if isinstance(data.get(key), str):
+                name = data[key]
+                break
+    if name:
+        return BODIES.get(name.lower())
+    mu = (sol.constants or {}).get("mu")
+    if isinstance(mu, (int, float)) and sol.model in DIMENSIONAL:
+        for b in BODIES.values():
+            if abs(mu / b.mu - 1.0) < 1e-4:
+                return b
+    if sol.model in PLANAR:
+        return BODIES["sun"]
+    return None
+
+
+def epoch(sol) -> str:
+    """The solution's start epoch, ISO 8601 UTC (the problem's ``epoch``, else the default)."""
+    for value in (getattr(sol, "epoch", ""), (sol.problem or {}).get("epoch"), _problem_toml(sol).get("epoch")):
+        if value:
+            try:
+                return normalise_epoch(value)
+            except EpochError:
+                continue
+    return normalise_epoch(DEFAULT_EPOCH)
+
+
+def frame(sol) -> str:
+    """The CCSDS name of the axes of the Cartesian states (``""`` for the dimensionless models)."""
+    if getattr(sol, "frame", ""):
+        return sol.frame
+    return FRAME if sol.model in DIMENSIONAL else ""
+
+
+def describe(sol) -> dict:
+    """The metadata block a solution file carries: units, central body, frame, epoch."""
+    names = [sol.independent.get("name", ""), *sol.state_names, *sol.control_names, *sol.constants]
+    u = dict(getattr(sol, "units", None) or units(sol.model, names))
+    obj = _OBJECTIVE_UNITS.get((sol.model, (sol.objective or {}).get("name")))
+    if obj and "objective" not in u:
+        u["objective"] = obj
+    body = central_body(sol)
+    return {"units": u, "central_body": body.name if body else "", "frame": frame(sol), "epoch": epoch(sol)}
