@@ -25,6 +25,8 @@ from scipy.integrate import solve_ivp
 import lowthrust as lt
 from lowthrust.models.mee import mee_longitude_rhs, mee_time_rhs
 
+jax.config.update("jax_enable_x64", True)  # these scripts call lowthrust's internals (lowthrust._jax)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

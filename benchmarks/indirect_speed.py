@@ -31,6 +31,7 @@ import argparse
 import json
 import time
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -38,6 +39,8 @@ from scipy.integrate import solve_ivp
 import lowthrust
 from lowthrust.indirect import mee
 from lowthrust.indirect.options import read_options
+
+jax.config.update("jax_enable_x64", True)  # these scripts call lowthrust's internals (lowthrust._jax)
 
 
 def best_of(fn, repeat):

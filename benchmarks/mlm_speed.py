@@ -20,6 +20,7 @@ import argparse
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 from scipy.optimize import minimize
 
@@ -27,6 +28,8 @@ import lowthrust as lt
 from lowthrust.direct.mlm import _Problem, solve_mlm
 from lowthrust.direct.options import MLMOptions
 from lowthrust.flight import Discretisation, end_guess, initial_controls, segment_capacity
+
+jax.config.update("jax_enable_x64", True)  # these scripts call lowthrust's internals (lowthrust._jax)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ["power_T1.741", "power_T9.138", "sail", "geo_3N_14deg", "geo_3N_1deg"]

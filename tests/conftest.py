@@ -14,7 +14,13 @@ import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-import lowthrust  # noqa: E402,F401  (float64 before any array is made)
+import jax  # noqa: E402
+
+import lowthrust  # noqa: E402,F401
+
+# the tests call lowthrust's internals (below its float64 entry points, lowthrust._jax), as a script
+# may: float64 for the whole test process, before any array is made
+jax.config.update("jax_enable_x64", True)
 
 REPO = Path(__file__).resolve().parents[1]
 PROBLEMS_DIR = REPO / "problems"

@@ -1,4 +1,4 @@
-"""The ``lowthrust`` command: solve | fly | verify | plot | reproduce.
+"""The ``lowthrust`` command: solve | fly | verify | plot | export | reproduce.
 
 Exit status: 0 success (converged), 1 a solver or a check did not converge or failed (what it has
 is still written, marked), 2 bad input (one line on stderr naming the file and the field).
@@ -49,19 +49,11 @@ def _write(sol, out: Path, name="solution.json"):
     return write_with_plots(sol, out / name)
 
 
-def _summary(sol, path):
-    v = sol.verification or {}
-    free = ", ".join(f"{k} = {val:.6g}" for k, val in sol.free_parameters.items())
-    res = max((abs(r) for r in sol.residuals.values()), default=0.0)
-    _say(f"{sol.problem.get('name', '')}: {sol.status} ({sol.method})")
-    _say(f"  objective {sol.objective['name']} = {sol.objective['value']:.10g}"
-         + (f"; {free}" if free else ""))
-    _say(f"  worst terminal residual {res:.2e} (solver), {v.get('max_target_residual', float('nan')):.2e} "
-         f"(re-flown with DOP853); objective re-flown rel. diff {v.get('objective_rel_diff', float('nan')):.1e}")
-    _say(f"  iterations {sol.iterations}, wall time {sol.wall_time:.2f} s")
-    if sol.message:
-        _say(f"  {sol.message}")
-    _say(f"  wrote {path}")
+def _summary(sol, path, others=()):
+    from .solution.summary import summary_lines
+
+    for line in summary_lines(sol, path, others):
+        _say(line)
 
 
 def cmd_solve(args):
@@ -76,9 +68,9 @@ def cmd_solve(args):
     sol = solvers.solve(problem, method, init=init, progress=_say)
     others = sol.extra.pop("_others", None)  # other extremals: written beside, not inside
     path = _write(sol, out)
-    for i, other in enumerate(others if isinstance(others, list) else []):
-        _write(other, out, name=f"solution_{i + 2}.json")
-    _summary(sol, path)
+    written = [(_write(other, out, name=f"solution_{i + 2}.json"), other)
+               for i, other in enumerate(others if isinstance(others, list) else [])]
+    _summary(sol, path, written)
     return EXIT_OK if sol.converged else EXIT_NOT_CONVERGED
 
 
@@ -96,27 +88,60 @@ def cmd_fly(args):
 
 
 def cmd_verify(args):
+    """Re-fly each file; a line of text per file (or, with --json, one JSON object per file and
+    nothing else). The file's own status is shown: a re-flight that agrees says the numbers are
+    what the file claims, not that the solution is an optimum."""
     from .solution import verify_solution
 
     worst = EXIT_OK
     for f in args.solutions:
         sol = _load_solution(f)
         rep = verify_solution(sol, rtol=args.rtol)
+        status = str(sol.status)
         if not rep.get("ok"):
-            _say(f"{f}: FAILS: {rep.get('message')}")
             worst = EXIT_NOT_CONVERGED
+            if args.json:
+                print(json.dumps({"file": str(f), "status": status, "passes": False, **rep}), flush=True)
+            else:
+                _say(f"{f}: FAILS: {rep.get('message')} (file status {status})")
             continue
         ok = rep["objective_rel_diff"] <= args.objective_tol and rep["max_target_residual"] <= args.target_tol
+        if not ok:
+            worst = EXIT_NOT_CONVERGED
+        if args.json:
+            print(json.dumps({"file": str(f), "status": status, "message": sol.message, "passes": bool(ok),
+                              **rep}), flush=True)
+            continue
         res = ", ".join(f"{n}={v:.2e}" for n, v in rep["target_residuals"].items())
-        _say(f"{f}: {'OK' if ok else 'FAILS'} {sol.model} {sol.objective['name']}: claimed "
+        verdict = "OK" if ok else "FAILS"
+        note = "" if status == "converged" else (f" (the re-flight agrees with the file; the solution itself is "
+                                                 f"{status}, not a converged optimum)" if ok else "")
+        _say(f"{f}: {verdict}, status {status}{note}: {sol.model} {sol.objective['name']}: claimed "
              f"{rep['objective_claimed']:.12g}, re-flown {rep['objective_recomputed']:.12g} "
              f"(rel diff {rep['objective_rel_diff']:.1e}); final state diff "
              f"{rep['final_state_max_rel_diff']:.1e}; targets: {res}")
-        if args.json:
-            print(json.dumps(rep))
-        if not ok:
-            worst = EXIT_NOT_CONVERGED
     return worst
+
+
+def cmd_export(args):
+    """``lowthrust export``: one file in the chosen format, sampled every --step."""
+    from .export import FORMATS, ExportError, SeriesError, export_solution
+
+    if args.step is not None and not args.step > 0:
+        raise UserError(f"--step: expected a positive step, got {args.step:g}")
+    sol = _load_solution(args.solution)
+    out = Path(args.out) if args.out else Path(args.solution).with_suffix(FORMATS[args.format])
+    try:
+        path = export_solution(sol, args.format, out, step=args.step, source=str(args.solution))
+    except (ExportError, SeriesError) as exc:
+        raise UserError(f"{args.solution}: {exc}") from None
+    except ImportError as exc:
+        raise UserError(f"--format {args.format}: needs the package {exc.name!r} (pip install lowthrust[export])") \
+            from None
+    except OSError as exc:
+        raise UserError(f"{out}: cannot write: {exc.strerror}") from None
+    _say(f"wrote {path}")
+    return EXIT_OK
 
 
 def cmd_plot(args):
@@ -149,41 +174,72 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser():
-    ap = _Parser(prog="lowthrust", description="Low-thrust trajectory optimisation.")
-    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    s = sub.add_parser("solve", help="solve a problem file")
-    s.add_argument("problem")
+    from . import __version__
+
+    ap = _Parser(prog="lowthrust", description="Low-thrust trajectory optimisation: solve a problem file, fly, "
+                 "verify, plot and export solution files.")
+    ap.add_argument("--version", action="version", version=f"lowthrust {__version__}",
+                    help="print the version and exit")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+    s = sub.add_parser("solve", help="solve a problem file", description="Solve a problem file; write "
+                       "OUT/solution.json (and solution_2.json ... for other extremals) with plots; print a summary. "
+                       "Exit 0 converged, 1 not converged (still written, marked), 2 bad input.")
+    s.add_argument("problem", help="the problem file (TOML, docs/problem-files.md)")
     s.add_argument("--method", choices=("mlm", "indirect", "qlaw"), help="default: the problem file's method")
-    s.add_argument("--init", help="a solution file to start from (regridded if needed)")
+    s.add_argument("--init", metavar="SOLUTION", help="a solution file to start from (regridded if needed)")
     s.add_argument("--out", default="out", help="output directory (default: out)")
     s.set_defaults(fn=cmd_solve)
     f = sub.add_parser("fly", help="fly the initial-guess (or a given) control and write a solution file")
-    f.add_argument("problem")
-    f.add_argument("--control", help="a solution file whose control is flown")
-    f.add_argument("--out", default="out")
+    f.add_argument("problem", help="the problem file (TOML)")
+    f.add_argument("--control", metavar="SOLUTION", help="a solution file whose control is flown")
+    f.add_argument("--out", default="out", help="output directory (default: out)")
     f.set_defaults(fn=cmd_fly)
-    v = sub.add_parser("verify", help="re-fly solution files with DOP853 and print their defects")
-    v.add_argument("solutions", nargs="+")
-    v.add_argument("--rtol", type=float, default=1e-12)
-    v.add_argument("--objective-tol", type=float, default=1e-6)
-    v.add_argument("--target-tol", type=float, default=1e-6)
-    v.add_argument("--json", action="store_true")
+    v = sub.add_parser("verify", help="re-fly solution files with DOP853 and print their defects and status")
+    v.add_argument("solutions", nargs="+", metavar="SOLUTION", help="solution files (JSON)")
+    v.add_argument("--rtol", type=float, default=1e-12, help="DOP853 relative tolerance (default 1e-12)")
+    v.add_argument("--objective-tol", type=float, default=1e-6,
+                   help="largest relative objective difference that passes (default 1e-6)")
+    v.add_argument("--target-tol", type=float, default=1e-6,
+                   help="largest re-flown target residual that passes (default 1e-6)")
+    v.add_argument("--json", action="store_true", help="print one JSON object per file and nothing else")
     v.set_defaults(fn=cmd_verify)
     p = sub.add_parser("plot", help="plot a solution file")
-    p.add_argument("solution")
-    p.add_argument("--out", default="out")
+    p.add_argument("solution", help="a solution file (JSON)")
+    p.add_argument("--out", default="out", help="output directory for the PNGs (default: out)")
     p.set_defaults(fn=cmd_plot)
+    e = sub.add_parser("export", help="export a solution as CCSDS OEM, CSV or Parquet",
+                       description="Sample a solution every --step and write it as a CCSDS OEM 2.0 (KVN) ephemeris, "
+                       "a CSV or a Parquet table (docs/export.md).")
+    e.add_argument("solution", help="a solution file (JSON)")
+    e.add_argument("--format", required=True, choices=("oem", "csv", "parquet"), help="output format")
+    e.add_argument("--step", type=float, metavar="S", help="sampling step: seconds for the SI models (the model's "
+                   "time unit for the dimensionless ones); default 1/400 of the shortest orbital period, rounded")
+    e.add_argument("--out", metavar="FILE", help="output file (default: the solution file's name with .oem, .csv "
+                   "or .parquet)")
+    e.set_defaults(fn=cmd_export)
     r = sub.add_parser("reproduce", help="solve every shipped problem and report against the papers")
     r.add_argument("--quick", action="store_true", help="skip the cross-checks by the other method")
     r.add_argument("--full", action="store_true", help="also run the cases marked slow (the GEO transfers)")
-    r.add_argument("--problems", default="problems")
-    r.add_argument("--out", default="out/reproduce")
-    r.add_argument("--only", nargs="*", help="problem file stems to run")
+    r.add_argument("--problems", default="problems", help="folder of problem files (default: problems)")
+    r.add_argument("--out", default="out/reproduce", help="output folder (default: out/reproduce)")
+    r.add_argument("--only", nargs="*", metavar="CASE", help="problem file stems to run")
     r.set_defaults(fn=cmd_reproduce)
     return ap
 
 
 def main(argv=None) -> int:
+    from ._jax import float64
+
+    with float64():
+        return _main(argv)
+
+
+def _main(argv=None) -> int:
+    from . import _jax
+
+    if _jax.SETUP_ERROR:  # a malformed LOWTHRUST_* variable: bad input, one line
+        print(f"lowthrust: {_jax.SETUP_ERROR}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     args = build_parser().parse_args(argv)
     t0 = time.perf_counter()
     try:

@@ -14,6 +14,7 @@ import traceback
 from pathlib import Path
 
 from . import solvers
+from ._jax import float64
 from .problem import ProblemError, load_problem
 
 VERIFIED_TARGET_TOL = 1e-8
@@ -150,6 +151,7 @@ def _exact(problem, row, mlm_value, case_dir, say, init=None):
             f"{len(minima)} minima")
 
 
+@float64
 def write_with_plots(sol, path: Path) -> Path:
     """Save a solution file and its plots beside it (the paper's figure layout for quaternion cases)."""
     sol.save(path)
@@ -195,6 +197,7 @@ def table(rows) -> str:
     return "\n".join(lines)
 
 
+@float64
 def reproduce(problems: Path, out: Path, quick=False, only=None, say=print, full=False) -> int:
     """Solve the shipped problems and write the report. By default the cases marked ``slow = true``
     in their ``[published]`` table are listed but not run (``full`` runs them), and the exact optimum

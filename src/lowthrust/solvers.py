@@ -11,11 +11,13 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ._jax import float64
 from .flight import Discretisation, end_guess, initial_controls, regrid, segment_capacity
 from .problem import Problem
 from .solution import Solution, solution_from_flight, verify_solution
 
 
+@float64
 def fly_problem(problem: Problem, control: Solution | None = None, progress=None) -> Solution:
     """Fly the initial-guess control (or the control of ``control``, regridded) and verify it."""
     t0 = time.perf_counter()
@@ -64,6 +66,7 @@ def available(problem: Problem, method: str) -> bool:
     return fn is not None and (supports is None or supports(problem))
 
 
+@float64
 def solve(problem: Problem, method: str | None = None, **options) -> Solution:
     _load_builtin()
     method = method or problem.method

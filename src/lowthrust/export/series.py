@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from .._jax import float64
 from ..integrate.fixed import integrate_fixed
 from ..integrate.tableau import TABLEAUS
 from ..models import get_model
@@ -360,6 +361,7 @@ def sample_times(sol, step=None) -> np.ndarray:
     return t
 
 
+@float64
 def sample(sol, step=None, times=None) -> Series:
     """The solution at ``times`` (elapsed, model time unit) or at ``sample_times(sol, step)``."""
     t = sample_times(sol, step) if times is None else np.asarray(times, float)

@@ -23,6 +23,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
+from .._jax import float64  # noqa: E402
 from ..models.conversions import mee_to_cartesian, quat_to_matrix, quaternion_state_to_cartesian  # noqa: E402
 
 PLANAR = ("polar_power", "solar_sail")
@@ -545,6 +546,7 @@ def add_convergence(sol, ax):
 # the standard set
 
 
+@float64
 def plot_solution(sol, out, prefix="solution") -> list[Path]:
     """Write trajectory, controls, elements (and convergence if there is a history) PNGs."""
     out = Path(out)

@@ -16,6 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .._jax import float64  # noqa: E402
+
 
 def _series(sol):
     t = np.asarray(sol.trajectory["s"], float)
@@ -99,6 +101,7 @@ def add_duration_scan(sol, axes):
     return axes
 
 
+@float64
 def plot_quaternion(sol, out, prefix="solution") -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

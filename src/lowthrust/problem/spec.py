@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from .._jax import float64
 from ..integrate.tableau import TABLEAUS
 from ..models import MODELS, Model
 
@@ -223,6 +224,7 @@ def load_problem(path) -> Problem:
     return parse_problem(data, path, text)
 
 
+@float64
 def parse_problem(data: dict, path="<problem>", text="") -> Problem:
     data, scales = expand_dimensional(data, path)
     top = _Reader(path, data, "")

@@ -15,6 +15,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline, interp1d
 
+from .._jax import float64
 from ..models import get_model, quat_conj, quat_mul
 from .io import Solution
 
@@ -28,6 +29,7 @@ def _residual(model, x, k, name, target):
     return abs(q - float(target)) / max(1.0, abs(float(target)))
 
 
+@float64
 def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     """Defects of ``sol``: objective recomputed, final-state difference, target residuals."""
     t0 = time.perf_counter()

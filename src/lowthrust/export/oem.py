@@ -1,0 +1,124 @@
+"""CCSDS Orbit Ephemeris Message (OEM 2.0, KVN) of a solution, written with the ``oem`` package.
+
+Why ``oem`` (PyPI ``oem``, MIT, made for OEM alone): it builds the message from typed header,
+metadata and state sections, checks them against the standard's constraints (required keys,
+ordered epochs, one time system) when the message is made, formats the numbers (15 significant
+digits) and epochs (microseconds) itself, and reads KVN and XML back. It writes no COMMENT lines
+(its reader drops them too), so the block of comments that carries the mass is inserted by this
+module right after ``META_STOP``: the place ODM 2.0 allows comments at the start of an ephemeris
+data section (CCSDS 502.0-B-2, 5.2.x), so every reader either reads or skips them.
+
+Contents: one segment; ``CENTER_NAME`` the central body, ``REF_FRAME`` the frame of the elements
+(`lowthrust.solution.describe`: ``EME2000`` axes centred on the body), ``TIME_SYSTEM = UTC``,
+epochs from the solution's epoch plus the elapsed time (leap seconds counted, by astropy),
+position [km] and velocity [km/s] at every sample, ``INTERPOLATION = LAGRANGE`` of degree 7; the
+mass as ``COMMENT MASS_KG <epoch> <kg>`` lines, one per sample.
+"""
+
+from __future__ import annotations
+
+import warnings
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from ..solution import describe as meta
+from .series import sample
+
+INTERPOLATION_DEGREE = 7
+
+
+class ExportError(ValueError):
+    """What cannot be exported, and why (one line)."""
+
+
+def _astropy_epochs(epoch_iso, t):
+    from astropy.time import Time, TimeDelta
+
+    with warnings.catch_warnings():  # far-future UTC: erfa's "dubious year" (no leap-second table yet)
+        warnings.simplefilter("ignore")
+        t0 = Time(epoch_iso.rstrip("Z"), format="isot", scale="utc", precision=6)
+        return t0 + TimeDelta(np.asarray(t, float), format="sec")
+
+
+def check_oem(sol):
+    """Raise `ExportError` when the solution cannot be an OEM (dimensionless model, unknown body)."""
+    if sol.model not in meta.DIMENSIONAL:
+        system = meta.units(sol.model).get("system") or "its own units"
+        raise ExportError(f"model {sol.model} is dimensionless ({system}): an OEM needs SI states in a named "
+                          "frame; export it with --format csv or parquet")
+    if meta.central_body(sol) is None:
+        raise ExportError("the central body is unknown (mu matches none of lowthrust.solution.describe.BODIES): "
+                          "name it in the problem file (central_body)")
+
+
+def _object_name(sol):
+    path = (sol.problem or {}).get("path") or ""
+    stem = Path(path).stem if path else (sol.problem or {}).get("name") or "lowthrust"
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in stem)[:60] or "lowthrust"
+
+
+def write_oem(sol, path, step=None, series=None, source="") -> Path:
+    """Write ``sol`` as an OEM 2.0 KVN file; returns the path. ``step`` in seconds (default
+    `lowthrust.export.series.default_step`); ``series`` a `Series` already sampled."""
+    from oem import OrbitEphemerisMessage
+    from oem.components import EphemerisSegment, HeaderSection, MetaDataSection
+
+    check_oem(sol)
+    body = meta.central_body(sol)
+    frame = meta.frame(sol)
+    epoch = meta.epoch(sol)
+    ser = series if series is not None else sample(sol, step)
+    epochs = _astropy_epochs(epoch, ser.t)
+    r_km, v_kms = ser.r / 1e3, ser.v / 1e3
+    name = _object_name(sol)
+    fmt = "%Y-%m-%dT%H:%M:%S.%f"
+    header = HeaderSection({"CCSDS_OEM_VERS": "2.0",
+                            "CREATION_DATE": datetime.now(UTC).strftime(fmt),
+                            "ORIGINATOR": "lowthrust"})
+    metadata = MetaDataSection({
+        "OBJECT_NAME": name, "OBJECT_ID": f"LOWTHRUST-{name}"[:40], "CENTER_NAME": body.ccsds,
+        "REF_FRAME": frame, "TIME_SYSTEM": "UTC",
+        "START_TIME": epochs[0].strftime(fmt), "STOP_TIME": epochs[-1].strftime(fmt),
+        "INTERPOLATION": "LAGRANGE", "INTERPOLATION_DEGREE": str(INTERPOLATION_DEGREE)}, version="2.0")
+    data = (epochs, *r_km.T, *v_kms.T)
+    message = OrbitEphemerisMessage(header, [EphemerisSegment(metadata, data, version="2.0")])
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    message.save_as(path, file_format="kvn")
+    text = path.read_text()
+    if text.count("META_STOP\n") != 1:
+        raise ExportError(f"{path}: the oem package wrote {text.count('META_STOP')} metadata blocks, expected 1")
+    comments = _comments(sol, ser, epochs, body, frame, epoch, source)
+    path.write_text(text.replace("META_STOP\n", "META_STOP\n" + "".join(f"COMMENT {c}\n" for c in comments), 1))
+    return path
+
+
+def _comments(sol, ser, epochs, body, frame, epoch, source):
+    from .. import __version__
+
+    prob = sol.problem or {}
+    out = [f"lowthrust {__version__}: {prob.get('name', '')} ({sol.model}, {sol.method or 'flight'}, "
+           f"status {sol.status})" + (f", from {source}" if source else ""),
+           f"Positions km, velocities km/s: {frame} axes centred on {body.name.capitalize()} (the frame the "
+           "elements are referred to); two-body dynamics with the solution's mu",
+           f"t = 0 of the solution is {epoch}"
+           + (" (the default epoch: the problem file names none)" if not _epoch_given(sol) else ""),
+           f"Samples every {_step_text(ser.t)}; the last at the end of the flight (rounded down to the microsecond)"]
+    if ser.mass is not None:
+        out.append("MASS_KG <epoch> <spacecraft mass, kg> at every epoch of the data lines below")
+        stamps = epochs.strftime("%Y-%m-%dT%H:%M:%S.%f")
+        out += [f"MASS_KG {e} {m:.6f}" for e, m in zip(stamps, ser.mass)]
+    return out
+
+
+def _epoch_given(sol):
+    prob = sol.problem or {}
+    return bool(getattr(sol, "epoch", "") or prob.get("epoch") or meta._problem_toml(sol).get("epoch"))
+
+
+def _step_text(t):
+    if len(t) < 2:
+        return "(one sample)"
+    return f"{t[1] - t[0]:g} s"

@@ -1,0 +1,128 @@
+"""What a solution achieved, in the numbers a reader asks for first: final mass, propellant,
+delta-v, time of flight (hours or days), revolutions, status.
+
+`key_figures` computes them from the solution record alone (no re-flight); `summary_lines` is the
+text ``lowthrust solve`` and ``lowthrust fly`` print.
+
+- mass: the state ``m`` when the model has one, else ``mass - thrust / exhaust_velocity * t``
+  (the constant-thrust MEE models); delta-v ``= exhaust_velocity * ln(m0 / m_final)``, exact for
+  any throttle history at a constant exhaust velocity;
+- the planar power-limited model: delta-v ``= ∫|a| dt`` of its piecewise-constant control (AU/TU),
+  no mass; the solar sail uses no propellant;
+- revolutions: the turn of the true longitude (MEE models) or of the polar angle (planar models).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .describe import DAY_S, DIMENSIONAL, PLANAR, TU_DAYS
+
+
+def _elapsed(sol) -> float | None:
+    names = list(sol.state_names)
+    if sol.independent.get("name") == "t":
+        return float(sol.independent["end"]) - float(sol.independent["start"])
+    if "t" in names:
+        i = names.index("t")
+        return float(sol.final_state[i]) - float(sol.initial_state[i])
+    return None
+
+
+def _turns(sol) -> float | None:
+    names = list(sol.state_names)
+    for angle in ("l", "phi"):
+        if sol.model == "quaternion":
+            return None
+        if sol.independent.get("name") == angle:
+            return (float(sol.independent["end"]) - float(sol.independent["start"])) / (2 * math.pi)
+        if angle in names:
+            i = names.index(angle)
+            return (float(sol.final_state[i]) - float(sol.initial_state[i])) / (2 * math.pi)
+    return None
+
+
+def key_figures(sol) -> dict:
+    """``{"status", "time_of_flight" (model unit), "time_of_flight_text", "revolutions",
+    "initial_mass", "final_mass", "propellant", "delta_v", "delta_v_unit"}`` (None where the
+    model has no such quantity)."""
+    c = sol.constants or {}
+    out = {"status": str(sol.status), "initial_mass": None, "final_mass": None, "propellant": None,
+           "delta_v": None, "delta_v_unit": ""}
+    tof = _elapsed(sol)
+    out["time_of_flight"] = tof
+    out["revolutions"] = _turns(sol)
+    if tof is None:
+        out["time_of_flight_text"] = "—"
+    elif sol.model in DIMENSIONAL:
+        out["time_of_flight_text"] = (f"{tof / DAY_S:.4f} d" if tof > 10 * DAY_S else f"{tof / 3600:.4f} h") \
+            + f" ({tof:.6g} s)"
+    elif sol.model in PLANAR:
+        out["time_of_flight_text"] = f"{tof:.6g} TU = {tof * TU_DAYS:.3f} d"
+    else:
+        hours = ((sol.problem or {}).get("published") or {}).get("time_unit_hours")
+        out["time_of_flight_text"] = f"{tof:.6g} T" + (f" = {tof * hours:.4f} h" if isinstance(hours, (int, float))
+                                                        else "")
+    names = list(sol.state_names)
+    m0 = mf = None
+    if "m" in names:
+        i = names.index("m")
+        m0, mf = float(sol.initial_state[i]), float(sol.final_state[i])
+    elif tof is not None and all(k in c for k in ("mass", "thrust", "exhaust_velocity")):
+        m0 = float(c["mass"])
+        mf = m0 - float(c["thrust"]) / float(c["exhaust_velocity"]) * tof
+    if m0 is not None:
+        out.update(initial_mass=m0, final_mass=mf, propellant=m0 - mf)
+        if "exhaust_velocity" in c and mf > 0:
+            out.update(delta_v=float(c["exhaust_velocity"]) * math.log(m0 / mf), delta_v_unit="m/s")
+    elif sol.model == "polar_power" and sol.control.get("kind") == "piecewise_constant":
+        nodes = np.asarray(sol.control["nodes"], float)
+        vals = np.asarray(sol.control["values"], float)
+        out.update(delta_v=float(np.sum(np.linalg.norm(vals, axis=1) * np.diff(nodes))), delta_v_unit="AU/TU")
+    elif sol.model == "solar_sail":
+        out.update(propellant=0.0)
+    return out
+
+
+def summary_lines(sol, path=None, others=()) -> list[str]:
+    """The summary printed after ``solve`` / ``fly`` (``others``: the other solution files written)."""
+    v = sol.verification or {}
+    kf = key_figures(sol)
+    free = ", ".join(f"{k} = {val:.6g}" for k, val in sol.free_parameters.items())
+    res = max((abs(r) for r in sol.residuals.values()), default=0.0)
+    lines = [f"{(sol.problem or {}).get('name', '')}: status {sol.status} ({sol.method or 'flight'})"]
+    obj_unit = (getattr(sol, "units", None) or {}).get("objective") or ""
+    if not obj_unit:
+        from .describe import describe
+
+        obj_unit = describe(sol)["units"].get("objective", "")
+    lines.append(f"  objective {sol.objective['name']} = {sol.objective['value']:.10g}"
+                 + (f" {obj_unit}" if obj_unit else "") + (f"; {free}" if free else ""))
+    flight = [f"time of flight {kf['time_of_flight_text']}"]
+    if kf["revolutions"] is not None:
+        flight.append(f"{kf['revolutions']:.3f} revolutions")
+    lines.append("  " + ", ".join(flight))
+    if kf["final_mass"] is not None:
+        lines.append(f"  final mass {kf['final_mass']:.4f} kg, propellant {kf['propellant']:.4f} kg, "
+                     f"delta-v {kf['delta_v']:.2f} m/s" if kf["delta_v"] is not None else
+                     f"  final mass {kf['final_mass']:.4f} kg, propellant {kf['propellant']:.4f} kg")
+    elif kf["delta_v"] is not None:
+        lines.append(f"  delta-v {kf['delta_v']:.6g} {kf['delta_v_unit']} (∫|a| dt); no mass in this model")
+    elif kf["propellant"] == 0.0:
+        lines.append("  no propellant (solar sail)")
+    nan = float("nan")
+    lines.append(f"  worst terminal residual {res:.2e} (solver), {v.get('max_target_residual', nan):.2e} "
+                 f"(re-flown with DOP853); objective re-flown rel. diff {v.get('objective_rel_diff', nan):.1e}")
+    lines.append(f"  iterations {sol.iterations}, wall time {sol.wall_time:.2f} s")
+    if sol.message:
+        lines.append(f"  {sol.message}")
+    if path is not None:
+        lines.append(f"  wrote {path}")
+    for other_path, other in others:
+        ok = key_figures(other)
+        lines.append(f"  also wrote {other_path}: another extremal ({other.status}), {other.objective['name']} = "
+                     f"{other.objective['value']:.10g}" + (f" {obj_unit}" if obj_unit else "")
+                     + f", time of flight {ok['time_of_flight_text']}")
+    return lines
