@@ -44,10 +44,9 @@ SETUP_ERROR = ""
 # tests/test_mlm.py::test_transition_matrix_jacobian_equals_reverse_mode[geo_3N_14deg]; 65 s at 1e5).
 try:
     SMALL_LOOP_BYTES = int(os.environ.get("LOWTHRUST_SMALL_LOOP_BYTES", "100000"))
-except ValueError:  # a warning in a notebook; the CLI turns it into one line and exit status 2
+except ValueError:  # a warning at the first computation; the CLI makes it one line and exit status 2
     SETUP_ERROR = ("LOWTHRUST_SMALL_LOOP_BYTES: expected an integer number of bytes (0: off), got "
                    f"{os.environ['LOWTHRUST_SMALL_LOOP_BYTES']!r}")
-    warnings.warn(f"lowthrust: {SETUP_ERROR}; the small-loop setting is left off", stacklevel=2)
     SMALL_LOOP_BYTES = 0
 XLA_FLAGS_GIVEN = os.environ.get("XLA_FLAGS", "")  # as the process had them (a subprocess baseline uses it)
 
@@ -81,6 +80,16 @@ if _cache_setting and not jax.config.jax_compilation_cache_dir:
         pass
 
 
+_warned = []
+
+
+def _warn_setup():
+    """`SETUP_ERROR` as a warning, once, at the first lowthrust computation (not at import)."""
+    if SETUP_ERROR and not _warned:
+        _warned.append(True)
+        warnings.warn(f"lowthrust: {SETUP_ERROR}; the small-loop setting is left off", stacklevel=3)
+
+
 def float64(fn=None):
     """float64 for lowthrust's computations, nowhere else.
 
@@ -88,10 +97,12 @@ def float64(fn=None):
     no argument (``with lowthrust.float64():``) it is that context manager. JAX's setting is
     thread-local and restored on exit, so the caller's own JAX code is untouched."""
     if fn is None:
+        _warn_setup()
         return jax.enable_x64(True)
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        _warn_setup()
         with jax.enable_x64(True):
             return fn(*args, **kwargs)
 

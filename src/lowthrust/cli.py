@@ -228,18 +228,16 @@ def build_parser():
 
 
 def main(argv=None) -> int:
-    from ._jax import float64
-
-    with float64():
-        return _main(argv)
-
-
-def _main(argv=None) -> int:
     from . import _jax
 
     if _jax.SETUP_ERROR:  # a malformed LOWTHRUST_* variable: bad input, one line
         print(f"lowthrust: {_jax.SETUP_ERROR}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    with _jax.float64():
+        return _main(argv)
+
+
+def _main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     t0 = time.perf_counter()
     try:
