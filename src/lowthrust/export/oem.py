@@ -71,6 +71,9 @@ def write_oem(sol, path, step=None, series=None, source="") -> Path:
     epoch = meta.epoch(sol)
     ser = series if series is not None else sample(sol, step)
     epochs = _astropy_epochs(epoch, ser.t)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        stamps = list(epochs.strftime("%Y-%m-%dT%H:%M:%S.%f"))
     r_km, v_kms = ser.r / 1e3, ser.v / 1e3
     name = _object_name(sol)
     fmt = "%Y-%m-%dT%H:%M:%S.%f"
@@ -80,22 +83,24 @@ def write_oem(sol, path, step=None, series=None, source="") -> Path:
     metadata = MetaDataSection({
         "OBJECT_NAME": name, "OBJECT_ID": f"LOWTHRUST-{name}"[:40], "CENTER_NAME": body.ccsds,
         "REF_FRAME": frame, "TIME_SYSTEM": "UTC",
-        "START_TIME": epochs[0].strftime(fmt), "STOP_TIME": epochs[-1].strftime(fmt),
+        "START_TIME": stamps[0], "STOP_TIME": stamps[-1],
         "INTERPOLATION": "LAGRANGE", "INTERPOLATION_DEGREE": str(INTERPOLATION_DEGREE)}, version="2.0")
     data = (epochs, *r_km.T, *v_kms.T)
     message = OrbitEphemerisMessage(header, [EphemerisSegment(metadata, data, version="2.0")])
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    message.save_as(path, file_format="kvn")
+    with warnings.catch_warnings():  # astropy formats the epochs: the same far-future UTC warning
+        warnings.simplefilter("ignore")
+        message.save_as(path, file_format="kvn")
     text = path.read_text()
     if text.count("META_STOP\n") != 1:
         raise ExportError(f"{path}: the oem package wrote {text.count('META_STOP')} metadata blocks, expected 1")
-    comments = _comments(sol, ser, epochs, body, frame, epoch, source)
+    comments = _comments(sol, ser, stamps, body, frame, epoch, source)
     path.write_text(text.replace("META_STOP\n", "META_STOP\n" + "".join(f"COMMENT {c}\n" for c in comments), 1))
     return path
 
 
-def _comments(sol, ser, epochs, body, frame, epoch, source):
+def _comments(sol, ser, stamps, body, frame, epoch, source):
     from .. import __version__
 
     prob = sol.problem or {}
@@ -108,7 +113,6 @@ def _comments(sol, ser, epochs, body, frame, epoch, source):
            f"Samples every {_step_text(ser.t)}; the last at the end of the flight (rounded down to the microsecond)"]
     if ser.mass is not None:
         out.append("MASS_KG <epoch> <spacecraft mass, kg> at every epoch of the data lines below")
-        stamps = epochs.strftime("%Y-%m-%dT%H:%M:%S.%f")
         out += [f"MASS_KG {e} {m:.6f}" for e, m in zip(stamps, ser.mass)]
     return out
 

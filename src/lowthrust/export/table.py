@@ -76,9 +76,13 @@ def _epochs(sol, ser):
     """ISO strings of the sample epochs (SI models), else None."""
     if sol.model not in DIMENSIONAL:
         return None
+    import warnings
+
     from .oem import _astropy_epochs
 
-    return list(_astropy_epochs(meta.epoch(sol), ser.t).strftime("%Y-%m-%dT%H:%M:%S.%fZ"))
+    with warnings.catch_warnings():  # far-future UTC: erfa's "dubious year"
+        warnings.simplefilter("ignore")
+        return list(_astropy_epochs(meta.epoch(sol), ser.t).strftime("%Y-%m-%dT%H:%M:%S.%fZ"))
 
 
 def info(sol, source="") -> dict:
