@@ -136,8 +136,8 @@ def cmd_export(args):
     except (ExportError, SeriesError) as exc:
         raise UserError(f"{args.solution}: {exc}") from None
     except ImportError as exc:
-        raise UserError(f"--format {args.format}: needs the package {exc.name!r} (pip install lowthrust[export])") \
-            from None
+        raise UserError(f"--format {args.format}: needs the package {exc.name!r}, a dependency of lowthrust "
+                        "(pip install -e .)") from None
     except OSError as exc:
         raise UserError(f"{out}: cannot write: {exc.strerror}") from None
     _say(f"wrote {path}")
