@@ -315,3 +315,35 @@ def test_export_unknown_format_in_a_process(geo):
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "invalid choice: 'xml'" in lines[0] and "Traceback" not in p.stderr, p.stderr
+
+
+def test_a_thinned_trajectory_still_gives_the_solutions_states(geo, measured):
+    """Indirect solution files keep at most `TRAJECTORY_POINTS` rows of their trajectory; the
+    samples are then flown from the kept rows through every control piece in between. Here every
+    5th row of the GTO -> GEO flight is kept, and the samples at all the dropped rows' times are
+    measured against the full flight's stored states."""
+    import dataclasses
+
+    from lowthrust.indirect.output import trajectory_rows
+
+    sol, _ = geo
+    s = np.asarray(sol.trajectory["s"])
+    rows = trajectory_rows(s, cap=len(s) // 5)
+    assert rows[0] == 0 and rows[-1] == len(s) - 1 and len(rows) <= len(s) // 5 + 1
+    thin = dataclasses.replace(sol, trajectory={k: np.asarray(v)[rows].tolist() for k, v in sol.trajectory.items()})
+    y = np.asarray(sol.trajectory["states"])
+    l, ys = states_at_times(thin, y[1:, 5] - y[0, 5])
+    err = float(np.max(np.linalg.norm(_own_cartesian(sol, l, ys)[0] - _own_cartesian(sol, s[1:], y[1:])[0], axis=1)))
+    msg = measured("thinned trajectory (1 row in 5): samples vs the full flight's stored states [m]", err, MM)
+    assert err <= MM, msg
+
+
+def test_trajectory_rows_keep_the_ends_and_both_sides_of_a_jump():
+    from lowthrust.indirect.output import trajectory_rows
+
+    s = np.concatenate([np.linspace(0, 1, 50), [1.0], np.linspace(1, 2, 50)[1:]])  # a jump at s = 1
+    rows = trajectory_rows(s, cap=10)
+    assert rows[0] == 0 and rows[-1] == len(s) - 1
+    assert {49, 50} <= set(rows.tolist())
+    assert len(rows) <= 14
+    np.testing.assert_array_equal(trajectory_rows(s, cap=len(s)), np.arange(len(s)))

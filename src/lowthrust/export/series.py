@@ -193,6 +193,7 @@ def _k(sol):
     return tuple(float(sol.constants[n]) for n in model.constant_names)
 
 
+@float64
 def states_at(sol, s):
     """States at values ``s`` of the independent variable (within its range), each flown from the
     grid node before it (a value on a node is flown from the node before: the whole interval)."""
@@ -213,6 +214,7 @@ def states_at(sol, s):
     return out
 
 
+@float64
 def states_at_times(sol, t):
     """``(s, states)`` at elapsed times ``t`` (the model's time unit from the start)."""
     t = np.asarray(t, float)

@@ -22,6 +22,25 @@ from ..flight import target_names, target_residuals
 from ..solution import Solution
 
 CHUNK = 64
+#: rows of the stored trajectory (states, costates, H) at most: every k-th control sample, the
+#: first, the last and both sides of every jump. The control samples themselves are all written
+#: (the verifiers fly them); the trajectory is for plots and exports, which fly between its rows
+#: through the control (lowthrust.export.series). Sizes measured in docs/export.md.
+TRAJECTORY_POINTS = 2000
+
+
+def trajectory_rows(s, cap=TRAJECTORY_POINTS) -> np.ndarray:
+    """Indices of the rows of ``s`` (a grid that may repeat a node at a jump) kept in the file."""
+    n = len(s)
+    if n <= cap:
+        return np.arange(n)
+    stride = -(-n // cap)
+    keep = np.zeros(n, bool)
+    keep[::stride] = True
+    keep[-1] = True
+    jump = np.flatnonzero(np.diff(s) == 0)
+    keep[jump] = keep[jump + 1] = True
+    return np.flatnonzero(keep)
 
 
 @functools.lru_cache(maxsize=64)
@@ -135,6 +154,7 @@ def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, object
     if model.name == "mee_time":
         free["final_l"] = float(xf[5])
     costates0 = np.asarray(bp.normalised_costates(jnp.asarray(z)))
+    rows = trajectory_rows(s_phys)
     lam_scale = 1.0 / (-float(lam0)) if bp.normalise else 1.0
     return Solution(
         model=model.name,
@@ -159,9 +179,9 @@ def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, object
         free_parameters=free,
         residuals=dict(zip(target_names(problem), res.tolist())),
         history=list(result.history),
-        trajectory={"s": s_phys.tolist(), "states": xs.tolist(),
-                    "costates": (zs[:, n:2 * n] * lam_scale).tolist(),
-                    "hamiltonian": (hs * lam_scale).tolist()},
+        trajectory={"s": s_phys[rows].tolist(), "states": xs[rows].tolist(),
+                    "costates": (zs[rows, n:2 * n] * lam_scale).tolist(),
+                    "hamiltonian": (hs[rows] * lam_scale).tolist()},
         extra={"total_cost": total,
                "costates0": costates0.tolist(),
                "costates_units": "of the scaled variables" if state_scale is not None or s_scale != 1.0 else "",
@@ -174,6 +194,7 @@ def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, object
                "transversality": bp.transversality,
                "lam0": float(lam0),
                "control_samples": int(len(nodes)), "control_interpolation_error": err,
-               "hamiltonian_range": [float(np.min(hs * lam_scale)), float(np.max(hs * lam_scale))],
+               "trajectory_rows": int(len(rows)),
+               "hamiltonian_range": [float(np.min(hs * lam_scale)), float(np.max(hs * lam_scale))],  # all samples
                **(extra or {})},
     )

@@ -61,8 +61,32 @@ class Solution:
     def save(self, path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=1, allow_nan=False))
+        path.write_text(to_json(self.to_dict()))
         return path
+
+
+def to_json(d) -> str:
+    """JSON text of a solution dict: one key per line, but a list of numbers on one line and a
+    table (list of lists of numbers) one row per line. Same values as ``json.dumps(d)``, a third
+    of the size of ``indent=1`` for the dense arrays (which put every number on its own line)."""
+
+    def scalar(x):
+        return not isinstance(x, (dict, list))
+
+    def dump(v, level):
+        pad, inner = " " * level, " " * (level + 1)
+        if isinstance(v, dict) and v:
+            items = [f"{inner}{json.dumps(str(k))}: {dump(x, level + 1)}" for k, x in v.items()]
+            return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+        if isinstance(v, list) and v and not all(scalar(x) for x in v):
+            if all(isinstance(x, list) and all(scalar(y) for y in x) for x in v):
+                rows = [inner + json.dumps(x, separators=(",", ":"), allow_nan=False) for x in v]
+            else:
+                rows = [inner + dump(x, level + 1) for x in v]
+            return "[\n" + ",\n".join(rows) + "\n" + pad + "]"
+        return json.dumps(v, separators=(",", ":") if isinstance(v, list) else (", ", ": "), allow_nan=False)
+
+    return dump(d, 0) + "\n"
 
 
 def _plain(v):
