@@ -422,6 +422,31 @@ def search_ends(tr: MeeTransfer, thrust, z_fixed, end0, below, above, progress, 
     return extrema, path_all, folds
 
 
+def search_edge(extrema, path, lo, hi, step) -> str:
+    """A message when the end search's best lies at an edge of the range it searched, else "".
+
+    ``lo, hi``: the range of final longitudes searched; ``step``: the search's step. The best is
+    at an edge when the traced ``t_f(l_f)`` at an end of the path that reached the range limit
+    (not stopped by a fold) is lower than every admissible minimum found, or when the shortest
+    minimum lies within a step of the limit: a shorter transfer may then lie outside the range."""
+    minima = [e for e in extrema if e["kind"] == "minimum" and e["admissible"]]
+    best = min((e["hours"] for e in minima), default=math.inf)
+    found = []
+    for edge, limit, where, key in ((path[0], lo, "lower", "search_revolutions"),
+                                    (path[-1], hi, "upper", "search_revolutions_above")) if path else ():
+        if abs(edge["end"] - limit) > 0.5 * step:
+            continue  # that direction stopped before its limit (a fold): no edge there
+        near = [e for e in minima if abs(e["end"] - limit) <= step and e["hours"] <= best]
+        if edge["hours"] < best or near:
+            found.append((edge["hours"], limit, where, key))
+    if not found:
+        return ""
+    hours, limit, where, key = min(found)
+    return (f"the end search's best lies at the {where} edge of its range (l_f = {limit:.4f}: t_f = {hours:.6f} h"
+            + (f", best minimum {best:.6f} h" if math.isfinite(best) else "")
+            + f"): a shorter transfer may lie beyond it; widen [solver.indirect] {key}")
+
+
 def thrust_continuation(tr: MeeTransfer, z_free, P0, P1, progress, kappa=None):
     """From the free-end extremal ``z_free`` at thrust ``P0`` to thrust ``P1`` with the end fixed
     along ``l_f - l0 = (e0 - l0) (P0 / P)^kappa`` (log-thrust parameter, ``kappa`` the option
@@ -538,6 +563,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         finally:
             seconds[phase] = seconds.get(phase, 0.0) + time.perf_counter() - t
     found = []
+    edge = ""  # a message when the end search's best lies at an edge of its range (search_edge)
     given = (init.extra.get("shooting_unknowns") if init is not None else None) or []
     if len(given) == 8 and init.model == lprob.model.name:
         say("indirect/mee: starting from the given solution's shooting unknowns")
@@ -596,15 +622,20 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         extrema, path, folds = timed("global_search", search_ends, tr, P1, z_fixed, e1, below, above, say,
                                      max_extrema=None if opts["global_search"] else 1)
         log["global_search"] = search_table(problem, tr, extrema, path, folds, say)
+        if opts["global_search"]:
+            edge = search_edge(extrema, path, max(e1 - below, tr.s0 + 0.1), e1 + above, opts["search_step"])
         found = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
         if not found:
             return _failure(problem, tr, "the end search found no minimum along the traced family", t_start)
     elif opts["global_search"] and found:
         z = found[0].z
+        below = opts["search_revolutions"] * 2 * math.pi
+        above = opts["search_revolutions_above"] * 2 * math.pi
         extrema, path, folds = timed("global_search", search_ends, tr, P1, tr.to_fixed(z), float(z[6]),
-                                     opts["search_revolutions"] * 2 * math.pi,
-                                     opts["search_revolutions_above"] * 2 * math.pi, say)
+                                     below, above, say)
         log["global_search"] = search_table(problem, tr, extrema, path, folds, say)
+        edge = search_edge(extrema, path, max(float(z[6]) - below, tr.s0 + 0.1), float(z[6]) + above,
+                           opts["search_step"])
         more = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
         found = more or found
     found.sort(key=lambda r: float(r.aux["objective"]))
@@ -639,6 +670,10 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
     best.wall_time = time.perf_counter() - t_start
     say(f"indirect/mee: shortest t_f = {best.extra['final_time_hours']:.6f} h "
         f"({best.extra['revolutions']:.3f} revolutions); {len(sols)} minima")
+    if edge:  # not an answer to "the shortest transfer": say so, do not report converged
+        say(f"indirect/mee: {edge}")
+        best.extra.setdefault("global_search", {})["edge"] = edge
+        best = dataclasses.replace(best, status="not_converged", message=f"{edge}; {best.message}")
     return best
 
 

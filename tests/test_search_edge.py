@@ -1,0 +1,47 @@
+"""The end search of the MEE transfers (``indirect/mee.py``) reports a best that lies at an edge of
+its range as not converged: `search_edge` on traced families of t_f(l_f) made up here (the real
+search takes minutes; its path has this shape, see ``lowthrust reproduce``'s GEO cases)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lowthrust.indirect.mee import search_edge
+
+
+def _path(ends, hours):
+    return [{"end": float(e), "hours": float(h)} for e, h in zip(ends, hours)]
+
+
+def _minimum(end, hours):
+    return {"end": end, "hours": hours, "kind": "minimum", "admissible": True}
+
+
+ENDS = np.linspace(80.0, 100.0, 81)
+
+
+def test_an_interior_minimum_is_not_an_edge():
+    hours = 282.0 + 0.05 * (ENDS - 90.0) ** 2  # a minimum at 90, higher at both ends
+    assert search_edge([_minimum(90.0, 282.0)], _path(ENDS, hours), 80.0, 100.0, 0.25) == ""
+
+
+def test_a_family_still_falling_at_the_upper_limit_is_an_edge():
+    hours = 300.0 - 0.5 * (ENDS - 80.0) + 0.02 * (ENDS - 84.0) ** 2 * (ENDS < 84)  # falls to the upper limit
+    minima = [_minimum(84.5, 298.0)]
+    msg = search_edge(minima, _path(ENDS, hours), 80.0, 100.0, 0.25)
+    assert "upper edge" in msg and "l_f = 100.0000" in msg and "search_revolutions_above" in msg, msg
+    assert "best minimum 298.000000 h" in msg
+    msg = search_edge([], _path(ENDS, hours), 80.0, 100.0, 0.25)  # no minimum found at all
+    assert "upper edge" in msg and "best minimum" not in msg, msg
+
+
+def test_the_lower_limit_and_a_minimum_within_a_step_of_it():
+    hours = 282.0 + 0.05 * (ENDS - 80.1) ** 2  # the minimum sits 0.1 rad above the lower limit
+    msg = search_edge([_minimum(80.1, 282.0)], _path(ENDS, hours), 80.0, 100.0, 0.25)
+    assert "lower edge" in msg and "search_revolutions" in msg, msg
+
+
+def test_a_fold_before_the_limit_is_not_an_edge():
+    hours = 282.0 + 0.05 * (ENDS - 95.0) ** 2
+    folded = _path(ENDS[ENDS >= 85.0], hours[ENDS >= 85.0])  # the family turned back at 85 (a fold)
+    assert search_edge([_minimum(95.0, 282.0)], folded, 70.0, 100.0, 0.25) == ""
