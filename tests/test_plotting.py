@@ -141,7 +141,10 @@ def test_plot_solution_writes_readable_pngs(solutions, model, tmp_path):
     sol = solutions[model]
     paths = plot_solution(sol, tmp_path / model, prefix="case")
     names = sorted(p.name for p in paths)
-    assert names == ["case_controls.png", "case_elements.png", "case_trajectory.png"], names
+    expected = ["case_controls.png", "case_elements.png", "case_trajectory.png"]
+    if model not in PLANAR:  # a 3-D view of every non-planar trajectory
+        expected.append("case_trajectory_3d.png")
+    assert names == sorted(expected), names
     for p in paths:
         assert p.is_file(), p
         size, colours, inked, shape = _image_check(p)
@@ -219,7 +222,7 @@ def test_trajectory_axes(solutions, model):
                 ref = _line(ax, prefix)
                 assert ref.get_linestyle() == "--"
                 np.testing.assert_allclose(np.hypot(ref.get_xdata(), ref.get_ydata()), radius, rtol=1e-12)
-            assert "Sun" in _labels(ax)
+            assert "Sun (to scale)" in _labels(ax), _labels(ax)  # the Sun, named and to scale, not "Earth"
             if model == "polar_power":
                 assert ax.collections, "thrust arrows (quiver) expected on a thrusting planar trajectory"
         elif model in MEE:
@@ -266,6 +269,9 @@ def test_controls_axes(solutions, model):
             np.testing.assert_allclose(t_end, sol.final_state[5] / 3600.0, rtol=1e-9)
         elif model == "mee_time":
             np.testing.assert_allclose(t_end, sol.independent["end"] / 3600.0, rtol=1e-12)
+        elif model in PLANAR:  # heliocentric: days
+            assert ax.get_xlabel() == "time t [d]"
+            np.testing.assert_allclose(t_end, sol.independent["end"] * 365.25 / (2 * math.pi), rtol=1e-12)
         else:
             np.testing.assert_allclose(t_end, sol.independent["end"], rtol=1e-12)
     finally:
@@ -340,6 +346,6 @@ def test_element_panels(solutions, model):
             assert {f"Λ{j} (L{j})" for j in range(4)} <= set(by_label)
         else:
             assert n == 4 and {"r [AU]", "v_r [AU/TU]", "v_φ [AU/TU]", "φ [rad]"} == set(by_label)
-            assert "TU" in by_label["r [AU]"].get_xlabel()
+            assert by_label["r [AU]"].get_xlabel() == "time t [d]"
     finally:
         plt.close(fig)

@@ -4,7 +4,7 @@ Columns, each named ``"<quantity> [<unit>]"`` (``[1]`` for a dimensionless numbe
 
 - ``epoch [UTC]`` (SI models): the calendar instant, ISO 8601 in CSV, a UTC timestamp in Parquet;
 - ``t [s]`` elapsed time from the start (the planar models: ``t [TU]``, the quaternion model:
-  ``t [T]``), and ``t [h]`` or ``t [d]`` (days for flights longer than 10 days);
+  ``t [T]``), and ``t [h]`` or ``t [d]`` (days for flights longer than 30 days);
 - ``l [rad]`` for the longitude model (its independent variable), then the model's states (the
   longitude model's ``t`` is the time column), in their units;
 - ``x, y, z`` and ``vx, vy, vz``: Cartesian position and velocity in the frame of
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..solution import describe as meta
-from ..solution.describe import DAY_S, DIMENSIONAL, PLANAR, TU_DAYS
+from ..solution.describe import DAY_S, DAYS_FROM, DIMENSIONAL, PLANAR, TU_DAYS
 from .series import Series, sample
 
 
@@ -41,7 +41,7 @@ def columns(sol, ser: Series) -> list[tuple[str, np.ndarray, str, str]]:
 
     add("t", tu, ser.t, "elapsed time from the start (the epoch)")
     if sol.model in DIMENSIONAL:
-        if ser.t[-1] > 10 * DAY_S:
+        if ser.t[-1] > DAYS_FROM * DAY_S:
             add("t", "d", ser.t / DAY_S, "elapsed time from the start")
         else:
             add("t", "h", ser.t / 3600.0, "elapsed time from the start")

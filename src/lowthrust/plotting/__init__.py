@@ -8,11 +8,16 @@ from .figures import (
     add_convergence,
     add_elements,
     add_objective_history,
+    add_throttle,
+    add_trajectory_3d,
     add_trajectory_xy,
     add_trajectory_xz,
     element_panel_count,
+    has_throttle,
     plot_solution,
+    revolutions_axis_functions,
 )
 
 __all__ = ["add_controls", "add_controls_inertial", "add_convergence", "add_elements", "add_objective_history",
-           "add_trajectory_xy", "add_trajectory_xz", "element_panel_count", "plot_solution"]
+           "add_throttle", "add_trajectory_3d", "add_trajectory_xy", "add_trajectory_xz", "element_panel_count",
+           "has_throttle", "plot_solution", "revolutions_axis_functions"]

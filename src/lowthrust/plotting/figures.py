@@ -25,11 +25,11 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from .._jax import float64  # noqa: E402
 from ..models.conversions import mee_to_cartesian, quat_to_matrix, quaternion_state_to_cartesian  # noqa: E402
+from ..solution.describe import AU_M, DAY_S, DAYS_FROM, TU_DAYS, central_body  # noqa: E402
 
 PLANAR = ("polar_power", "solar_sail")
-MEE = ("mee_time", "mee_longitude")
-EARTH_RADIUS_KM = 6378.137
-TU_DAYS = 365.25 / (2.0 * math.pi)  # the planar models' time unit, days
+MEE = ("mee_time", "mee_longitude", "mee")
+ANGLE_MEE = ("mee_time", "mee_longitude")  # thrust direction by angles (theta, psi), full thrust
 SOLAR_G_MM_S2 = 5.930  # mu_sun / (1 AU)^2 in mm/s^2: the planar models' acceleration unit
 _GEO_P_KM = 42164.0
 
@@ -39,6 +39,7 @@ _CONTROL_LABELS = {
     "solar_sail": ("θ, cone angle from the sun line",),
     "mee_time": ("θ, in-plane, from the transverse direction", "ψ, out of the orbit plane"),
     "mee_longitude": ("θ, in-plane, from the transverse direction", "ψ, out of the orbit plane"),
+    "mee": ("u_r (radial)", "u_t (transverse)", "u_n (normal)"),
     "quaternion": ("p1 (radial)", "p2 (transverse)", "p3 (along c)"),
 }
 
@@ -55,11 +56,26 @@ def _dense(sol):
     return np.asarray(traj["s"], float), np.atleast_2d(np.asarray(traj["states"], float))
 
 
+def _elapsed_seconds(sol, s):
+    """Elapsed time [s] of an MEE model at values ``s`` of its independent variable."""
+    s = np.asarray(s, float)
+    if sol.model == "mee_longitude":
+        s_d, y = _dense(sol)
+        return np.interp(s, s_d, y[:, 5]) - y[0, 5]
+    return s - float(sol.independent.get("start", 0.0))
+
+
+def _mee_in_days(sol):
+    """MEE flights longer than 30 days are shown in days (heliocentric ones are), else in hours."""
+    s_d, _ = _dense(sol)
+    return float(_elapsed_seconds(sol, s_d[-1:])[0]) > DAYS_FROM * DAY_S
+
+
 def _time_unit_label(sol):
     if sol.model in PLANAR:
-        return f"time t [TU = year/2π = {TU_DAYS:.2f} d]"
+        return "time t [d]"
     if sol.model in MEE:
-        return "time t [h]"
+        return "time t [d]" if _mee_in_days(sol) else "time t [h]"
     hours = (sol.problem.get("published") or {}).get("time_unit_hours")
     return f"time t [T = R/V = {hours:.3f} h]" if isinstance(hours, (int, float)) else "time t [T = R/V]"
 
@@ -67,11 +83,10 @@ def _time_unit_label(sol):
 def _to_display_time(sol, s):
     """Elapsed time in display units at values ``s`` of the independent variable."""
     s = np.asarray(s, float)
-    if sol.model == "mee_longitude":
-        s_d, y = _dense(sol)
-        return np.interp(s, s_d, y[:, 5]) / 3600.0
-    if sol.model == "mee_time":
-        return s / 3600.0
+    if sol.model in MEE:
+        return _elapsed_seconds(sol, s) / (DAY_S if _mee_in_days(sol) else 3600.0)
+    if sol.model in PLANAR:
+        return s * TU_DAYS
     return s
 
 
@@ -131,16 +146,23 @@ def _mee_positions(p, ex, ey, ix, iy, l):
     return np.asarray(rv).T
 
 
+def _length(sol):
+    """(metres per display unit, unit name) of the MEE models: AU around the Sun, else 10³ km."""
+    body = central_body(sol)
+    return (AU_M, "AU") if body is not None and body.name == "sun" else (1e6, "10³ km")
+
+
 def _cartesian(sol):
     """(positions (n, 3) along the dense trajectory, unit name)."""
     s, y = _dense(sol)
     if sol.model in PLANAR:
         r, phi = y[:, 2], y[:, 3]
         return np.column_stack([r * np.cos(phi), r * np.sin(phi), 0 * r]), "AU"
-    if sol.model == "mee_longitude":
-        return _mee_positions(*y[:, :5].T, s) / 1e6, "10³ km"
-    if sol.model == "mee_time":
-        return _mee_positions(*y[:, :6].T) / 1e6, "10³ km"
+    if sol.model in MEE:
+        scale, unit = _length(sol)
+        if sol.model == "mee_longitude":
+            return _mee_positions(*y[:, :5].T, s) / scale, unit
+        return _mee_positions(*y[:, :6].T) / scale, unit
     return np.array([quaternion_state_to_cartesian(row)[0] for row in y]), "R"
 
 
@@ -173,15 +195,16 @@ def _reference_orbits(sol):
     elif sol.model in MEE:
         el0 = x0[:5]
         xi0 = 1.0 + el0[1] * np.cos(ang) + el0[2] * np.sin(ang)
+        scale, _ = _length(sol)
         if np.all(xi0 > 0):
-            out.append(("initial orbit (osculating)", _mee_positions(*el0, ang) / 1e6, dict(init_style, ls=":")))
+            out.append(("initial orbit (osculating)", _mee_positions(*el0, ang) / scale, dict(init_style, ls=":")))
         names = ("p", "ex", "ey", "ix", "iy")
         el1 = [float(tg[n]) if n in tg else float(xf[i]) for i, n in enumerate(names)]
         xi1 = 1.0 + el1[1] * np.cos(ang) + el1[2] * np.sin(ang)
         if any(n in tg for n in names) and np.all(xi1 > 0):
             geo = (max(abs(v) for v in el1[1:]) < 1e-12 and abs(el1[0] / 1e3 - _GEO_P_KM) < 100.0)
             label = f"target GEO circle r = {el1[0] / 1e3:.0f} km" if geo else "target orbit"
-            out.append((label, _mee_positions(*el1, ang) / 1e6, target_style))
+            out.append((label, _mee_positions(*el1, ang) / scale, target_style))
     elif sol.model == "quaternion":
         r, v1, c = x0[0], x0[1], x0[2]
         e0 = math.sqrt(max(0.0, 1.0 + c**2 * (v1**2 + c**2 / r**2 - 2.0 / r)))
@@ -195,16 +218,31 @@ def _reference_orbits(sol):
     return out
 
 
+def _body_radius(sol, body):
+    """The body's radius in the trajectory's display unit (None when the model has no scale)."""
+    if sol.model in PLANAR:
+        return body.radius / AU_M
+    if sol.model in MEE:
+        return body.radius / _length(sol)[0]
+    return None
+
+
 def _central_body(sol, ax, to_scale=True):
-    if sol.model in MEE and not to_scale:
-        ax.plot(0, 0, "o", color="tab:blue", ms=7, alpha=0.6, label="Earth (centre)", zorder=3)
-    elif sol.model in PLANAR:
-        ax.plot(0, 0, "o", color="gold", mec="darkorange", ms=11, label="Sun", zorder=3)
-    elif sol.model in MEE:
-        ax.add_patch(Circle((0, 0), EARTH_RADIUS_KM / 1e3, color="tab:blue", alpha=0.5, zorder=3,
-                            label="Earth (to scale)"))
-    else:
+    """The central body, named from the solution (lowthrust.solution.describe): a disc to scale,
+    with a marker too when the disc is below 1 % of the view (the Sun seen from 1 AU)."""
+    body = central_body(sol)
+    radius = _body_radius(sol, body) if body is not None else None
+    if body is None or radius is None:
         ax.plot(0, 0, "k+", ms=10, mew=1.5, label="centre of attraction", zorder=3)
+        return
+    name = body.name.capitalize()
+    if not to_scale:
+        ax.plot(0, 0, "o", color=body.color, ms=7, alpha=0.8, label=f"{name} (centre)", zorder=3)
+        return
+    ax.add_patch(Circle((0, 0), radius, color=body.color, alpha=0.6, zorder=3, label=f"{name} (to scale)"))
+    extent = max(np.ptp(np.asarray(ax.dataLim.get_points())[:, 0]), np.ptp(np.asarray(ax.dataLim.get_points())[:, 1]))
+    if radius < 0.01 * extent:
+        ax.plot(0, 0, "o", color=body.color, mec="0.3", ms=8, zorder=3.1)
 
 
 def _legend_below(ax, ncol=2):
@@ -289,9 +327,9 @@ def add_controls(sol, ax, which=None):
     nodes, vals = _control_table(sol)
     which = list(range(vals.shape[1])) if which is None else list(which)
     t_nodes = _to_display_time(sol, nodes)
-    angles = sol.model in ("solar_sail", *MEE)
+    angles = sol.model in ("solar_sail", *ANGLE_MEE)
     shown = np.degrees(vals) if angles else vals.copy()
-    if sol.model in MEE:  # theta is unbounded: show it modulo one turn, in (-180, 180]
+    if sol.model in ANGLE_MEE:  # theta is unbounded: show it modulo one turn, in (-180, 180]
         shown[:, 0] = -((-shown[:, 0] + 180.0) % 360.0 - 180.0)
     labels = _CONTROL_LABELS.get(sol.model, tuple(sol.control_names))
     pwc = sol.control["kind"] == "piecewise_constant"
@@ -318,11 +356,11 @@ def add_controls(sol, ax, which=None):
             lo, hi = np.degrees(box["lower"][0]), np.degrees(box["upper"][0])
             ax.axhline(lo, color="tab:red", ls="--", lw=0.8, label=f"box of the problem file [{lo:.1f}°, {hi:.1f}°]")
             ax.axhline(hi, color="tab:red", ls="--", lw=0.8)
-    if sol.model in MEE and len(which) == 1 and which[0] == 1:
+    if sol.model in ANGLE_MEE and len(which) == 1 and which[0] == 1:
         ax.set_ylim(-95, 95)
     ax.set_xlabel(_time_unit_label(sol))
     ylabel = {"polar_power": f"acceleration [μ/AU² ≈ {SOLAR_G_MM_S2:.2f} mm/s²]",
-              "quaternion": "thrust acceleration [p_max]"}.get(sol.model)
+              "quaternion": "thrust acceleration [p_max]", "mee": "thrust / maximum thrust, RTN [1]"}.get(sol.model)
     if ylabel is None:
         ylabel = ", ".join(_GREEK.get(sol.control_names[j], sol.control_names[j]) for j in which) + " [deg]"
     ax.set_ylabel(ylabel)
@@ -334,15 +372,37 @@ def add_controls(sol, ax, which=None):
     return ax
 
 
-def _longitude_axis(sol, ax):
-    """Top axis: true longitude [revolutions] matching the time axis (l(t) is monotonic)."""
+def _interp_linear_ends(x, xp, fp):
+    """``np.interp`` inside ``[xp[0], xp[-1]]``, continued linearly outside with the end slopes.
+
+    A secondary axis maps the axes' whole range, margins included: ``np.interp`` clamps there,
+    which put 0 revolutions at t = -30 h on the GEO plots (the margin before the start)."""
+    x = np.asarray(x, float)
+    out = np.interp(x, xp, fp)
+    lo, hi = x < xp[0], x > xp[-1]
+    out = np.where(lo, fp[0] + (x - xp[0]) * (fp[1] - fp[0]) / (xp[1] - xp[0]), out)
+    return np.where(hi, fp[-1] + (x - xp[-1]) * (fp[-1] - fp[-2]) / (xp[-1] - xp[-2]), out)
+
+
+def revolutions_axis_functions(sol):
+    """(time -> revolutions, revolutions -> time) of the top axis, or None: revolutions of the
+    true longitude counted from the start of the flight (0 at t = 0), time in display units."""
     s, y = _dense(sol)
     t = _to_display_time(sol, s)
-    l = (s if sol.model == "mee_longitude" else y[:, 5]) / (2.0 * np.pi)
-    if len(t) < 2 or np.any(np.diff(t) <= 0) or np.any(np.diff(l) <= 0):
+    l = s if sol.model == "mee_longitude" else y[:, 5]
+    rev = (l - l[0]) / (2.0 * np.pi)
+    if len(t) < 2 or np.any(np.diff(t) <= 0) or np.any(np.diff(rev) <= 0):
         return None
-    top = ax.secondary_xaxis("top", functions=(lambda v: np.interp(v, t, l), lambda v: np.interp(v, l, t)))
-    top.set_xlabel("true longitude l [revolutions]")
+    return (lambda v: _interp_linear_ends(v, t, rev)), (lambda v: _interp_linear_ends(v, rev, t))
+
+
+def _longitude_axis(sol, ax):
+    """Top axis: revolutions of the true longitude since the start (l(t) is monotonic)."""
+    fns = revolutions_axis_functions(sol)
+    if fns is None:
+        return None
+    top = ax.secondary_xaxis("top", functions=fns)
+    top.set_xlabel("revolutions since the start (true longitude)")
     return top
 
 
@@ -350,7 +410,7 @@ def _control_title(sol, which=None):
     what = {"polar_power": "thrust acceleration, polar frame", "solar_sail": "sail cone angle",
             "mee_time": "thrust direction angles", "mee_longitude": "thrust direction angles",
             "quaternion": "thrust acceleration, orbital frame"}.get(sol.model, "control")
-    if sol.model in MEE and which is not None and len(which) == 1:
+    if sol.model in ANGLE_MEE and which is not None and len(which) == 1:
         what = ("in-plane angle θ", "out-of-plane angle ψ")[which[0]]
     if sol.control["kind"] != "piecewise_constant":
         return what + " (continuous)"
@@ -397,7 +457,11 @@ def _element_series(sol):
         l = s if sol.model == "mee_longitude" else y[:, 5]
         c = sol.constants
         t_s = y[:, 5] if sol.model == "mee_longitude" else s
-        mass = float(c["mass"]) - float(c["thrust"]) / float(c["exhaust_velocity"]) * t_s
+        if "m" in sol.state_names:  # the general model: mass is a state
+            mass, mass_title = y[:, list(sol.state_names).index("m")], "mass m"
+        else:
+            mass = float(c["mass"]) - float(c["thrust"]) / float(c["exhaust_velocity"]) * t_s
+            mass_title = "mass m = m0 - (P/c) t"
 
         def tgt(name, f=1.0):
             return float(tg[name]) * f if name in tg else None
@@ -410,7 +474,7 @@ def _element_series(sol):
             ("inclination i = 2 atan|(ix, iy)|", "i [deg]", np.degrees(2 * np.arctan(np.hypot(ix, iy))), i_t),
             ("ex", "ex", ex, tgt("ex")),
             ("ey", "ey", ey, tgt("ey")),
-            ("mass m = m0 - (P/c) t", "m [kg]", mass, None),
+            (mass_title, "m [kg]", mass, None),
             ("ix = tan(i/2) cos Ω", "ix", ix, tgt("ix")),
             ("iy = tan(i/2) sin Ω", "iy", iy, tgt("iy")),
             ("true longitude l", "l [revolutions]", l / (2 * np.pi), None),
@@ -482,11 +546,20 @@ def add_elements(sol, axes):
 
 
 def _objective_scale(sol):
-    """(scale, label) for showing the objective in the published unit (e.g. s -> h, TU -> days)."""
+    """(scale, label) for showing the objective in the published unit (e.g. s -> h, TU -> days);
+    the label always carries a unit: the published one (``T [h]``), else the model's."""
+    from ..solution.describe import describe
+
     pub = sol.problem.get("published") or {}
     scale = pub.get("objective_scale", 1.0)
-    label = pub.get("objective_label") or sol.objective.get("name", "objective")
-    return (float(scale) if isinstance(scale, (int, float)) else 1.0), str(label)
+    scale = float(scale) if isinstance(scale, (int, float)) else 1.0
+    label = str(pub.get("objective_label") or sol.objective.get("name", "objective"))
+    if "[" not in label:
+        unit = describe(sol)["units"].get("objective", "")
+        if scale != 1.0:
+            unit = f"{scale:g} {unit}".strip() if unit else f"{scale:g} × model unit"
+        label += f" [{unit or 'model units'}]"
+    return scale, label
 
 
 def add_objective_history(sol, ax):
@@ -546,9 +619,87 @@ def add_convergence(sol, ax):
 # the standard set
 
 
+def add_trajectory_3d(sol, ax):
+    """3-D view on an axes made with ``projection="3d"``: the path, start and end, the initial and
+    target orbits, the central body to scale (a sphere, named from the solution), the same scale
+    on all three axes."""
+    xyz, unit = _cartesian(sol)
+    refs = _reference_orbits(sol)
+    for label, pts, style in refs:
+        ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], label=label, **{k: v for k, v in style.items() if k != "zorder"})
+    ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], color="tab:blue", lw=0.8, label="trajectory")
+    ax.scatter(*xyz[0], color="tab:green", s=30, label="start", depthshade=False)
+    ax.scatter(*xyz[-1], color="tab:red", marker="s", s=30, label="end", depthshade=False)
+    body = central_body(sol)
+    radius = _body_radius(sol, body) if body is not None else None
+    where = ""
+    if body is not None and radius is not None:
+        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 36), np.linspace(0, np.pi, 18))
+        ax.plot_surface(radius * np.cos(u) * np.sin(v), radius * np.sin(u) * np.sin(v), radius * np.cos(v),
+                        color=body.color, alpha=0.6, linewidth=0, label=f"{body.name.capitalize()} (to scale)")
+        where = f", centred on {body.name.capitalize()}"
+    pts = np.concatenate([xyz] + [p for _, p, _ in refs])
+    mid = 0.5 * (pts.max(axis=0) + pts.min(axis=0))
+    half = 0.5 * float(np.max(np.ptp(pts, axis=0))) or 1.0
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel(f"x [{unit}]")
+    ax.set_ylabel(f"y [{unit}]")
+    ax.set_zlabel(f"z [{unit}]")
+    from ..solution.describe import frame
+
+    axes = frame(sol)
+    ax.set_title(f"Trajectory, 3-D view (inertial{', ' + axes + ' axes' if axes else ''}{where})")
+    ax.legend(loc="upper left", fontsize="small", frameon=False)
+    return ax
+
+
+def has_throttle(sol) -> bool:
+    """Whether the model's thrust can be throttled (a throttle panel is drawn): the general MEE
+    model (|u| <= 1) and any solution that stores a switching function."""
+    return sol.model == "mee" or bool((sol.trajectory or {}).get("switching_function"))
+
+
+def add_throttle(sol, ax):
+    """Throttle |u| (thrust as a fraction of the maximum) against time and, where the solution
+    stores one (``trajectory.switching_function``, indirect fuel-optimal solutions), the
+    switching function on a second axis with its zero line: thrust is on where it is positive."""
+    nodes, vals = _control_table(sol)
+    t_nodes = _to_display_time(sol, nodes)
+    thr = np.linalg.norm(vals, axis=1)
+    if sol.control["kind"] == "piecewise_constant":
+        ax.step(t_nodes, np.append(thr, thr[-1]), where="post", color="k", lw=1.1, label="throttle |u|")
+    else:
+        ax.plot(t_nodes, thr, color="k", lw=1.1, label="throttle |u|")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel(_time_unit_label(sol))
+    ax.set_ylabel("throttle |u| [1]")
+    title = "Throttle"
+    sw = (sol.trajectory or {}).get("switching_function")
+    if sw:
+        s, _ = _dense(sol)
+        tw = ax.twinx()
+        tw.plot(_to_display_time(sol, s), np.asarray(sw, float), color="tab:purple", lw=1.0,
+                label="switching function S")
+        tw.axhline(0.0, color="tab:purple", ls=":", lw=0.8)
+        tw.set_ylabel("switching function S [1] (thrust on where S > 0)")
+        title += " and switching function"
+        lines = ax.get_lines() + tw.get_lines()[:1]
+        ax.legend(lines, [line.get_label() for line in lines], loc="upper left", bbox_to_anchor=(1.08, 1.0),
+                  fontsize="small", frameon=False)
+    else:
+        _legend_right(ax)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    return ax
+
+
 @float64
 def plot_solution(sol, out, prefix="solution") -> list[Path]:
-    """Write trajectory, controls, elements (and convergence if there is a history) PNGs."""
+    """Write trajectory (XY, XZ; a 3-D view for the non-planar models), controls (with the
+    throttle where there is one), elements (and convergence if there is a history) PNGs."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     title = sol.problem.get("name", sol.model)
@@ -564,15 +715,24 @@ def plot_solution(sol, out, prefix="solution") -> list[Path]:
     fig.suptitle(f"{title}\n({sub})")
     written.append(_save(fig, out / f"{prefix}_trajectory.png"))
 
-    rows = 2 if sol.model in (*PLANAR, *MEE) else 1
+    if three_d:
+        fig = plt.figure(figsize=(9, 8.5), layout="constrained")
+        add_trajectory_3d(sol, fig.add_subplot(projection="3d"))
+        fig.suptitle(f"{title}\n({sub})")
+        written.append(_save(fig, out / f"{prefix}_trajectory_3d.png"))
+
+    throttle = has_throttle(sol)
+    rows = (2 if sol.model in (*PLANAR, *ANGLE_MEE) else 1) + throttle
     fig, axs = plt.subplots(rows, 1, figsize=(11, 4.2 * rows), squeeze=False, layout="constrained")
-    if sol.model in MEE:  # as paper 001's Figures 11-14: theta(t) and psi(t) apart
+    if sol.model in ANGLE_MEE:  # as paper 001's Figures 11-14: theta(t) and psi(t) apart
         add_controls(sol, axs[0, 0], which=[0])
         add_controls(sol, axs[1, 0], which=[1])
     else:
         add_controls(sol, axs[0, 0])
     if sol.model in PLANAR:
         add_controls_inertial(sol, axs[1, 0])
+    if throttle:
+        add_throttle(sol, axs[-1, 0])
     fig.suptitle(title)
     written.append(_save(fig, out / f"{prefix}_controls.png"))
 

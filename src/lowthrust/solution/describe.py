@@ -49,6 +49,7 @@ BODIES = {b.name: b for b in (
 
 AU_M = 149_597_870_700.0  # m (IAU 2012)
 DAY_S = 86_400.0
+DAYS_FROM = 30.0  # flights longer than this many days are shown in days (heliocentric ones), shorter in hours
 TU_DAYS = 365.25 / (2.0 * 3.141592653589793)  # the planar models' time unit (year / 2 pi), days
 
 PLANAR = ("polar_power", "solar_sail")

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .describe import DAY_S, DIMENSIONAL, PLANAR, TU_DAYS
+from .describe import DAY_S, DAYS_FROM, DIMENSIONAL, PLANAR, TU_DAYS
 
 
 def _elapsed(sol) -> float | None:
@@ -57,7 +57,7 @@ def key_figures(sol) -> dict:
     if tof is None:
         out["time_of_flight_text"] = "—"
     elif sol.model in DIMENSIONAL:
-        out["time_of_flight_text"] = (f"{tof / DAY_S:.4f} d" if tof > 10 * DAY_S else f"{tof / 3600:.4f} h") \
+        out["time_of_flight_text"] = (f"{tof / DAY_S:.4f} d" if tof > DAYS_FROM * DAY_S else f"{tof / 3600:.4f} h") \
             + f" ({tof:.6g} s)"
     elif sol.model in PLANAR:
         out["time_of_flight_text"] = f"{tof:.6g} TU = {tof * TU_DAYS:.3f} d"
