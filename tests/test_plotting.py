@@ -349,3 +349,154 @@ def test_element_panels(solutions, model):
             assert by_label["r [AU]"].get_xlabel() == "time t [d]"
     finally:
         plt.close(fig)
+
+
+# ------------------------------------------------------------------ the plot kinds of issue 13
+
+from lowthrust.plotting import (  # noqa: E402
+    add_throttle,
+    add_trajectory_3d,
+    has_throttle,
+    revolutions_axis_functions,
+)
+from lowthrust.solution import Solution  # noqa: E402
+
+
+@pytest.mark.parametrize("model", ["mee_longitude", "mee_time", "quaternion"])
+def test_trajectory_3d_axes(solutions, model):
+    """Equal scale on x, y and z, labelled in the trajectory's unit; the central body drawn to
+    scale and named in the legend and the title (the MEE files are Earth-centred)."""
+    sol = solutions[model]
+    fig = plt.figure()
+    try:
+        ax = add_trajectory_3d(sol, fig.add_subplot(projection="3d"))
+        unit = "R" if model == "quaternion" else "10³ km"
+        assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel()) == (f"x [{unit}]", f"y [{unit}]", f"z [{unit}]")
+        spans = [np.diff(lim)[0] for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())]
+        np.testing.assert_allclose(spans, spans[0], rtol=1e-12)
+        assert "3-D" in ax.get_title() and ax.get_legend() is not None
+        bodies = [c.get_label() for c in ax.collections if "to scale" in c.get_label()]
+        if model == "quaternion":  # dimensionless: no body, no frame
+            assert bodies == [] and "centred" not in ax.get_title()
+        else:
+            assert bodies == ["Earth (to scale)"] and "EME2000" in ax.get_title() and "Earth" in ax.get_title()
+            segs = getattr(ax.collections[-1], "_segments3d", None)  # the sphere's vertices, 10³ km
+            if segs is not None:
+                np.testing.assert_allclose(np.linalg.norm(np.concatenate(list(segs)), axis=1).max(), 6.378137,
+                                           rtol=1e-6)
+    finally:
+        plt.close(fig)
+
+
+@pytest.mark.parametrize("model", MEE)
+def test_revolutions_axis_starts_at_zero_at_the_start(solutions, model):
+    """The top axis of the MEE control plots: 0 revolutions at t = 0 and the flight's turns at its
+    end; over the axes' margins it continues linearly (np.interp clamped there: 0 rev sat at
+    t = -30 h on the GEO plots)."""
+    sol = solutions[model]
+    fwd, inv = revolutions_axis_functions(sol)
+    s, y = np.asarray(sol.trajectory["s"]), np.asarray(sol.trajectory["states"])
+    l = s if model == "mee_longitude" else y[:, 5]
+    t_end = (y[-1, 5] if model == "mee_longitude" else s[-1]) / 3600.0
+    assert fwd(np.array([0.0]))[0] == 0.0 and inv(np.array([0.0]))[0] == 0.0
+    np.testing.assert_allclose(fwd(np.array([t_end]))[0], (l[-1] - l[0]) / (2 * np.pi), rtol=1e-12)
+    margin = -0.05 * t_end
+    assert fwd(np.array([margin]))[0] < 0.0  # linear, not clamped to the start
+    np.testing.assert_allclose(inv(fwd(np.array([margin, 0.3 * t_end]))), [margin, 0.3 * t_end], rtol=1e-9)
+    fig, ax = plt.subplots()
+    try:
+        add_controls(sol, ax, which=[0])
+        fig.canvas.draw()
+        top = [a for a in ax.child_axes if a.get_xlabel().startswith("revolutions since the start")]
+        assert len(top) == 1
+        lo, hi = ax.get_xlim()
+        np.testing.assert_allclose(top[0].get_xlim(), fwd(np.array([lo, hi])), rtol=1e-9)
+        assert top[0].get_xlim()[0] < 0.0 < top[0].get_xlim()[1]
+    finally:
+        plt.close(fig)
+
+
+def test_objective_axis_has_a_unit(solutions):
+    fig, axs = plt.subplots(2, 1)
+    try:
+        add_objective_history(_with_history(solutions["polar_power"], "mlm"), axs[0])
+        assert axs[0].get_ylabel() == "J0 [AU^2/TU^3]"  # the file's label, with the model's unit
+        add_objective_history(_with_history(solutions["mee_longitude"], "mlm"), axs[1])
+        assert axs[1].get_ylabel() == "T [h]"  # the published label carries its unit
+    finally:
+        plt.close(fig)
+
+
+HELIO_TOML = MEE_TIME_TOML.replace("mu = 398600470000000.0", "mu = 1.32712440018e20").replace(
+    "p = 11625000.0", "p = 149597870700.0").replace("ex = 0.75", "ex = 0.05").replace(
+    "p = 42165000.0", "p = 227939200000.0").replace("guess = 72000.0", "guess = 1.5e7").replace(
+    "step = 1800.0", "step = 432000.0").replace("thrust = 3.0", "thrust = 0.3").replace(
+    'name = "mee_time plotting test: 3 N from the GEO-transfer start"', 'name = "heliocentric mee_time test"')
+
+
+def test_heliocentric_mee_in_au_and_days(tmp_path):
+    path = tmp_path / "helio.toml"
+    path.write_text(HELIO_TOML)
+    sol = _flight(load_problem(path), lambda s: np.column_stack([0.1 + 0 * s, 0 * s]))
+    fig, axs = plt.subplots(1, 2)
+    try:
+        add_trajectory_xy(sol, axs[0])
+        assert axs[0].get_xlabel() == "x [AU]"
+        assert "Sun (to scale)" in _labels(axs[0]) and "Earth (to scale)" not in _labels(axs[0])
+        np.testing.assert_allclose(np.hypot(*[_line(axs[0], "trajectory").get_xdata()[0],
+                                              _line(axs[0], "trajectory").get_ydata()[0]]), 1 / 0.95, rtol=1e-9)
+        add_controls(sol, axs[1])
+        assert axs[1].get_xlabel() == "time t [d]"
+        np.testing.assert_allclose(axs[1].get_lines()[0].get_xdata()[-1], sol.independent["end"] / 86400.0)
+    finally:
+        plt.close(fig)
+
+
+def _throttled(switching=True):
+    """A made-up solution of the general model ``mee`` (bang-bang thrust), as the plots see it."""
+    s = np.linspace(0.0, 86400.0, 49)
+    u = np.zeros((49, 3))
+    u[(s > 20000) & (s < 50000), 1] = 1.0
+    states = np.column_stack([np.full(49, 2e7), 0 * s, 0 * s, 0 * s, 0 * s, 1e-4 * s, 1000.0 - 1e-4 * s])
+    traj = {"s": s.tolist(), "states": states.tolist()}
+    if switching:
+        traj["switching_function"] = (np.cos(2 * np.pi * s / 86400.0 - 2.4)).tolist()
+    return Solution(model="mee", constants={"mu": 3.986004418e14, "thrust": 0.5, "exhaust_velocity": 2e4},
+                    independent={"name": "t", "start": 0.0, "end": 86400.0},
+                    state_names=["p", "ex", "ey", "ix", "iy", "l", "m"], control_names=["u_r", "u_t", "u_n"],
+                    initial_state=states[0].tolist(), final_state=states[-1].tolist(),
+                    control={"kind": "piecewise_constant", "nodes": s.tolist(), "values": u[:-1].tolist()},
+                    objective={"name": "fuel", "value": 8.64}, targets={}, status="converged", trajectory=traj)
+
+
+def _flightless_angle_model():
+    sol = _throttled(False)
+    return dataclasses.replace(sol, model="mee_time")
+
+
+def test_throttle_and_switching_function_panel():
+    sol = _throttled()
+    assert has_throttle(sol) and has_throttle(_throttled(False))  # the model has a throttle
+    assert not has_throttle(_flightless_angle_model())
+    fig, ax = plt.subplots()
+    try:
+        add_throttle(sol, ax)
+        assert ax.get_ylabel() == "throttle |u| [1]" and ax.get_ylim() == (-0.05, 1.05)
+        assert ax.get_xlabel() == "time t [h]" and "switching function" in ax.get_title()
+        thr = _line(ax, "throttle |u|")
+        np.testing.assert_array_equal(thr.get_ydata()[:-1], np.linalg.norm(sol.control["values"], axis=1))
+        np.testing.assert_allclose(thr.get_xdata()[-1], 24.0)
+        twin = [a for a in fig.axes if a is not ax]
+        assert len(twin) == 1 and twin[0].get_ylabel().startswith("switching function S [1]")
+        assert ax.get_legend() is not None
+    finally:
+        plt.close(fig)
+
+
+def test_throttle_panel_in_the_standard_set(tmp_path):
+    paths = plot_solution(_throttled(), tmp_path, prefix="mee")
+    assert [p.name for p in paths] == ["mee_trajectory.png", "mee_trajectory_3d.png", "mee_controls.png",
+                                       "mee_elements.png"]
+    for p in paths:
+        size, colours, inked, _ = _image_check(p)
+        assert size > 10_000 and colours > 16 and inked > 0.02, (p.name, size, colours, inked)
