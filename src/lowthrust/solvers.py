@@ -19,7 +19,17 @@ from .solution import Solution, solution_from_flight, verify_solution
 
 @float64
 def fly_problem(problem: Problem, control: Solution | None = None, progress=None) -> Solution:
-    """Fly the initial-guess control (or the control of ``control``, regridded) and verify it."""
+    """Fly the initial-guess control (or the control of ``control``, regridded) and verify it.
+
+    Args:
+        problem: a `Problem` (``load_problem``).
+        control: a solution whose control is flown, regridded onto the problem's grid (its end
+            is taken for a free end); None flies the problem file's constant guess.
+        progress: unused (the flight prints nothing); accepted like `solve`'s.
+
+    Returns:
+        a `Solution` with status ``"flown"`` and its DOP853 re-flight in ``verification``.
+    """
     t0 = time.perf_counter()
     end = end_guess(problem)
     if control is not None and problem.final.free:
@@ -67,12 +77,37 @@ def available(problem: Problem, method: str) -> bool:
 
 
 @float64
-def solve(problem: Problem, method: str | None = None, **options) -> Solution:
+def solve(problem: Problem, method: str | None = None, *, init: Solution | None = None,
+          progress: Callable[[str], object] | None = print, **options) -> Solution:
+    """Solve ``problem`` with ``method`` and verify the result.
+
+    Args:
+        problem: a `Problem` (``load_problem``).
+        method: ``"mlm"`` (direct), ``"indirect"`` (Pontryagin shooting) or ``"qlaw"`` (guidance:
+            a guess, never an optimum); None: the problem file's ``method``.
+        init: a solution to start from: its control (regridded) for the MLM, its costates or
+            shooting unknowns for the indirect method (an MLM or Q-law result is turned into
+            costates first). None: the method's own start.
+        progress: called with one line of text per step of the method (default ``print``);
+            None silences the log; any callable receives the lines (a logger, a list's append).
+        **options: the method's options, overriding the problem file's ``[solver.METHOD]``
+            table: the names, types and defaults in ``docs/problem-files.md`` (an unknown name
+            raises `ProblemError`).
+
+    Returns:
+        the `Solution` (``sol.status == "converged"`` or a word saying why not; it is returned,
+        marked, when the method did not converge), with its DOP853 re-flight in
+        ``verification``. Other extremals found, if any, are in ``sol.extra["_others"]``.
+
+    Raises:
+        NotImplementedError: the method is not built for the problem's model.
+        ProblemError: an unknown or malformed option.
+    """
     _load_builtin()
     method = method or problem.method
     if not available(problem, method):
         raise NotImplementedError(f"method {method!r} is not implemented for model {problem.model.name}")
-    sol = SOLVERS[method](problem, **options)
+    sol = SOLVERS[method](problem, init=init, progress=progress, **options)
     if not sol.verification:
         sol.verification = verify_solution(sol)
     return sol

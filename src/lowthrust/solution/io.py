@@ -112,6 +112,18 @@ class SolutionError(ValueError):
 
 
 def load_solution(path) -> Solution:
+    """Read a solution file (``lowthrust.solution/1``, shared/verify/SCHEMA.md).
+
+    Args:
+        path: the JSON file.
+
+    Returns:
+        the `Solution`; keys it does not know land in ``extra``.
+
+    Raises:
+        SolutionError: the file cannot be read, is not JSON, has another schema or a malformed
+            field (the message is one line naming the file and the field).
+    """
     path = Path(path)
     try:
         d = json.loads(path.read_text())

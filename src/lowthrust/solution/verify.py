@@ -31,7 +31,19 @@ def _residual(model, x, k, name, target):
 
 @float64
 def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
-    """Defects of ``sol``: objective recomputed, final-state difference, target residuals."""
+    """Defects of ``sol``: its control re-flown with SciPy's adaptive DOP853 from its initial state.
+
+    Args:
+        sol: a `Solution`.
+        rtol: DOP853's relative tolerance (absolute: ``rtol * max(|y|, 1)`` per component).
+
+    Returns:
+        ``{"ok": bool (the re-flight finished), "objective_claimed", "objective_recomputed",
+        "objective_rel_diff", "final_state_recomputed", "final_state_max_rel_diff",
+        "target_residuals" {quantity: residual}, "max_target_residual", "seconds", ...}``;
+        ``{"ok": False, "message"}`` when the re-flight fails. The solution's own ``status`` is
+        not judged here: a re-flight can agree with a solution that is not an optimum.
+    """
     t0 = time.perf_counter()
     model = get_model(sol.model)
     k = jnp.asarray([float(sol.constants[n]) for n in model.constant_names])
