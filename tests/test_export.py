@@ -208,7 +208,7 @@ def test_parquet_read_back_by_pandas(geo, series, tmp_path):
     sol, path = geo
     out = export_solution(sol, "parquet", tmp_path / "geo.parquet", step=STEP, source=str(path))
     df = pd.read_parquet(out)
-    for name in ("epoch [UTC]", "t [s]", "t [d]", "l [rad]", "p [m]", "ex [1]", "x [m]", "y [m]", "z [m]",
+    for name in ("epoch [UTC]", "t [s]", "t [h]", "l [rad]", "p [m]", "ex [1]", "x [m]", "y [m]", "z [m]",
                  "vx [m/s]", "vy [m/s]", "vz [m/s]", "mass [kg]", "throttle [1]", "theta [rad]", "psi [rad]",
                  "thrust_x [1]", "thrust_r [1]", "thrust_n [1]"):
         assert name in df.columns, (name, list(df.columns))
