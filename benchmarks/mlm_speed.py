@@ -22,11 +22,11 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from lowthrust.direct.options import MLMOptions
 from scipy.optimize import minimize
 
 import lowthrust as lt
 from lowthrust.direct.mlm import _Problem, solve_mlm
-from lowthrust.direct.options import MLMOptions
 from lowthrust.flight import Discretisation, end_guess, initial_controls, segment_capacity
 
 jax.config.update("jax_enable_x64", True)  # these scripts call lowthrust's internals (lowthrust._jax)

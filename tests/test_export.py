@@ -250,12 +250,13 @@ def test_solution_file_says_units_body_frame_epoch(geo):
 
 def test_problem_epoch_key():
     p = parse_problem(_toml(MINIMAL_POWER_TOML, 'epoch = "2030-01-01T00:00:00Z"'))
-    assert p.epoch == "2030-01-01T00:00:00.000000Z"
+    assert p.epoch == "2030-01-01T00:00:00Z" and p.epoch_given
     import tomllib
 
     p = parse_problem(tomllib.loads("epoch = 2030-01-01T00:00:00Z\n" + MINIMAL_POWER_TOML))  # a TOML date-time
-    assert p.epoch == "2030-01-01T00:00:00.000000Z"
-    assert parse_problem(_toml(MINIMAL_POWER_TOML, "")).epoch == ""
+    assert p.epoch == "2030-01-01T00:00:00.000000Z" and p.epoch_given
+    p = parse_problem(_toml(MINIMAL_POWER_TOML, ""))
+    assert p.epoch == "2000-01-01T12:00:00Z" and not p.epoch_given  # the documented default
     for bad, fragment in (('"next tuesday"', "ISO 8601"), ('"2030-01-01T00:00:00+02:00"', "UTC")):
         with pytest.raises(ProblemError) as exc:
             parse_problem(_toml(MINIMAL_POWER_TOML, f"epoch = {bad}"), path="x.toml")

@@ -118,8 +118,13 @@ def _comments(sol, ser, stamps, body, frame, epoch, source):
 
 
 def _epoch_given(sol):
-    prob = sol.problem or {}
-    return bool(getattr(sol, "epoch", "") or prob.get("epoch") or meta._problem_toml(sol).get("epoch"))
+    """Whether the epoch is the problem's own (not the default): named in its file, or another
+    instant than the default (a problem built in code)."""
+    from ..epochs import DEFAULT_EPOCH, normalise_epoch
+
+    if meta._problem_toml(sol).get("epoch"):
+        return True
+    return meta.epoch(sol) != normalise_epoch(DEFAULT_EPOCH)
 
 
 def _step_text(t):

@@ -189,7 +189,10 @@ def _grid(sol):
 
 
 def _k(sol):
+    """The model's constant vector ``k`` (optional constants at their switched-off values)."""
     model = get_model(sol.model)
+    if hasattr(model, "constant_vector"):
+        return tuple(float(v) for v in model.constant_vector(sol.constants))
     return tuple(float(sol.constants[n]) for n in model.constant_names)
 
 

@@ -7,9 +7,10 @@ for files written before they existed (from the model, the problem text and ``mu
 - **units**: per name (states, controls, constants, the independent variable, the objective), the
   model's own units: SI for the MEE models, the papers' dimensionless units for the planar
   (AU, TU = year / 2 pi) and quaternion (R, V, C, T = R / V) models.
-- **central body**: a name from `BODIES`: the problem file's ``central_body`` (or ``body``) when it
-  names one, else the body whose gravitational parameter equals the solution's ``mu`` to 1e-4,
-  else the Sun for the heliocentric planar models; empty when none is known.
+- **central body**: a name from `BODIES`: the problem's body (``[constants] body``, in the
+  solution's problem record) when it names one, else the body whose gravitational parameter
+  equals the solution's ``mu`` to 1e-4, else the Sun for the heliocentric planar models; empty
+  when none is known.
 - **frame**: the axes the Cartesian states are given in, a CCSDS OEM ``REF_FRAME`` name. The MEE
   (and so the Cartesian states derived from them) are referred to the central body's inertial
   frame whose reference plane is the elements' ``ix = iy = 0`` plane; lowthrust takes those axes as
@@ -103,12 +104,12 @@ def _problem_toml(sol) -> dict:
 
 def central_body(sol) -> Body | None:
     """The central body of a solution (module docstring), or None."""
-    name = getattr(sol, "central_body", "") or ""
+    name = getattr(sol, "central_body", "") or (sol.problem or {}).get("body") or ""
     if not name:
         data = _problem_toml(sol)
-        for key in ("central_body", "body"):
-            if isinstance(data.get(key), str):
-                name = data[key]
+        for value in (data.get("central_body"), data.get("body"), (data.get("constants") or {}).get("body")):
+            if isinstance(value, str):
+                name = value
                 break
     if name:
         return BODIES.get(name.lower())

@@ -118,6 +118,11 @@ def summary_lines(sol, path=None, others=()) -> list[str]:
     lines.append(f"  iterations {sol.iterations}, wall time {sol.wall_time:.2f} s")
     if sol.message:
         lines.append(f"  {sol.message}")
+    advice = getattr(sol.status, "advice", "")
+    if advice and str(sol.status) != "converged":
+        lines.append(f"  next: {advice}")
+    for w in getattr(sol, "warnings", None) or ():
+        lines.append(f"  {w}")
     if path is not None:
         lines.append(f"  wrote {path}")
     for other_path, other in others:
