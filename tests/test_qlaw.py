@@ -4,7 +4,6 @@ conditions at the start, the flight reaches near the target and writes a file th
 accepts, and bad options or a short budget are said in one line."""
 
 import dataclasses
-import importlib.util
 import json
 import math
 import tomllib
@@ -14,13 +13,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import PROBLEMS_DIR, VERIFIER, require_verifier
+from conftest import PROBLEMS_DIR, shared_verifier
 from lowthrust import load_problem
 from lowthrust.cli import main as cli_main
 from lowthrust.flight import end_guess
 from lowthrust.guidance import qlaw
 from lowthrust.indirect import mee
 from lowthrust.problem import ProblemError, parse_problem
+from lowthrust.problem.options import QLAW
 
 GEO60 = PROBLEMS_DIR / "geo_60N.toml"
 
@@ -112,10 +112,7 @@ def test_the_law_decreases_Q_along_its_flight(law60):
 
 
 def _verifier():
-    spec = importlib.util.spec_from_file_location("shared_verify_solution", require_verifier())
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return shared_verifier()
 
 
 def _with_qlaw(path, tmp_path, table: dict):
@@ -145,7 +142,6 @@ def _check_file(d, f, tol):
     rep = _verifier().check(d, 1e-12)
     assert rep["objective_rel_diff"] < 1e-9 and rep["final_state_max_rel_diff"] < 1e-9, rep
     assert rep["max_target_residual"] < tol
-    assert VERIFIER.is_file()
 
 
 def test_60N_near_target_stops_inside_a_segment(tmp_path, capsys):
@@ -206,11 +202,12 @@ def test_budget_exhausted_is_said(tmp_path, capsys):
                                              ("normalisation", "sideways", "expected one of 'auto'"),
                                              ("normalisation", 1.0, "expected one of 'auto'")])
 def test_bad_option_names_the_key(key, value, fault):
+    """Refused when the file is loaded (one schema per [solver.*] table), or for the combination
+    w_penalty without rp_min when the law reads its options."""
     data = tomllib.loads(GEO60.read_text())
     data["solver"]["qlaw"] = {key: value}
-    problem = parse_problem(data, "geo.toml")
     with pytest.raises(ProblemError) as err:
-        qlaw.read_options(problem)
+        qlaw.read_options(parse_problem(data, "geo.toml"))
     where = "rp_min" if key == "w_penalty" else key
     assert str(err.value).startswith(f"geo.toml: solver.qlaw.{where}: ") and fault in str(err.value)
     assert "\n" not in str(err.value)
@@ -226,7 +223,7 @@ def test_unknown_solver_table_is_refused():
 def test_problem_files_without_a_qlaw_table_take_the_defaults():
     for name in ("geo_60N.toml", "geo_3N_14deg.toml"):
         problem = load_problem(PROBLEMS_DIR / name)
-        assert qlaw.read_options(problem) == {k: o.default for k, o in qlaw.OPTIONS.items()}
+        assert dict(qlaw.read_options(problem)) == {k: o.default for k, o in QLAW.items()}
         assert dataclasses.is_dataclass(problem)
 
 

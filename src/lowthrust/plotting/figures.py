@@ -341,9 +341,9 @@ def add_controls(sol, ax, which=None):
             ax.step(t_nodes, np.append(shown[:, j], shown[-1, j]), where="post", **style)
         else:
             ax.plot(t_nodes, shown[:, j], **style)
-    if sol.model in ("polar_power", "quaternion") and len(which) == vals.shape[1]:
+    if sol.model in ("polar_power", "quaternion", "mee") and len(which) == vals.shape[1]:
         mag = np.linalg.norm(vals, axis=1)
-        label = "|a|" if sol.model == "polar_power" else "|p|"
+        label = {"polar_power": "|a|", "quaternion": "|p|", "mee": "throttle |u|"}[sol.model]
         if pwc:
             ax.step(t_nodes, np.append(mag, mag[-1]), where="post", color="k", ls="--", lw=0.9, label=label)
         else:
@@ -360,7 +360,8 @@ def add_controls(sol, ax, which=None):
         ax.set_ylim(-95, 95)
     ax.set_xlabel(_time_unit_label(sol))
     ylabel = {"polar_power": f"acceleration [μ/AU² ≈ {SOLAR_G_MM_S2:.2f} mm/s²]",
-              "quaternion": "thrust acceleration [p_max]", "mee": "thrust / maximum thrust, RTN [1]"}.get(sol.model)
+              "quaternion": "thrust acceleration [p_max]",
+              "mee": "thrust / maximum thrust (RTN components)"}.get(sol.model)
     if ylabel is None:
         ylabel = ", ".join(_GREEK.get(sol.control_names[j], sol.control_names[j]) for j in which) + " [deg]"
     ax.set_ylabel(ylabel)
@@ -409,7 +410,8 @@ def _longitude_axis(sol, ax):
 def _control_title(sol, which=None):
     what = {"polar_power": "thrust acceleration, polar frame", "solar_sail": "sail cone angle",
             "mee_time": "thrust direction angles", "mee_longitude": "thrust direction angles",
-            "quaternion": "thrust acceleration, orbital frame"}.get(sol.model, "control")
+            "quaternion": "thrust acceleration, orbital frame",
+            "mee": "thrust vector (radial, transverse, normal)"}.get(sol.model, "control")
     if sol.model in ANGLE_MEE and which is not None and len(which) == 1:
         what = ("in-plane angle θ", "out-of-plane angle ψ")[which[0]]
     if sol.control["kind"] != "piecewise_constant":
