@@ -66,31 +66,24 @@ def write_oem(sol, path, step=None, series=None, source="") -> Path:
     from oem.components import EphemerisSegment, HeaderSection, MetaDataSection
 
     check_oem(sol)
-    body = meta.central_body(sol)
-    frame = meta.frame(sol)
-    epoch = meta.epoch(sol)
+    body, frame, epoch = meta.central_body(sol), meta.frame(sol), meta.epoch(sol)
     ser = series if series is not None else sample(sol, step)
-    epochs = _astropy_epochs(epoch, ser.t)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        stamps = list(epochs.strftime("%Y-%m-%dT%H:%M:%S.%f"))
-    r_km, v_kms = ser.r / 1e3, ser.v / 1e3
     name = _object_name(sol)
     fmt = "%Y-%m-%dT%H:%M:%S.%f"
-    header = HeaderSection({"CCSDS_OEM_VERS": "2.0",
-                            "CREATION_DATE": datetime.now(UTC).strftime(fmt),
-                            "ORIGINATOR": "lowthrust"})
-    metadata = MetaDataSection({
-        "OBJECT_NAME": name, "OBJECT_ID": f"LOWTHRUST-{name}"[:40], "CENTER_NAME": body.ccsds,
-        "REF_FRAME": frame, "TIME_SYSTEM": "UTC",
-        "START_TIME": stamps[0], "STOP_TIME": stamps[-1],
-        "INTERPOLATION": "LAGRANGE", "INTERPOLATION_DEGREE": str(INTERPOLATION_DEGREE)}, version="2.0")
-    data = (epochs, *r_km.T, *v_kms.T)
-    message = OrbitEphemerisMessage(header, [EphemerisSegment(metadata, data, version="2.0")])
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with warnings.catch_warnings():  # astropy formats the epochs: the same far-future UTC warning
+    with warnings.catch_warnings():  # astropy parses and formats the epochs: far-future UTC is "dubious"
         warnings.simplefilter("ignore")
+        epochs = _astropy_epochs(epoch, ser.t)
+        stamps = list(epochs.strftime(fmt))
+        header = HeaderSection({"CCSDS_OEM_VERS": "2.0", "CREATION_DATE": datetime.now(UTC).strftime(fmt),
+                                "ORIGINATOR": "lowthrust"})
+        metadata = MetaDataSection({
+            "OBJECT_NAME": name, "OBJECT_ID": f"LOWTHRUST-{name}"[:40], "CENTER_NAME": body.ccsds,
+            "REF_FRAME": frame, "TIME_SYSTEM": "UTC", "START_TIME": stamps[0], "STOP_TIME": stamps[-1],
+            "INTERPOLATION": "LAGRANGE", "INTERPOLATION_DEGREE": str(INTERPOLATION_DEGREE)}, version="2.0")
+        data = (epochs, *(ser.r / 1e3).T, *(ser.v / 1e3).T)  # km, km/s
+        message = OrbitEphemerisMessage(header, [EphemerisSegment(metadata, data, version="2.0")])
         message.save_as(path, file_format="kvn")
     text = path.read_text()
     if text.count("META_STOP\n") != 1:
