@@ -500,3 +500,52 @@ def test_throttle_panel_in_the_standard_set(tmp_path):
     for p in paths:
         size, colours, inked, _ = _image_check(p)
         assert size > 10_000 and colours > 16 and inked > 0.02, (p.name, size, colours, inked)
+
+
+def test_quaternion_figure_panels(solutions, tmp_path):
+    """Paper 000's figure layout: r, v1, c, e, Λ and p against time in the model's units."""
+    from lowthrust.plotting.quaternion import add_orbit_shape, add_quaternion, add_thrust, plot_quaternion
+
+    sol = solutions["quaternion"]
+    fig, axs = plt.subplots(3, 2)
+    try:
+        add_orbit_shape(sol, list(axs.ravel()[:4]))
+        add_quaternion(sol, axs[2, 0])
+        add_thrust(sol, axs[2, 1])
+        labels = [ax.get_ylabel() for ax in axs.ravel()]
+        assert labels == ["r [R]", "v1 [V]", "c [C = R V]", "e [1]", "Λ [1]", "p (units of p_max)"], labels
+        for ax in axs.ravel():
+            assert ax.get_xlabel().startswith("time t [T = R/V"), ax.get_xlabel()
+        t_end = axs[0, 0].get_lines()[0].get_xdata()[-1]
+        np.testing.assert_allclose(t_end, sol.independent["end"], rtol=1e-12)
+        pmag = _line(axs[2, 1], "|p|").get_ydata()
+        assert np.max(pmag) <= 1.0 + 1e-12  # |p| <= 1: the ball of the model
+    finally:
+        plt.close(fig)
+    paths = plot_quaternion(sol, tmp_path)
+    assert [p.name for p in paths] == ["solution_figure.png"]
+
+
+def test_global_search_plot_axes(solutions):
+    """t_f against revolutions counted from the start, the traced family, minima and maxima."""
+    from lowthrust.indirect.search_plot import add_global_search
+
+    sol = solutions["mee_longitude"]
+    l0 = float(sol.independent["start"])
+    ends = l0 + 2 * np.pi * np.linspace(13.0, 16.0, 31)
+    hours = 282.0 + np.cos(2 * np.pi * (ends - l0) / (2 * np.pi))
+    gs = {"path": [{"end": e, "hours": h} for e, h in zip(ends, hours)],
+          "stationary": [{"revolutions": 14.0, "final_time_hours": 283.0, "kind": "maximum"},
+                         {"revolutions": 14.5, "final_time_hours": 281.0, "kind": "minimum"}],
+          "folds": [], "published": [{"key": "paper_hours", "hours": 283.3}]}
+    sol = dataclasses.replace(sol, extra={**sol.extra, "global_search": gs})
+    fig, ax = plt.subplots()
+    try:
+        add_global_search(ax, sol)
+        assert ax.get_xlabel() == "revolutions (l_f - l_0) / 2 pi" and ax.get_ylabel() == "t_f [h]"
+        family = _line(ax, "t_f(l_f)")
+        np.testing.assert_allclose(family.get_xdata()[[0, -1]], [13.0, 16.0])
+        assert list(_line(ax, "local minimum").get_xdata()) == [14.5]
+        assert ax.get_legend() is not None
+    finally:
+        plt.close(fig)

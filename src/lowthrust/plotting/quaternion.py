@@ -19,6 +19,13 @@ import numpy as np  # noqa: E402
 from .._jax import float64  # noqa: E402
 
 
+def _tlabel(sol):
+    """The time axis in the model's unit T = R/V (with hours when the file gives the scale)."""
+    from .figures import _time_unit_label
+
+    return _time_unit_label(sol)
+
+
 def _series(sol):
     t = np.asarray(sol.trajectory["s"], float)
     x = np.asarray(sol.trajectory["states"], float)
@@ -30,10 +37,10 @@ def _series(sol):
 def add_orbit_shape(sol, axes):
     """Panels a-d: r, v1, c, e against time."""
     t, x, e = _series(sol)
-    for ax, y, name in zip(axes, (x[:, 0], x[:, 1], x[:, 2], e), ("r", "v1", "c", "e")):
+    for ax, y, name in zip(axes, (x[:, 0], x[:, 1], x[:, 2], e), ("r [R]", "v1 [V]", "c [C = R V]", "e [1]")):
         ax.plot(t, y, lw=1.0)
         ax.set_ylabel(name)
-        ax.set_xlabel("t")
+        ax.set_xlabel(_tlabel(sol))
         ax.grid(alpha=0.3)
     return axes
 
@@ -44,8 +51,8 @@ def add_quaternion(sol, ax):
     for j in range(4):
         ax.plot(t, x[:, 4 + j], lw=1.0, label=f"Λ{j}")
     ax.axhline(0.0, color="k", lw=0.5)
-    ax.set_xlabel("t")
-    ax.set_ylabel("Λ")
+    ax.set_xlabel(_tlabel(sol))
+    ax.set_ylabel("Λ [1]")
     ax.legend(loc="best", fontsize="small", ncol=2)
     ax.grid(alpha=0.3)
     return ax
@@ -61,7 +68,7 @@ def add_thrust(sol, ax):
     for j, name in enumerate(("p1", "p2", "p3")):
         ax.plot(t, u[:, j], lw=1.0, label=name)
     ax.plot(t, np.linalg.norm(u, axis=1), "k--", lw=1.0, label="|p|")
-    ax.set_xlabel("t")
+    ax.set_xlabel(_tlabel(sol))
     ax.set_ylabel("p (units of p_max)")
     ax.legend(loc="best", fontsize="small", ncol=2)
     ax.grid(alpha=0.3)
@@ -73,7 +80,7 @@ def add_hamiltonian(sol, ax):
     t = np.asarray(sol.trajectory["s"], float)
     H = np.asarray(sol.trajectory["hamiltonian"], float)
     ax.plot(t, H - H[0], lw=1.0)
-    ax.set_xlabel("t")
+    ax.set_xlabel(_tlabel(sol))
     ax.set_ylabel(f"H(t) - H(0),  H(0) = {H[0]:.10g}")
     ax.set_title(f"Hamiltonian along the extremal (spread {np.max(H) - np.min(H):.1e})")
     ax.grid(alpha=0.3)
@@ -90,9 +97,9 @@ def add_duration_scan(sol, axes):
         ax_h.plot(T, fam["H"], "o-", ms=3, label=f"H(T), {lab}")
         ax_h.plot(T, -np.asarray(fam["dJdT_differences"]), "x:", label=f"-dJ/dT, {lab}")
     ax_h.axhline(0.0, color="k", lw=0.8)
-    ax_j.set_xlabel("duration T")
-    ax_j.set_ylabel("J(T)")
-    ax_h.set_xlabel("duration T")
+    ax_j.set_xlabel("duration T [T = R/V]")
+    ax_j.set_ylabel("J(T) [p_max^2 T]")
+    ax_h.set_xlabel("duration T [T = R/V]")
     ax_h.set_ylabel("H(T)")
     ax_h.set_title("a stationary duration needs H(T) = 0")
     for ax in axes:
