@@ -12,12 +12,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ._jax import float64
 from .flight import Discretisation, NotFlyable, end_guess, initial_controls, segment_capacity
 from .problem import METHODS, Problem
 from .solution import Solution, Status, solution_from_flight, verify_solution
 from .solution.build import truncate_invalid
 
 
+@float64
 def fly_problem(problem: Problem, control: Solution | None = None, progress=None) -> Solution:
     """Fly the initial-guess control (or the control of ``control``, regridded) and verify it.
 
@@ -84,8 +86,9 @@ def available(problem: Problem, method: str) -> bool:
     return fn is not None and (supports is None or supports(problem))
 
 
-def solve(problem: Problem, method: str | None = None, *, init: Solution | None = None, progress=print,
-          **options) -> Solution:
+@float64
+def solve(problem: Problem, method: str | None = None, *, init: Solution | None = None,
+          progress: Callable[[str], object] | None = print, **options) -> Solution:
     """Solve ``problem`` by ``method`` (default: the file's ``method``).
 
     Parameters

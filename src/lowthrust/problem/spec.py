@@ -34,12 +34,13 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._jax import float64
+from ..epochs import EpochError, format_epoch, parse_epoch
 from ..integrate.tableau import TABLEAUS
 from ..models import FILE_MODELS, MODELS, Model
 from . import mission
@@ -291,6 +292,7 @@ def _expand_mission(data, path):
     return new, info
 
 
+@float64
 def parse_problem(data: dict, path="<problem>", text="") -> Problem:
     """Validate a problem given as a TOML table (what `load_problem` reads); raises `ProblemError`."""
     top = _Reader(path, data, "", known=TOP_KEYS)
@@ -312,11 +314,13 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
     model = MODELS[model_name]
     method = top.string("method", "mlm" if model_name != "quaternion" else "indirect", choices=METHODS)
     epoch_given = "epoch" in data
-    epoch = top.string("epoch", DEFAULT_EPOCH)
-    try:
-        datetime.fromisoformat(epoch.replace("Z", "+00:00"))
-    except ValueError:
-        top.fail("epoch", f"expected an ISO 8601 date and time (UTC), e.g. {DEFAULT_EPOCH!r}, got {epoch!r}")
+    epoch = data.get("epoch", DEFAULT_EPOCH)
+    try:  # ISO 8601 UTC, a string or a TOML date-time; an offset other than zero is refused
+        parsed = parse_epoch(epoch)
+    except EpochError as exc:
+        top.fail("epoch", f"{exc} (e.g. {DEFAULT_EPOCH!r})")
+    if not isinstance(epoch, str):
+        epoch = format_epoch(parsed)
 
     # constants
     names = model.all_constant_names

@@ -101,6 +101,11 @@ class Solution:
     #: lowthrust's own verifier checks them
     derived_targets: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    # what the numbers mean (solution/describe.py): written filled in, derived when left empty
+    units: dict = field(default_factory=dict)
+    central_body: str = ""
+    frame: str = ""
+    epoch: str = ""
     others: tuple = field(default=(), repr=False)
 
     def __post_init__(self):
@@ -125,8 +130,11 @@ class Solution:
 
     def to_dict(self) -> dict:
         """The JSON object of the file (``others`` are written as files of their own)."""
+        from .describe import describe
+
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "others"}
         d["status"] = str(self.status)
+        d.update(describe(self))
         return {"schema": SCHEMA, **plain(d)}
 
     def save(self, path) -> Path:
@@ -134,7 +142,7 @@ class Solution:
         file never looks like a result."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        text = json.dumps(self.to_dict(), indent=1, allow_nan=False)
+        text = to_json(self.to_dict())
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         tmp.write_text(text)
         os.replace(tmp, path)
@@ -142,6 +150,30 @@ class Solution:
 
 
 SCHEMA = "lowthrust.solution/1"
+
+
+def to_json(d) -> str:
+    """JSON text of a solution dict: one key per line, but a list of numbers on one line and a
+    table (list of lists of numbers) one row per line. Same values as ``json.dumps(d)``, and far
+    smaller than ``indent=1`` for the dense arrays (which puts every number on its own line)."""
+
+    def scalar(x):
+        return not isinstance(x, (dict, list))
+
+    def dump(v, level):
+        pad, inner = " " * level, " " * (level + 1)
+        if isinstance(v, dict) and v:
+            items = [f"{inner}{json.dumps(str(k))}: {dump(x, level + 1)}" for k, x in v.items()]
+            return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+        if isinstance(v, list) and v and not all(scalar(x) for x in v):
+            if all(isinstance(x, list) and all(scalar(y) for y in x) for x in v):
+                rows = [inner + json.dumps(x, separators=(",", ":"), allow_nan=False) for x in v]
+            else:
+                rows = [inner + dump(x, level + 1) for x in v]
+            return "[\n" + ",\n".join(rows) + "\n" + pad + "]"
+        return json.dumps(v, separators=(",", ":") if isinstance(v, list) else (", ", ": "), allow_nan=False)
+
+    return dump(d, 0) + "\n"
 
 
 def plain(v):

@@ -21,6 +21,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline, interp1d
 
+from .._jax import float64
 from ..models import get_model
 from ..problem.objectives import OBJECTIVES
 from ..problem.terminal import make_condition
@@ -59,6 +60,7 @@ def _piece_rhs(f, pn, pv, interp):
     return fun
 
 
+@float64
 def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     """Defects of ``sol``: objective recomputed, final-state difference, target residuals (derived
     targets included), the control's bound."""
