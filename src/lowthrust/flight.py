@@ -68,6 +68,10 @@ def end_guess(problem: Problem) -> float:
     if f.guess_inverse_acceleration is not None:  # paper 001: l_k = 0.1689 / a0 + l0
         a0 = float(thrust_acceleration(problem.s0 if problem.model.independent == "t" else problem.x0[5], problem.k))
         return f.guess_inverse_acceleration / a0 + problem.s0
+    if f.guess_when is None and problem.model.family == "mee" and problem.model.independent == "t":
+        from .problem.forms import time_scale  # a transfer time from the orbits and the thrust
+
+        return problem.s0 + time_scale(problem)
     if f.guess_when is None:
         raise NoEndGuess(f"{problem.path}: final: a free end without a guess: a guidance law gives one "
                          "(lowthrust solve FILE runs it first), or give final.guess")

@@ -60,7 +60,7 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
         bad = int(np.argmin(ok)) if not ok.all() else int(np.argmin(np.all(np.isfinite(dense), axis=(1, 2)))) + 1
         var = problem.model.independent
         raise NotFlyable(f"{problem.path}: the control does not fly to {var} = {end:.6g}: "
-                         f"{invalid_reason(problem, nodes, states, bad)} at node {bad} of {k} "
+                         f"{invalid_reason(problem, nodes, states, bad, dense[max(bad - 1, 0)])} at node {bad} of {k} "
                          f"({var} = {nodes[min(bad, k)]:.6g})")
     J, res = disc.finalize(states[-1], end)
     U = U[:k]
@@ -103,30 +103,26 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
     )
 
 
-def invalid_reason(problem, nodes, states, index) -> str:
+def invalid_reason(problem, nodes, states, index, inner=None) -> str:
     """Why the state at node ``index`` is not valid (`Model.invalid_reason`). A state that is no
-    longer finite is explained from the last valid node: by the mass, if full thrust from there
-    would use it up within the failing segment (the acceleration thrust/m grows without bound)."""
+    longer finite is explained from the last finite state inside the failing segment (``inner``:
+    its substep states): the mass, if it is all but used up there (the acceleration thrust / m
+    grows without bound), else the orbit opening."""
     model = problem.model
     i = min(index, len(states) - 1)
     if np.all(np.isfinite(states[i])):
         if model.invalid_reason is None:
             return "the state leaves the model's valid states"
         return model.invalid_reason(float(nodes[i]), states[i, :-1], problem.k)
-    c = problem.constants
-    if i >= 1 and model.mass is not None and "thrust" in c and "exhaust_velocity" in c:
-        k = problem.k
-        prev = states[i - 1, :-1]
-        t_prev = float(model.final_time(float(nodes[i - 1]), prev, k))
-        if model.independent == "t":
-            t_next = float(nodes[i])
-        else:  # the failing segment lasts about as long as the one before it
-            t_before = float(model.final_time(float(nodes[i - 2]), states[i - 2, :-1], k)) if i >= 2 else 0.0
-            t_next = t_prev + (t_prev - t_before)
-        left = float(model.mass(float(nodes[i - 1]), prev, k))
-        if left <= float(c["thrust"]) / float(c["exhaust_velocity"]) * (t_next - t_prev):
-            return (f"the mass is used up ({left:.6g} kg left at {model.independent} = {nodes[i - 1]:.6g} lasts "
-                    f"{left * float(c['exhaust_velocity']) / float(c['thrust']):.6g} s at full thrust)")
+    if inner is not None and model.mass is not None and i >= 1:
+        inner = np.asarray(inner)
+        s_inner = np.linspace(float(nodes[i - 1]), float(nodes[i]), len(inner))
+        ok = np.flatnonzero(np.all(np.isfinite(inner), axis=1))
+        j = int(ok[-1]) if len(ok) else 0
+        m0 = float(model.mass(problem.s0, problem.x0, problem.k))
+        left = float(model.mass(float(s_inner[j]), inner[j, :-1], problem.k))
+        if left < 0.05 * m0:
+            return f"the mass is used up ({left:.4g} kg of {m0:.6g} kg left when the state stops being finite)"
     return "the state becomes non-finite (the orbit opens)"
 
 
@@ -140,7 +136,8 @@ def truncate_invalid(problem, disc, U, end, n_act=None):
     if ok[: k + 1].all():
         return k, float(end), None
     bad = int(np.argmin(ok))
-    return bad - 1, float(nodes[bad - 1]), invalid_reason(problem, nodes, ys, bad)
+    inner = np.asarray(disc.dense(U, end, k))[bad - 1]
+    return bad - 1, float(nodes[bad - 1]), invalid_reason(problem, nodes, ys, bad, inner)
 
 
 # --------------------------------------------------------------------------------------------
