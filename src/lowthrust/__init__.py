@@ -4,18 +4,45 @@ Public API::
 
     from lowthrust import load_problem, fly_problem, solve, load_solution, verify_solution
 
-Importing it has no process-wide effect beyond the XLA small-loop flag and the compile cache
-(``lowthrust._jax``): float64 is switched on inside these functions only (``lowthrust.float64``).
+Importing it has no process-wide effect beyond the XLA small-loop flag (``lowthrust._env``) and,
+when lowthrust first needs JAX, the compile cache (``lowthrust._jax``): float64 is switched on
+inside these functions only (``lowthrust.float64``). The names are imported on first use (PEP 562),
+so that ``import lowthrust`` and ``lowthrust --help`` import neither JAX nor NumPy.
 """
 
-from . import _jax  # noqa: F401  (the XLA small-loop flag before JAX's backend exists; see _jax)
-from ._jax import float64
-from .models import MODELS, get_model
-from .problem import Problem, ProblemError, load_problem
-from .solution import Solution, load_solution, verify_solution
-from .solvers import SOLVERS, fly_problem, solve
+from __future__ import annotations
+
+import importlib
+
+from . import _env  # noqa: F401  (the XLA small-loop flag before JAX's backend exists; see _env)
 
 __version__ = "0.1.0"
 
+# public name -> the submodule that defines it
+_LAZY = {
+    "float64": "._jax",
+    "MODELS": ".models", "get_model": ".models",
+    "Problem": ".problem", "ProblemError": ".problem", "load_problem": ".problem",
+    "Solution": ".solution", "load_solution": ".solution", "verify_solution": ".solution",
+    "SOLVERS": ".solvers", "fly_problem": ".solvers", "solve": ".solvers",
+}
+
 __all__ = ["MODELS", "SOLVERS", "Problem", "ProblemError", "Solution", "float64", "fly_problem", "get_model",
            "load_problem", "load_solution", "solve", "verify_solution"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    try:  # a submodule (lowthrust._jax, lowthrust.flight, ...)
+        return importlib.import_module(f".{name}", __name__)
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}.{name}":
+            raise
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

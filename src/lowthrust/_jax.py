@@ -1,5 +1,7 @@
-"""JAX set-up of the package: float64 where lowthrust computes, the XLA small-loop flag, a
-persistent compile cache. Importing lowthrust changes nothing else in the process.
+"""JAX set-up of the package: float64 where lowthrust computes, a persistent compile cache (the
+XLA small-loop flag is set before JAX is imported, `lowthrust._env`). This module is imported where
+lowthrust first needs JAX (not by ``import lowthrust`` itself); it changes nothing else in the
+process.
 
 - **float64** is needed by every lowthrust computation (the solvers converge to 1e-12). It is
   switched on *inside* lowthrust's entry points only, with JAX's own context manager
@@ -10,13 +12,8 @@ persistent compile cache. Importing lowthrust changes nothing else in the proces
   lowthrust.float64():`` or switches float64 on for the whole process with
   ``jax.config.update("jax_enable_x64", True)`` (what the test suite does).
 - **The platform** is JAX's choice (``JAX_PLATFORMS``, ``jax.config``): lowthrust does not set it.
-- **The small-loop flag** (`SMALL_LOOP_BYTES`, below) is an ``XLA_FLAGS`` option that XLA reads
-  once, when JAX creates its CPU backend, so it is added to ``XLA_FLAGS`` at import, and only if
-  no backend exists yet and you have not given ``xla_backend_extra_options`` yourself
-  (`SMALL_LOOP_ACTIVE` says whether it was). Import lowthrust before your first JAX computation
-  to have it; ``LOWTHRUST_SMALL_LOOP_BYTES=0`` leaves ``XLA_FLAGS`` alone. A malformed value is a
-  warning here (the flag is left off) and a one-line error, exit status 2, from the CLI
-  (`SETUP_ERROR`); importing never exits the process.
+- **The small-loop flag**: `lowthrust._env` (`SMALL_LOOP_BYTES`, `SMALL_LOOP_ACTIVE` and
+  `SETUP_ERROR` are re-exported here).
 - **The compile cache** lives in ``$LOWTHRUST_CACHE`` (default ``~/.cache/lowthrust/jax``;
   ``LOWTHRUST_CACHE=`` empty: none); repeated runs of the same problem then skip XLA
   compilation. It is set only when no cache directory is configured already (the option is
@@ -30,44 +27,10 @@ import os
 import warnings
 from pathlib import Path
 
-#: why lowthrust's set-up could not be done as asked ("" when it could): printed by the CLI
-SETUP_ERROR = ""
+import jax
+import jax.numpy as jnp
 
-# XLA's CPU runtime runs every kernel of a while-loop body through its thunk executor, which for
-# bodies of more than a few dozen small kernels (an extremal flow in the DOP853 stage loop: ~36)
-# takes a slow concurrent path: ~4.5 us per stage. Loops whose body accesses fewer bytes than this
-# threshold are compiled as one function instead (XLA's small-while-loop hoisting; default threshold
-# far lower): the 3 N GEO shot at 1e-12 takes 6.4 ms instead of 41 ms, same result to 4e-15
-# (`benchmarks/indirect_speed.py --loop-baseline`). 1e5 bytes is the smallest power of ten that
-# takes in the shot's loops with up to 4 tangents (`jacfwd_chunked`); 1e6 also takes in the MLM's
-# big reverse-mode scans, whose compile time then doubles (cold cache: 132 s instead of 67 s for
-# tests/test_mlm.py::test_transition_matrix_jacobian_equals_reverse_mode[geo_3N_14deg]; 65 s at 1e5).
-try:
-    SMALL_LOOP_BYTES = int(os.environ.get("LOWTHRUST_SMALL_LOOP_BYTES", "100000"))
-except ValueError:  # a warning at the first computation; the CLI makes it one line and exit status 2
-    SETUP_ERROR = ("LOWTHRUST_SMALL_LOOP_BYTES: expected an integer number of bytes (0: off), got "
-                   f"{os.environ['LOWTHRUST_SMALL_LOOP_BYTES']!r}")
-    SMALL_LOOP_BYTES = 0
-XLA_FLAGS_GIVEN = os.environ.get("XLA_FLAGS", "")  # as the process had them (a subprocess baseline uses it)
-
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-
-
-def _backends_exist() -> bool:
-    try:
-        from jax._src import xla_bridge
-
-        return bool(xla_bridge.backends_are_initialized())
-    except Exception:  # a JAX without that helper: assume the flag can still act
-        return False
-
-
-SMALL_LOOP_ACTIVE = (SMALL_LOOP_BYTES > 0 and "xla_backend_extra_options" not in XLA_FLAGS_GIVEN
-                     and not _backends_exist())
-if SMALL_LOOP_ACTIVE:
-    os.environ["XLA_FLAGS"] = (XLA_FLAGS_GIVEN + " --xla_backend_extra_options="
-                               f"xla_cpu_small_while_loop_byte_threshold={SMALL_LOOP_BYTES}").strip()
+from ._env import SETUP_ERROR, SMALL_LOOP_ACTIVE, SMALL_LOOP_BYTES, XLA_FLAGS_GIVEN  # noqa: F401
 
 _cache_setting = os.environ.get("LOWTHRUST_CACHE", str(Path.home() / ".cache" / "lowthrust" / "jax"))
 if _cache_setting and not jax.config.jax_compilation_cache_dir:

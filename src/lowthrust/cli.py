@@ -2,6 +2,12 @@
 
 Exit status: 0 success (converged), 1 a solver or a check did not converge or failed (what it has
 is still written, marked), 2 bad input (one line on stderr naming the file and the field).
+
+Start-up: this module imports nothing heavy. ``--help``, ``--version`` and a usage error answer
+without importing NumPy or JAX; ``solve`` and ``fly`` load and check the problem file first (the
+checks of a planar file need no JAX, `lowthrust._lazy`), so a bad file is rejected before JAX is
+imported. ``solve`` and ``fly`` print the answer, then re-fly it (the verification), save it, and
+draw the plots (``--no-plots``: none), each step's cost on its own line.
 """
 
 from __future__ import annotations
@@ -12,8 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from .flight import NoEndGuess, NotFlyable
-from .problem.spec import METHODS, ProblemError
+from ._base import METHODS, NoEndGuess, NotFlyable, ProblemError
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -55,46 +60,62 @@ def _load_solution(path):
         raise UserError(str(exc)) from None
 
 
-def _write(sol, out: Path, name="solution.json"):
-    from .reproduce import write_with_plots
+def _finish(sol, out: Path, plots=True):
+    """The answer first (the summary), then its re-flight, the files and the plots, each timed:
+    a user reads the result before the checks and figures that follow it."""
+    from .reproduce import write_plots
+    from .solution import verify_solution
+    from .solution.summary import also_wrote_lines, summary_lines, verification_line
 
-    return write_with_plots(sol, out / name)
-
-
-def _summary(sol, path, others=()):
-    from .solution.summary import summary_lines
-
-    for line in summary_lines(sol, path, others):
+    for line in summary_lines(sol):
         _say(line)
+    t0 = time.perf_counter()
+    if not sol.verification:
+        sol = sol.with_(verification=verify_solution(sol))
+    others = [o if o.verification else o.with_(verification=verify_solution(o)) for o in sol.others]
+    _say(verification_line(sol) + f" (verification {time.perf_counter() - t0:.2f} s)")
+    path = out / "solution.json"
+    sol.save(path)
+    _say(f"  wrote {path}")
+    written = [(out / f"solution_{i + 2}.json", o) for i, o in enumerate(others)]  # other extremals: beside
+    for other_path, other in written:
+        other.save(other_path)
+    for line in also_wrote_lines(sol, written):
+        _say(line)
+    if not plots:
+        _say("  plots: none (--no-plots)")
+        return sol
+    t0 = time.perf_counter()
+    pngs = [p for target, s in [(path, sol), *written] for p in write_plots(s, target)]
+    _say(f"  plots: {len(pngs)} files in {out} ({time.perf_counter() - t0:.2f} s)")
+    return sol
 
 
 def cmd_solve(args):
-    from . import solvers
+    problem = _load_problem(args.problem)  # no JAX yet: a bad file is rejected at once
+    from . import _jax, solvers
 
-    problem = _load_problem(args.problem)
-    init = _load_solution(args.init) if args.init else None
-    _check_init(init, problem, args.init)
-    method = args.method or problem.method
-    if not solvers.available(problem, method):
-        raise UserError(f"{args.problem}: method: {method!r} is not implemented for model {problem.model.name}")
-    out = Path(args.out)
-    sol = solvers.solve(problem, method, init=init, progress=_say)
-    path = _write(sol, out)
-    written = [(_write(other, out, name=f"solution_{i + 2}.json"), other)
-               for i, other in enumerate(sol.others)]  # other extremals: written beside, not inside
-    _summary(sol, path, written)
+    with _jax.float64():
+        init = _load_solution(args.init) if args.init else None
+        _check_init(init, problem, args.init)
+        method = args.method or problem.method
+        if not solvers.available(problem, method):
+            raise UserError(f"{args.problem}: method: {method!r} is not implemented for model {problem.model.name}")
+        sol = solvers.solve(problem, method, init=init, progress=_say, verify=False)
+        sol = _finish(sol, Path(args.out), plots=not args.no_plots)
     return EXIT_OK if sol.converged else EXIT_NOT_CONVERGED
 
 
 def cmd_fly(args):
+    problem = _load_problem(args.problem)
+    from . import _jax
     from .solvers import fly_problem
 
-    problem = _load_problem(args.problem)
-    control = _load_solution(args.control) if args.control else None
-    _check_init(control, problem, args.control)
-    sol = fly_problem(problem, control)
-    path = _write(sol, Path(args.out))
-    _summary(sol, path)
+    with _jax.float64():
+        control = _load_solution(args.control) if args.control else None
+        _check_init(control, problem, args.control)
+        sol = fly_problem(problem, control, verify=False)
+        sol = _finish(sol, Path(args.out), plots=not args.no_plots)
     return EXIT_OK if sol.status == "flown" else EXIT_NOT_CONVERGED
 
 
@@ -199,12 +220,15 @@ def build_parser():
     s.add_argument("--method", choices=METHODS, help="default: the problem file's method")
     s.add_argument("--init", metavar="SOLUTION", help="a solution file to start from (regridded if needed)")
     s.add_argument("--out", default="out", help="output directory (default: out)")
-    s.set_defaults(fn=cmd_solve)
+    s.add_argument("--no-plots", action="store_true", help="write no plots (they are drawn after the answer and "
+                   "its re-flight are printed, their time on their own line)")
+    s.set_defaults(fn=cmd_solve, light=True)
     f = sub.add_parser("fly", help="fly the initial-guess (or a given) control and write a solution file")
     f.add_argument("problem", help="the problem file (TOML)")
     f.add_argument("--control", metavar="SOLUTION", help="a solution file whose control is flown")
     f.add_argument("--out", default="out", help="output directory (default: out)")
-    f.set_defaults(fn=cmd_fly)
+    f.add_argument("--no-plots", action="store_true", help="write no plots")
+    f.set_defaults(fn=cmd_fly, light=True)
     v = sub.add_parser("verify", help="re-fly solution files with DOP853 and print their defects and status")
     v.add_argument("solutions", nargs="+", metavar="SOLUTION", help="solution files (JSON)")
     v.add_argument("--rtol", type=float, default=1e-12, help="DOP853 relative tolerance (default 1e-12)")
@@ -239,20 +263,24 @@ def build_parser():
 
 
 def main(argv=None) -> int:
-    from . import _jax
+    from . import _env
 
-    if _jax.SETUP_ERROR:  # a malformed LOWTHRUST_* variable: bad input, one line
-        print(f"lowthrust: {_jax.SETUP_ERROR}", file=sys.stderr)
+    if _env.SETUP_ERROR:  # a malformed LOWTHRUST_* variable: bad input, one line
+        print(f"lowthrust: {_env.SETUP_ERROR}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    with _jax.float64():
-        return _main(argv)
+    return _main(argv)
 
 
 def _main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(argv)  # --help, --version, a usage error: no NumPy, no JAX
     t0 = time.perf_counter()
     try:
-        return args.fn(args)
+        if getattr(args, "light", False):  # solve, fly: the file is checked before JAX is imported
+            return args.fn(args)
+        from . import _jax
+
+        with _jax.float64():
+            return args.fn(args)
     except (UserError, NoEndGuess, ProblemError) as exc:
         print(f"lowthrust: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -34,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ._base import NoEndGuess, NotFlyable
 from .integrate import TABLEAUS, dense_segments, fly_segments
 from .integrate.fixed import integrate_fixed
 from .models.mee import thrust_acceleration
@@ -79,10 +80,6 @@ def end_guess(problem: Problem) -> float:
     return _first_crossing(problem, quantity, value)
 
 
-class NoEndGuess(ValueError):
-    """A free end with no guess in the file and no method to supply one."""
-
-
 def _first_crossing(problem: Problem, quantity: str, value: float) -> float:
     """Fly the constant initial-guess control until state ``quantity`` reaches ``value``."""
     model, k, v = problem.model, problem.k, problem.control_guess
@@ -100,11 +97,6 @@ def _first_crossing(problem: Problem, quantity: str, value: float) -> float:
         raise ProblemError(problem.path, "final.guess_when",
                            f"the initial control never brings {quantity} to {value}")
     return float(sol.t_events[0][0])
-
-
-class NotFlyable(RuntimeError):
-    """A control that cannot be flown to the end (the state becomes non-finite on the way, e.g. an
-    MEE orbit escaping with ``xi = 1 + ex cos l + ey sin l`` reaching zero)."""
 
 
 def flyable_until(disc: Discretisation, U, end, n_act=None) -> float | None:

@@ -165,21 +165,30 @@ def _exact(problem, row, mlm_value, case_dir, say, init=None):
 def write_with_plots(sol, path: Path) -> Path:
     """Save a solution file and its plots beside it (the paper's figure layout for quaternion cases)."""
     sol.save(path)
+    write_plots(sol, path)
+    return path
+
+
+@float64
+def write_plots(sol, path: Path) -> list[Path]:
+    """The plots of a solution saved at ``path``, beside it (``path.stem`` as prefix); the PNGs
+    written (none when matplotlib is absent)."""
+    written = []
     try:
         from .plotting import plot_solution
 
-        plot_solution(sol, path.parent, prefix=path.stem)
+        written += plot_solution(sol, path.parent, prefix=path.stem) or []
         if sol.model == "quaternion":
             from .plotting.quaternion import plot_quaternion
 
-            plot_quaternion(sol, path.parent, prefix=path.stem)
+            written += plot_quaternion(sol, path.parent, prefix=path.stem) or []
         if sol.extra.get("global_search"):  # t_f against revolutions, with the minima and maxima found
             from .indirect.search_plot import plot_global_search
 
-            plot_global_search(sol, path.parent / f"{path.stem}_global_search.png")
+            written.append(plot_global_search(sol, path.parent / f"{path.stem}_global_search.png"))
     except ImportError:
         pass
-    return path
+    return written
 
 
 COLUMNS = [("case", "case"), ("method", "method"), ("label", "quantity"), ("published", "published"),

@@ -20,8 +20,9 @@ from .solution.build import truncate_invalid
 
 
 @float64
-def fly_problem(problem: Problem, control: Solution | None = None, progress=None) -> Solution:
-    """Fly the initial-guess control (or the control of ``control``, regridded) and verify it.
+def fly_problem(problem: Problem, control: Solution | None = None, progress=None, verify: bool = True) -> Solution:
+    """Fly the initial-guess control (or the control of ``control``, regridded) and verify it
+    (``verify=False``: the caller verifies later, as the command line does after its summary).
 
     A flight that leaves the model's valid states (the mass used up, the orbit opened) stops at the
     last valid node and is written up to there, status ``mass_depleted`` or ``escaped``."""
@@ -48,7 +49,7 @@ def fly_problem(problem: Problem, control: Solution | None = None, progress=None
         end = end_ok
     sol = solution_from_flight(problem, disc, U, end, status, method="fly", message=message,
                                wall_time=time.perf_counter() - t0, n_act=n_ok)
-    return sol.with_(verification=verify_solution(sol))
+    return sol.with_(verification=verify_solution(sol)) if verify else sol
 
 
 SOLVERS: dict[str, Callable] = {}
@@ -88,7 +89,7 @@ def available(problem: Problem, method: str) -> bool:
 
 @float64
 def solve(problem: Problem, method: str | None = None, *, init: Solution | None = None,
-          progress: Callable[[str], object] | None = print, **options) -> Solution:
+          progress: Callable[[str], object] | None = print, verify: bool = True, **options) -> Solution:
     """Solve ``problem`` by ``method`` (default: the file's ``method``).
 
     Parameters
@@ -98,10 +99,13 @@ def solve(problem: Problem, method: str | None = None, *, init: Solution | None 
     init : a previous `Solution` to start from (regridded; its costates seed the indirect method).
     progress : a callable taking one line of text per step (``print`` by default), or None for
         silence.
+    verify : re-fly the answer with SciPy's DOP853 (`verify_solution`) before returning it; False
+        leaves that to the caller (the command line prints the answer first, then verifies).
     **options : the method's options (``[solver.METHOD]`` keys), over the file's.
 
-    Returns a `Solution`, verified (``solution.verification``); ``solution.status`` says whether
-    it converged and, if not, what to try (``solution.status.advice``).
+    Returns a `Solution`, verified (``solution.verification``) unless ``verify=False``;
+    ``solution.status`` says whether it converged and, if not, what to try
+    (``solution.status.advice``).
     """
     from . import pipeline
 
@@ -110,7 +114,7 @@ def solve(problem: Problem, method: str | None = None, *, init: Solution | None 
     if not available(problem, method):
         raise NotImplementedError(f"method {method!r} is not implemented for model {problem.model.name}")
     sol = pipeline.run(problem, method, init, progress, _call, **options)
-    if not sol.verification:
+    if verify and not sol.verification:
         sol = sol.with_(verification=verify_solution(sol))
     return sol
 

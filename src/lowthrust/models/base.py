@@ -28,7 +28,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import jax.numpy as jnp
+from .._lazy import jnp
 
 
 @dataclass(frozen=True)

@@ -39,9 +39,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import jax.numpy as jnp
 import numpy as np
 
+from .._lazy import jnp
 from .base import ControlMap, Model
 
 ELEMENTS = ("p", "ex", "ey", "ix", "iy")

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import math
 
-import jax.numpy as jnp
-
+from .._lazy import jnp
 from .base import Model
 
 STATES = ("v_r", "v_phi", "r", "phi")

@@ -24,8 +24,7 @@ Eccentricity: ``e = sqrt(1 + c^2 (v1^2 + c^2/r^2 - 2/r))`` (first formula of sec
 
 from __future__ import annotations
 
-import jax.numpy as jnp
-
+from .._lazy import jnp
 from .base import Model, quat_mul
 
 STATES = ("r", "v1", "c", "phi", "L0", "L1", "L2", "L3")

@@ -39,9 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from .._jax import float64
+from .._base import METHODS, SCHEMES, ProblemError
+from .._lazy import float64_when_needed
 from ..epochs import EpochError, format_epoch, parse_epoch
-from ..integrate.tableau import TABLEAUS
 from ..models import FILE_MODELS, MODELS, Model
 from . import mission
 from . import options as options_mod
@@ -49,8 +49,6 @@ from .objectives import OBJECTIVES, Objective, make_objective
 from .terminal import Target, make_condition
 
 SCHEMA = "lowthrust.problem/1"
-#: every method a file or the command line can name (the solvers register under these names)
-METHODS = ("mlm", "indirect", "qlaw", "fly")
 TOP_KEYS = ("schema", "name", "model", "method", "source", "description", "epoch", "constants", "initial",
             "target", "objective", "final", "control", "integrator", "solver", "published", "dimensional")
 REQUIRED = ("schema", "name", "model", "source", "initial", "target", "objective", "final", "control")
@@ -60,15 +58,6 @@ POSITIVE = {"mass": "a mass", "thrust": "a thrust", "exhaust_velocity": "an exha
             "c": "an angular momentum", "Nb": "a thrust parameter", "a0": "a sail acceleration", "m": "a mass",
             "a": "a semi-major axis"}
 DEFAULT_EPOCH = "2000-01-01T12:00:00Z"  # J2000.0, used when a file gives no epoch
-
-
-class ProblemError(ValueError):
-    """Bad input in a problem file: ``str(err)`` is one line naming file, key and the fault."""
-
-    def __init__(self, path, key, message):
-        self.path, self.key = str(path), key
-        # one line whatever the input: a quoted TOML key or a value may hold line breaks
-        super().__init__(" ".join(f"{path}: {key}: {message}".splitlines()))
 
 
 @dataclass(frozen=True)
@@ -292,7 +281,7 @@ def _expand_mission(data, path):
     return new, info
 
 
-@float64
+@float64_when_needed
 def parse_problem(data: dict, path="<problem>", text="") -> Problem:
     """Validate a problem given as a TOML table (what `load_problem` reads); raises `ProblemError`."""
     top = _Reader(path, data, "", known=TOP_KEYS)
@@ -463,7 +452,7 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
 
     # integrator
     ig = _Reader(path, top.table_of("integrator", {}), "integrator.", known=("scheme", "substeps"))
-    scheme = ig.string("scheme", "rk8", choices=tuple(TABLEAUS))
+    scheme = ig.string("scheme", "rk8", choices=SCHEMES)
     substeps = ig.integer("substeps", 1, minimum=1)
 
     # solver options: checked now, against the one schema of each table (problem/options.py)

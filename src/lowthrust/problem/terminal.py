@@ -19,9 +19,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import jax.numpy as jnp
 import numpy as np
 
+from .._lazy import jnp
 from ..models import quat_conj, quat_mul
 
 

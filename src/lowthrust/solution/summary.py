@@ -86,8 +86,19 @@ def key_figures(sol) -> dict:
     return out
 
 
+def verification_line(sol, res=None) -> str:
+    """The re-flight's line of the summary (``res``: the solver's worst residual, printed beside it)."""
+    v = sol.verification or {}
+    nan = float("nan")
+    solver = f"{res:.2e} (solver), " if res is not None else ""
+    return (f"  worst terminal residual {solver}{v.get('max_target_residual', nan):.2e} "
+            f"(re-flown with DOP853); objective re-flown rel. diff {v.get('objective_rel_diff', nan):.1e}")
+
+
 def summary_lines(sol, path=None, others=()) -> list[str]:
-    """The summary printed after ``solve`` / ``fly`` (``others``: the other solution files written)."""
+    """The summary printed after ``solve`` / ``fly`` (``others``: the other solution files written).
+    Without a verification (``sol.verification`` empty) the re-flight's line is left out: the
+    command line prints it when the re-flight is done (`verification_line`)."""
     v = sol.verification or {}
     kf = key_figures(sol)
     free = ", ".join(f"{k} = {val:.6g}" for k, val in sol.free_parameters.items())
@@ -112,9 +123,10 @@ def summary_lines(sol, path=None, others=()) -> list[str]:
         lines.append(f"  delta-v {kf['delta_v']:.6g} {kf['delta_v_unit']} (∫|a| dt); no mass in this model")
     elif kf["propellant"] == 0.0:
         lines.append("  no propellant (solar sail)")
-    nan = float("nan")
-    lines.append(f"  worst terminal residual {res:.2e} (solver), {v.get('max_target_residual', nan):.2e} "
-                 f"(re-flown with DOP853); objective re-flown rel. diff {v.get('objective_rel_diff', nan):.1e}")
+    if v:
+        lines.append(verification_line(sol, res))
+    else:  # the command line prints the answer first and the re-flight after it
+        lines.append(f"  worst terminal residual {res:.2e} (solver)")
     lines.append(f"  iterations {sol.iterations}, wall time {sol.wall_time:.2f} s")
     if sol.message:
         lines.append(f"  {sol.message}")
@@ -125,6 +137,18 @@ def summary_lines(sol, path=None, others=()) -> list[str]:
         lines.append(f"  {w}")
     if path is not None:
         lines.append(f"  wrote {path}")
+    return lines + also_wrote_lines(sol, others, obj_unit)
+
+
+def also_wrote_lines(sol, others, obj_unit=None) -> list[str]:
+    """One line per other extremal written beside the solution: ``others`` = [(path, solution)]."""
+    if obj_unit is None:
+        obj_unit = (getattr(sol, "units", None) or {}).get("objective") or ""
+        if not obj_unit and others:
+            from .describe import describe
+
+            obj_unit = describe(sol)["units"].get("objective", "")
+    lines = []
     for other_path, other in others:
         ok = key_figures(other)
         lines.append(f"  also wrote {other_path}: another extremal ({other.status}), {other.objective['name']} = "

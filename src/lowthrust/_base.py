@@ -1,0 +1,29 @@
+"""Names and exceptions that the command line and the problem-file loader need before anything
+heavy is imported (no JAX, no NumPy): the methods a file may name, the integration schemes, and
+the exceptions that become one line on stderr. The modules that own them re-export them
+(`lowthrust.problem.ProblemError`, `lowthrust.flight.NotFlyable`, ...)."""
+
+from __future__ import annotations
+
+#: every method a file or the command line can name (the solvers register under these names)
+METHODS = ("mlm", "indirect", "qlaw", "fly")
+#: the fixed-step schemes a file may name, in the order of `lowthrust.integrate.TABLEAUS`
+SCHEMES = ("rk4", "rk8")
+
+
+class ProblemError(ValueError):
+    """Bad input in a problem file: ``str(err)`` is one line naming file, key and the fault."""
+
+    def __init__(self, path, key, message):
+        self.path, self.key = str(path), key
+        # one line whatever the input: a quoted TOML key or a value may hold line breaks
+        super().__init__(" ".join(f"{path}: {key}: {message}".splitlines()))
+
+
+class NoEndGuess(ValueError):
+    """A free end with no guess in the file and no method to supply one."""
+
+
+class NotFlyable(RuntimeError):
+    """A control that cannot be flown to the end (the state becomes non-finite on the way, e.g. an
+    MEE orbit escaping with ``xi = 1 + ex cos l + ey sin l`` reaching zero)."""
