@@ -184,6 +184,68 @@ class Discretisation:
         ``_make_functions``)."""
         return self._compiled["outputs_and_jacobian"]
 
+    def segment_jacobians(self, X):
+        """Per-segment Jacobians ``(N, ny, q)`` at the inputs ``X = (y, u, a, b)`` rows (jitted)."""
+        return self._compiled["segment_jacobians"](self.params, jnp.asarray(X))
+
+    def terminal_hessian(self, yf, end, w):
+        """``d2(w . G)/d(y_N, end)^2`` (jitted): the outputs' curvature at the end of a flight."""
+        ye = np.concatenate([np.asarray(yf, float), [float(end)]])
+        return self._compiled["terminal_hessian"](self.params, jnp.asarray(ye), jnp.asarray(w, float))
+
+    def lagrangian_hessian(self, U, end, n_act, w, node_adjoints, eps=1e-5):
+        r"""The Hessian of the Lagrangian ``L = w . G`` (``G = (J, residuals)``) of the flown map with
+        respect to ``z = (U.ravel(), end)``, dense ``(N m + 1, N m + 1)``; ``node_adjoints`` are
+        ``dG/dy_k`` at every node (what `outputs_and_jacobian` returns) for the same ``(U, end)``.
+
+        Second-order adjoints on the segment structure: with ``lambda_k = w . dG/dy_k`` and each
+        segment's input ``x_k = (y_k, u_k, a_k, b_k)`` (entry state, control, two nodes, the nodes
+        linear in the end),
+
+            d2L/dz2 = sum_k D_k^T Q_k D_k + D_N^T T D_N,   Q_k = d2(lambda_{k+1} . F_k)/dx_k^2,
+
+        with ``F_k`` the segment map, ``D_k = dx_k/dz`` from the forward recursion
+        ``dy_{k+1}/dz = Phi_k dy_k/dz + B_k du_k/dz + Da_k da_k/dz + Db_k db_k/dz`` and ``T`` the
+        outputs' own curvature (`terminal_hessian`, exact). ``Q_k`` is the central difference of the
+        exact segment Jacobians (`segment_jacobians`) over each of the ``q`` inputs, step ``eps``
+        times the input's magnitude: ``2 q`` calls of a function compiled anyway, against a second
+        derivative of the Runge–Kutta map that XLA compiles in ~45 s (measured, RK8); its error is
+        ``O(eps^2)`` ~1e-9 relative, far below what a Newton step needs."""
+        U = np.asarray(U, float)
+        n, m = U.shape
+        end = float(end)
+        ys = np.asarray(self.fly(U, end, n_act))
+        nodes = np.asarray(self.nodes(end, n_act))
+        ny = ys.shape[1]
+        X = np.concatenate([ys[:-1], U, nodes[:-1, None], nodes[1:, None]], axis=1)
+        q = X.shape[1]
+        lam = np.einsum("g,kgy->ky", np.asarray(w, float), np.asarray(node_adjoints))  # (N + 1, ny)
+        Jc = np.asarray(self.segment_jacobians(X))  # (N, ny, q)
+        Q = np.empty((n, q, q))
+        for j in range(q):
+            h = eps * np.maximum(1.0, np.abs(X[:, j]))
+            Xp, Xm = X.copy(), X.copy()
+            Xp[:, j] += h
+            Xm[:, j] -= h
+            dJ = np.asarray(self.segment_jacobians(Xp)) - np.asarray(self.segment_jacobians(Xm))
+            dJ /= (2 * h)[:, None, None]
+            Q[:, :, j] = np.einsum("ky,kyq->kq", lam[1:], dJ)
+        Q = 0.5 * (Q + np.transpose(Q, (0, 2, 1)))
+        dnode = np.asarray(_node_derivative(n, n_act, self.problem.grid))
+        nz = n * m + 1
+        D = np.zeros((n, q, nz))
+        S = np.zeros((ny, nz))
+        for k in range(n):
+            D[k, :ny] = S
+            D[k, ny + np.arange(m), k * m + np.arange(m)] = 1.0
+            D[k, -2, -1], D[k, -1, -1] = dnode[k], dnode[k + 1]
+            S = Jc[k] @ D[k]
+        H = np.einsum("kpi,kpj->ij", D, np.einsum("kpq,kqj->kpj", Q, D))
+        T = np.asarray(self.terminal_hessian(ys[-1], end, w))
+        D_N = np.concatenate([S, np.eye(1, nz, nz - 1)], axis=0)
+        H += D_N.T @ T @ D_N
+        return 0.5 * (H + H.T)
+
     def evaluate(self, U, end, n_act=None):
         """Objective, residuals, final augmented state: one jitted call."""
         return self._compiled["evaluate"](*self._args(U, end, n_act))
@@ -304,6 +366,24 @@ def _make_functions(problem: Problem, n: int):
         return (nan_unless_valid(params, U, end, n_act, ys, G), jnp.concatenate([Ls, C[None]], axis=0), dU,
                 Ge + jnp.sum(dE, axis=0))
 
+    def segment_jacobians(params, X):
+        """Each segment's Jacobian with respect to its input ``x = (y, u, a, b)`` (entry state, control,
+        two nodes), one row of ``X`` (N, q) per segment: ``(N, ny, q)``. For second derivatives by
+        differences of these exact first ones (`lowthrust.direct.mlm`: the final Newton phase)."""
+        x0, k, s0, step, _ = unpack(params)
+        rhs = rates(k)
+        ny = x0.shape[0] + 1
+
+        def segment_map(x):
+            u = x[ny:-2]
+            return integrate_fixed(lambda s, yy: rhs(s, yy, u), x[:ny], x[-2], x[-1], substeps, tab)
+
+        return jax.vmap(jax.jacfwd(segment_map))(X)
+
+    def terminal_hessian(params, ye, w):
+        """``d2(w . G)/d(y_N, end)^2`` of the outputs at a final augmented state and end (exact)."""
+        return jax.hessian(lambda v: w @ outputs_of(params, v[:-1], v[-1]))(ye)
+
     def outputs_and_jacobian(params, U, end, n_act):
         """``G``, ``dG/dU.ravel()``, ``dG/dend`` and ``dG/dy_k`` at every node (the last for costate
         estimates: returned with the Jacobian so that no second function has to be compiled)."""
@@ -313,7 +393,8 @@ def _make_functions(problem: Problem, n: int):
     return dict(fly=jax.jit(fly), dense=jax.jit(dense), evaluate=jax.jit(evaluate), finalize=jax.jit(finalize),
                 valid=jax.jit(validity), to_model=jax.jit(jax.vmap(direct.to_model)),
                 objective_fn=objective_fn, residual_fn=residual_fn, outputs=outputs_of,
-                outputs_and_jacobian=outputs_and_jacobian)
+                outputs_and_jacobian=outputs_and_jacobian, segment_jacobians=jax.jit(segment_jacobians),
+                terminal_hessian=jax.jit(terminal_hessian))
 
 
 def structure_key(problem: Problem, n: int) -> tuple:

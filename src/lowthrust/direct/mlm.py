@@ -372,7 +372,17 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m)
     polish = {}
     stationary = abs(pred_obj) < opts.epsilon and stationarity <= opts.stationarity_tolerance
+    newton = {}
     if status == "converged" or (status in ("box_collapsed", "max_iterations") and stationary):
+        if opts.newton_steps and n_act * m <= opts.newton_max_variables:
+            t0 = time.perf_counter()
+            z, vals, jac, newton = _newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M)
+            times["newton"] = time.perf_counter() - t0
+            if newton["steps"]:
+                say(f"Newton phase: {len(newton['steps'])} steps, J = {vals[0]:.12g} (LP iteration "
+                    f"{newton['objective_before']:.12g}), KKT residual {newton['kkt_before']:.1e} -> "
+                    f"{newton['kkt_after']:.1e}, {times['newton']:.2f} s")
+            stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m)
         z, vals, polish = _polish(nlp, z, vals, lower, upper, opts, n_act)
         worst = float(np.max(np.abs(vals[1:])))
         if worst <= opts.constraint_tolerance and status != "converged":
@@ -391,6 +401,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     return _finish(problem, disc, nlp, z, n_act, status, message, it, history, t_start, opts,
                    {"costate_estimate": costates,
                     "timing": {**times, "first_flight_with_compile": t_compile}, "polish": polish,
+                    "newton": newton,
                     "stopping": {"predicted_objective_change": abs(pred_obj),
                                  "stationarity_initial_box": stationarity, "box_resets": restarts,
                                  "epsilon": opts.epsilon,
@@ -406,6 +417,99 @@ def _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m) -> float
     hi[: n * m][idle] = 0.0
     d0, _, _, _ = _lp_step(jac[0] / sJ, jac[1:], vals[1:], lo, hi, M)
     return float(abs(jac[0] @ d0 / sJ)) if d0 is not None else np.inf
+
+
+def _kkt(jac, vals, sJ, F):
+    """Least-squares multipliers ``nu`` of the terminal conditions on the variables ``F`` and the
+    KKT residual ``max(|dJ/sJ + A^T nu|_inf on F, |g|_inf)``."""
+    gJ, A = jac[0] / sJ, jac[1:]
+    nu = np.linalg.lstsq(A[:, F].T, -gJ[F], rcond=None)[0]
+    return nu, float(max(np.max(np.abs(gJ[F] + A[:, F].T @ nu), initial=0.0), np.max(np.abs(vals[1:]))))
+
+
+def _newton(nlp: _Problem, z, vals, jac, sJ, lower, upper, n_act, opts, M):
+    r"""The final phase: Newton steps on the KKT conditions of the grid's own problem.
+
+    The LP iteration stops when its predicted change falls below ``epsilon``; its vertex steps in a
+    shrinking box approach an interior optimum only linearly, so that stop lies above the grid's
+    optimum (power T = 9.138: 4.4e-5 relative). On the variables ``F`` that are not at a bound (the
+    LP found that active set; zero-length segments beyond the end are not variables), each step
+    solves
+
+        [ H_FF  A_F^T ] [ d   ]     [ dJ_F / sJ ]
+        [ A_F     0   ] [ nu+ ] = - [ g         ]
+
+    with ``H`` the Hessian of the Lagrangian ``J / sJ + nu . g`` of the flown map
+    (`Discretisation.lagrangian_hessian`) and ``nu`` the multipliers of the previous step (least
+    squares at the first). A variable that a step would take past its bound is put on the bound and
+    the step solved again without it. A step is kept when the KKT residual (`_kkt`) falls, or the
+    l1 merit ``J / sJ + M |g|_1`` falls with the residuals no worse than the tolerance, halved
+    up to three times otherwise; the phase stops when a step changes nothing. Quadratic
+    convergence: two or three steps take the residual from the LP's ~1e-6 to rounding.
+    """
+    n, m, free = nlp.n, nlp.m, nlp.free
+    idle = np.zeros(len(z), bool)
+    idle[: n * m] = np.repeat(np.arange(n) >= n_act, m)
+    width = np.where(np.isfinite(upper - lower), upper - lower, 1.0)
+    fixed = idle | (z - lower <= 1e-12 * width) | (upper - z <= 1e-12 * width)
+    nu, kkt0 = _kkt(jac, vals, sJ, ~fixed)
+    out = {"objective_before": float(vals[0]), "kkt_before": kkt0, "steps": []}
+    kkt = kkt0
+
+    def merit(v):
+        return v[0] / sJ + M * np.sum(np.abs(v[1:]))
+
+    for _ in range(opts.newton_steps):
+        U, end = nlp.split(z)
+        w = np.concatenate([[1.0 / sJ], nu])
+        H = nlp.disc.lagrangian_hessian(np.asarray(U), end, n_act, w, nlp.node_adjoints)
+        if not free:
+            H = H[:-1, :-1]
+        gJ, A = jac[0] / sJ, jac[1:]
+        for _clip in range(5):
+            F = ~fixed
+            nf, ng = int(F.sum()), A.shape[0]
+            K = np.block([[H[np.ix_(F, F)], A[:, F].T], [A[:, F], np.zeros((ng, ng))]])
+            rhs = -np.concatenate([gJ[F], vals[1:]])
+            try:
+                sol = np.linalg.solve(K, rhs)
+            except np.linalg.LinAlgError:
+                sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
+            d = np.zeros_like(z)
+            d[F] = sol[:nf]
+            out_of_box = F & ((z + d < lower) | (z + d > upper))
+            if not out_of_box.any():
+                break
+            fixed = fixed | out_of_box  # on the bound: no longer a variable of the step
+        nu_new = sol[nf:]
+        accepted = False
+        for alpha in (1.0, 0.5, 0.25, 0.125):
+            z_try = np.clip(z + alpha * d, lower, upper)
+            if free and nlp.disc.flown(z_try[-1]) != n_act:
+                break  # the end would move by half a step: the grid (and the problem) would change
+            v_try, j_try = nlp.value_and_jac(z_try, n_act)
+            if not (np.all(np.isfinite(v_try)) and np.all(np.isfinite(j_try))):
+                continue
+            nu_try, kkt_try = _kkt(j_try, v_try, sJ, ~fixed)
+            worst = float(np.max(np.abs(v_try[1:])))
+            if kkt_try < kkt or (merit(v_try) < merit(vals)
+                                 and worst <= max(opts.constraint_tolerance, float(np.max(np.abs(vals[1:]))))):
+                accepted = True
+                break
+        if not accepted:
+            nlp.value_and_jac(z, n_act)  # the node adjoints of the point kept
+            break
+        out["steps"].append({"objective": float(v_try[0]), "kkt": kkt_try, "step": float(np.max(np.abs(z_try - z))),
+                             "alpha": alpha, "worst_constraint": float(np.max(np.abs(v_try[1:])))})
+        moved = float(np.max(np.abs(z_try - z)))
+        z, vals, jac, kkt = z_try, v_try, j_try, kkt_try
+        nu = nu_new if alpha == 1.0 else nu_try
+        if moved <= 1e-13 * max(1.0, float(np.max(np.abs(z)))) or kkt <= 1e-14:
+            break
+    out["kkt_after"] = kkt
+    out["objective_after"] = float(vals[0])
+    out["variables"] = int((~fixed).sum())
+    return z, vals, jac, out
 
 
 def _polish(nlp: _Problem, z, vals, lower, upper, opts, n_act):

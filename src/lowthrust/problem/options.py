@@ -145,6 +145,11 @@ MLM = {
                          "procedure; relative to this file)"),
     "polish_steps": Option(8, int, "Gauss-Newton feasibility steps at the end, to bring residuals below the "
                            "tolerance", 0),
+    "newton_steps": Option(6, int, "Newton steps on the grid problem's KKT conditions after the LP iteration has "
+                           "converged (exact Hessian of the Lagrangian on the variables not at a bound), so that "
+                           "the reported value is the grid's optimum; 0: none", 0),
+    "newton_max_variables": Option(600, int, "the Newton phase runs only up to this many control variables (the "
+                                   "dense Hessian costs N (N m)^2)", 0),
     "guidance": Option("auto", str, "the start when there is no --init and no [control] guess: 'auto' (model "
                        "mee: the Q-law flight for an orbit target, a constant control for a rendezvous), "
                        "'qlaw' or 'none' (the constant [control] guess)", choices=("auto", "qlaw", "none")),
