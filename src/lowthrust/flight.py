@@ -34,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ._aot import cached_jit
 from ._base import NoEndGuess, NotFlyable
 from .integrate import TABLEAUS, dense_segments, fly_segments
 from .integrate.fixed import integrate_fixed
@@ -142,6 +143,7 @@ class Discretisation:
         self.substeps = problem.substeps
         self.params = (self.x0, self.k, jnp.asarray(self.s0), jnp.asarray(self.h),
                        jnp.asarray(values_of(problem.conditions)))
+        self.key = structure_key(problem, self.n)
         self._compiled = compiled_functions(problem, self.n)
 
     def flown(self, end) -> int:
@@ -220,16 +222,13 @@ class Discretisation:
         X = np.concatenate([ys[:-1], U, nodes[:-1, None], nodes[1:, None]], axis=1)
         q = X.shape[1]
         lam = np.einsum("g,kgy->ky", np.asarray(w, float), np.asarray(node_adjoints))  # (N + 1, ny)
-        Jc = np.asarray(self.segment_jacobians(X))  # (N, ny, q)
-        Q = np.empty((n, q, q))
-        for j in range(q):
-            h = eps * np.maximum(1.0, np.abs(X[:, j]))
-            Xp, Xm = X.copy(), X.copy()
-            Xp[:, j] += h
-            Xm[:, j] -= h
-            dJ = np.asarray(self.segment_jacobians(Xp)) - np.asarray(self.segment_jacobians(Xm))
-            dJ /= (2 * h)[:, None, None]
-            Q[:, :, j] = np.einsum("ky,kyq->kq", lam[1:], dJ)
+        h = eps * np.maximum(1.0, np.abs(X))  # (N, q)
+        shifts = np.concatenate([np.zeros((1, q)), np.eye(q), -np.eye(q)])  # the point, then +-h along each input
+        Xs = X[None, :, :] + shifts[:, None, :] * h[None, :, :]  # (2 q + 1, N, q): one call for all
+        Js = np.asarray(self.segment_jacobians(Xs.reshape(-1, q))).reshape(2 * q + 1, n, ny, q)
+        Jc = Js[0]  # (N, ny, q)
+        dJ = (Js[1:q + 1] - Js[q + 1:]) / (2 * np.transpose(h)[:, :, None, None])  # (q, N, ny, q)
+        Q = np.einsum("ky,jkyp->kpj", lam[1:], dJ)
         Q = 0.5 * (Q + np.transpose(Q, (0, 2, 1)))
         dnode = np.asarray(_node_derivative(n, n_act, self.problem.grid))
         nz = n * m + 1
@@ -240,7 +239,8 @@ class Discretisation:
             D[k, ny + np.arange(m), k * m + np.arange(m)] = 1.0
             D[k, -2, -1], D[k, -1, -1] = dnode[k], dnode[k + 1]
             S = Jc[k] @ D[k]
-        H = np.einsum("kpi,kpj->ij", D, np.einsum("kpq,kqj->kpj", Q, D))
+        QD = np.matmul(Q, D)  # (N, q, nz)
+        H = D.reshape(-1, nz).T @ QD.reshape(-1, nz)
         T = np.asarray(self.terminal_hessian(ys[-1], end, w))
         D_N = np.concatenate([S, np.eye(1, nz, nz - 1)], axis=0)
         H += D_N.T @ T @ D_N
@@ -259,7 +259,10 @@ class Discretisation:
         return np.asarray(self._compiled["to_model"](jnp.asarray(U)))
 
 
-def _make_functions(problem: Problem, n: int):
+def _make_functions(problem: Problem, n: int, key=None):
+    """The discretisation's functions; ``key`` (`structure_key`) names their traced programs on
+    disk (`lowthrust._aot.cached_jit`)."""
+    key = structure_key(problem, n) if key is None else key
     model = problem.model
     direct = model.direct
     objective = problem.objective
@@ -390,11 +393,16 @@ def _make_functions(problem: Problem, n: int):
         G, Ls, dU, dE = backward(params, U, end, n_act)
         return G, jnp.transpose(dU, (1, 0, 2)).reshape(G.shape[0], -1), dE, Ls
 
-    return dict(fly=jax.jit(fly), dense=jax.jit(dense), evaluate=jax.jit(evaluate), finalize=jax.jit(finalize),
-                valid=jax.jit(validity), to_model=jax.jit(jax.vmap(direct.to_model)),
+    def jit(fn, name):
+        return cached_jit(fn, name, key)
+
+    return dict(fly=jit(fly, "fly"), dense=jit(dense, "dense"), evaluate=jit(evaluate, "evaluate"),
+                finalize=jit(finalize, "finalize"), valid=jit(validity, "valid"),
+                to_model=jit(jax.vmap(direct.to_model), "to_model"),
                 objective_fn=objective_fn, residual_fn=residual_fn, outputs=outputs_of,
-                outputs_and_jacobian=outputs_and_jacobian, segment_jacobians=jax.jit(segment_jacobians),
-                terminal_hessian=jax.jit(terminal_hessian))
+                outputs_and_jacobian=outputs_and_jacobian,
+                segment_jacobians=jit(segment_jacobians, "segment_jacobians"),
+                terminal_hessian=jit(terminal_hessian, "terminal_hessian"))
 
 
 def structure_key(problem: Problem, n: int) -> tuple:
@@ -405,7 +413,18 @@ def structure_key(problem: Problem, n: int) -> tuple:
 
 @functools.lru_cache(maxsize=64)
 def _compiled_cached(key):
-    return _make_functions(_PROBLEMS.pop(key), key[-1])
+    _COMPILED_COUNT[0] += 1
+    return _make_functions(_PROBLEMS.pop(key), key[-1], key)
+
+
+#: discretisations whose functions were made (a new structure) in this process: `compiled_sets`
+_COMPILED_COUNT = [0]
+
+
+def compiled_sets() -> int:
+    """How many sets of compiled functions this process has made: one per problem structure
+    (`structure_key`); a second problem of the same structure adds none."""
+    return _COMPILED_COUNT[0]
 
 
 _PROBLEMS: dict[tuple, Problem] = {}
@@ -461,6 +480,7 @@ def regrid(nodes_old, values_old, nodes_new) -> np.ndarray:
     return np.asarray(values_old, float)[idx]
 
 
-__all__ = ["Discretisation", "NoEndGuess", "NotFlyable", "compiled_functions", "direct_controls", "end_guess",
+__all__ = ["Discretisation", "NoEndGuess", "NotFlyable", "compiled_functions", "compiled_sets", "direct_controls",
+           "end_guess",
            "flyable_until", "initial_controls", "regrid", "segment_capacity", "segment_count", "structure_key",
            "target_names", "target_residuals"]

@@ -42,6 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.optimize import linprog
 
+from .._aot import cached_jit
 from ..flight import (
     Discretisation,
     NotFlyable,
@@ -141,7 +142,7 @@ class _Problem:
 
 
 @functools.lru_cache(maxsize=32)
-def _nlp_cached(compiled_id, n, m, free):
+def _nlp_cached(compiled_id, n, m, free, key):
     obj, res, sens = _NLP_SOURCES.pop(compiled_id)
 
     def split(z, fixed_end):
@@ -160,7 +161,9 @@ def _nlp_cached(compiled_id, n, m, free):
     def value_and_jacrev(params, z, fixed_end, n_act):
         return outputs(params, z, fixed_end, n_act), jax.jacrev(outputs, argnums=1)(params, z, fixed_end, n_act)
 
-    return jax.jit(outputs), jax.jit(value_and_jac), jax.jit(value_and_jacrev)
+    nlp_key = (key, free)
+    return (cached_jit(outputs, "nlp_outputs", nlp_key), cached_jit(value_and_jac, "nlp_value_and_jac", nlp_key),
+            jax.jit(value_and_jacrev))
 
 
 _NLP_SOURCES: dict = {}
@@ -171,7 +174,7 @@ def _nlp_functions(disc: Discretisation, free: bool):
     obj, res = disc.functions()
     key = id(disc._compiled)
     _NLP_SOURCES[key] = (obj, res, disc.outputs_and_jacobian())
-    out = _nlp_cached(key, disc.n, disc.model.n_control, free)
+    out = _nlp_cached(key, disc.n, disc.model.n_control, free, disc.key)
     _NLP_SOURCES.pop(key, None)
     return out
 
