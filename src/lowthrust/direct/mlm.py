@@ -43,6 +43,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from .._aot import cached_jit
+from .._blas import with_single_thread_blas
 from ..flight import (
     Discretisation,
     NotFlyable,
@@ -195,8 +196,10 @@ def _lp_step(cJ, A, g, lo, hi, penalty):
     return d, x[nz:], status, np.asarray(res.eqlin.marginals)
 
 
+@with_single_thread_blas
 def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print, **overrides) -> Solution:
-    """Solve ``problem`` by the modified linearization method; always returns a Solution."""
+    """Solve ``problem`` by the modified linearization method; always returns a Solution. (Its dense
+    algebra is small: BLAS runs on one thread meanwhile, `lowthrust._blas`.)"""
     t_start = time.perf_counter()
     opts = problem.options("mlm", overrides)
     say = progress or (lambda *_: None)
@@ -462,12 +465,18 @@ def _newton(nlp: _Problem, z, vals, jac, sJ, lower, upper, n_act, opts, M):
     def merit(v):
         return v[0] / sJ + M * np.sum(np.abs(v[1:]))
 
+    H, kkt_at_H = None, np.inf
     for _ in range(opts.newton_steps):
-        U, end = nlp.split(z)
-        w = np.concatenate([[1.0 / sJ], nu])
-        H = nlp.disc.lagrangian_hessian(np.asarray(U), end, n_act, w, nlp.node_adjoints)
-        if not free:
-            H = H[:-1, :-1]
+        if H is None or kkt > 1e-2 * kkt_at_H:
+            # a new Hessian unless the last step with this one cut the residual a hundredfold (near
+            # the solution the Hessian hardly changes: the step is then one flight and one solve)
+            U, end = nlp.split(z)
+            w = np.concatenate([[1.0 / sJ], nu])
+            H = nlp.disc.lagrangian_hessian(np.asarray(U), end, n_act, w, nlp.node_adjoints)
+            if not free:
+                H = H[:-1, :-1]
+            out["hessians"] = out.get("hessians", 0) + 1
+        kkt_at_H = kkt
         gJ, A = jac[0] / sJ, jac[1:]
         for _clip in range(5):
             F = ~fixed
