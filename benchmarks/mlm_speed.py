@@ -25,6 +25,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 import lowthrust as lt
+from lowthrust._blas import single_thread_blas
 from lowthrust.direct.mlm import _Problem, solve_mlm
 from lowthrust.flight import Discretisation, end_guess, initial_controls, segment_capacity
 
@@ -56,10 +57,11 @@ def slsqp(problem, maxiter):
         return cache[key]
 
     t0 = time.perf_counter()
-    res = minimize(lambda z: both(z)[0][0] / sJ, z0, jac=lambda z: both(z)[1][0] / sJ, method="SLSQP",
-                   bounds=bounds, constraints=[{"type": "eq", "fun": lambda z: both(z)[0][1:],
-                                                "jac": lambda z: both(z)[1][1:]}],
-                   options={"maxiter": maxiter, "ftol": 1e-12})
+    with single_thread_blas():  # as the MLM runs (lowthrust._blas): OpenBLAS's threads contend with XLA's
+        res = minimize(lambda z: both(z)[0][0] / sJ, z0, jac=lambda z: both(z)[1][0] / sJ, method="SLSQP",
+                       bounds=bounds, constraints=[{"type": "eq", "fun": lambda z: both(z)[0][1:],
+                                                    "jac": lambda z: both(z)[1][1:]}],
+                       options={"maxiter": maxiter, "ftol": 1e-12})
     wall = time.perf_counter() - t0
     v = nlp.value(res.x, n_act)
     return {"wall": wall, "iterations": res.nit, "objective": float(v[0]), "worst": float(np.max(np.abs(v[1:]))),

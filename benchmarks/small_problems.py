@@ -260,11 +260,12 @@ def main(argv=None):
           "+ Newton steps | lowthrust solver: first / repeat [s] | IPOPT [s] (iterations) | repeat / IPOPT | "
           "whole `solve --no-plots` [s] | / `import jax` | verification | plots |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for case, sol, w1, w2, d1, ip, whole, newton in rows:
+    for case, sol, w1, w2, _counts, ip, whole, newton in rows:
         J = sol.objective["value"]
         rel = abs(J - ip["J_star"]) / abs(ip["J_star"]) if ip else float("nan")
         print(f"| {case} | {sol.problem['segments']} | {J:.12g} | "
-              + (f"{ip['J_star']:.12g} | {rel:.1e} {'(ok)' if rel <= 1e-8 else '(ABOVE 1e-8)'} | " if ip else "— | — | ")
+              + (f"{ip['J_star']:.12g} | {rel:.1e} {'(ok)' if rel <= 1e-8 else '(ABOVE 1e-8)'} | " if ip
+                 else "— | — | ")
               + f"{sol.iterations} + {len(newton.get('steps', []))} | {w1:.2f} / {w2:.2f} | "
               + (f"{ip['wall']:.3f} ({ip['iterations']}) | {w2 / ip['wall']:.1f} | " if ip else "— | — | ")
               + (f"{whole['wall']:.2f} | {whole['over_import_jax']:.2f} | {whole['verification']} | {whole['plots']} |"

@@ -1,0 +1,253 @@
+"""Issue 14: what makes small problems fast, asserted as behaviour (the timings live in
+``benchmarks/small_problems.py``):
+
+- the command line answers ``--help``, ``--version`` and a usage error without importing NumPy or
+  JAX, and rejects a bad planar problem file before importing JAX, with the same message as the
+  full loader;
+- a planar file is loaded without JAX into the same problem as with it;
+- a second problem of the same structure (a sweep's next case) makes no new compiled functions
+  and compiles nothing; a second process loads the traced programs instead of tracing them;
+- the MLM's final Newton phase reaches the grid's own discrete optimum, computed independently
+  (SciPy's SLSQP from the trivial guess with the exact gradients of the same discretisation), to
+  1e-8 relative, and its Hessian is that of the flown map;
+- ``solve`` / ``fly`` print the answer before the re-flight, and ``--no-plots`` writes no plot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+import lowthrust as lt
+from conftest import MINIMAL_POWER_TOML, PROBLEM_FILES, PROBLEMS_DIR
+from lowthrust import _aot
+from lowthrust._blas import single_thread_blas
+from lowthrust.direct.mlm import _Problem, solve_mlm
+from lowthrust.flight import Discretisation, compiled_sets, end_guess, initial_controls, segment_capacity
+
+PLANAR = [p for p in PROBLEM_FILES if lt.load_problem(p).model.family == "planar"]
+
+
+def _python(code, **env):
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, **env}, cwd=PROBLEMS_DIR.parent)
+
+
+def test_help_version_and_usage_errors_import_neither_numpy_nor_jax():
+    code = """
+import sys
+from lowthrust.cli import main
+codes = []
+for argv in (["--help"], ["--version"], ["solve"], ["nonsense"]):
+    try:
+        codes.append(main(argv))
+    except SystemExit as exc:
+        codes.append(exc.code)
+heavy = sorted(m for m in ("numpy", "jax", "scipy", "matplotlib") if m in sys.modules)
+print("RESULT", codes, heavy, file=sys.stderr)
+"""
+    p = _python(code)
+    line = next(line for line in p.stderr.splitlines() if line.startswith("RESULT"))
+    assert line == "RESULT [0, 0, 2, 2] []", p.stderr
+
+
+def test_a_bad_planar_file_is_rejected_before_jax_with_the_loaders_message(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text((PROBLEMS_DIR / "power_T1.741.toml").read_text().replace("step = 0.01", "stpe = 0.01"))
+    code = f"""
+import sys
+from lowthrust.cli import main
+rc = main(["solve", {str(bad)!r}, "--out", {str(tmp_path / "o")!r}])
+print("RESULT", rc, "jax" in sys.modules, file=sys.stderr)
+"""
+    p = _python(code)
+    lines = p.stderr.splitlines()
+    assert lines[-1] == "RESULT 2 False", p.stderr
+    with pytest.raises(lt.ProblemError) as exc:  # the full loader, here with JAX imported
+        lt.load_problem(bad)
+    assert lines[0] == f"lowthrust: {exc.value}" and ": control.stpe: unknown key" in lines[0]
+    assert not (tmp_path / "o").exists()
+
+
+_RECORD = """
+import numpy as np
+
+
+def _record(problem):
+    return {"x0": np.asarray(problem.x0).tolist(), "k": np.asarray(problem.k).tolist(),
+            "guess": np.asarray(problem.control_guess).tolist(), "lower": np.asarray(problem.control_lower).tolist(),
+            "upper": np.asarray(problem.control_upper).tolist(), "conditions": repr(problem.conditions),
+            "final": repr(problem.final), "objective": repr(problem.objective), "scheme": problem.scheme,
+            "substeps": problem.substeps, "grid": problem.grid, "step": problem.step, "model": problem.model.name,
+            "warnings": list(problem.warnings)}
+"""
+
+
+def test_planar_files_load_without_jax_into_the_same_problem():
+    files = [str(p) for p in PLANAR]
+    code = _RECORD + f"""
+import json, sys
+import lowthrust
+out = {{f: _record(lowthrust.load_problem(f)) for f in {files!r}}}
+print(json.dumps({{"jax": "jax" in sys.modules, "problems": out}}))
+"""
+    p = _python(code)
+    assert p.returncode == 0, p.stderr
+    got = json.loads(p.stdout)
+    assert got["jax"] is False
+    scope = {}
+    exec(_RECORD, scope)
+    for f in files:
+        assert got["problems"][f] == json.loads(json.dumps(scope["_record"](lt.load_problem(f)))), f
+
+
+def test_the_schemes_the_loader_accepts_are_the_tableaus():
+    from lowthrust._base import SCHEMES
+    from lowthrust.integrate import TABLEAUS
+
+    assert SCHEMES == tuple(TABLEAUS)
+
+
+def _small(tmp_path, r1):
+    f = tmp_path / f"small_{r1}.toml"
+    f.write_text(MINIMAL_POWER_TOML.replace("r = 1.52", f"r = {r1}").replace("[control]", "[solver.mlm]\n"
+                 "epsilon = 1e-8\nconstraint_tolerance = 1e-10\n\n[control]"))
+    return lt.load_problem(f)
+
+
+def test_a_second_problem_of_the_same_shape_compiles_nothing(tmp_path):
+    first = solve_mlm(_small(tmp_path, 1.3), progress=None)
+    assert first.converged, first.message
+    sets, c0 = compiled_sets(), _aot.counts()
+    second = solve_mlm(_small(tmp_path, 1.35), progress=None)
+    c1 = _aot.counts()
+    assert second.converged, second.message
+    assert compiled_sets() == sets  # the same structure: the same compiled functions
+    for key in ("xla_compilations", "exported_traced", "exported_loaded", "plain_jit"):
+        assert c1.get(key, 0) == c0.get(key, 0), (key, c0, c1)
+    assert second.objective["value"] > first.objective["value"]  # a farther orbit costs more
+
+
+def test_a_second_process_loads_the_traced_programs(tmp_path):
+    problem = tmp_path / "small.toml"
+    problem.write_text(MINIMAL_POWER_TOML)
+    code = f"""
+import lowthrust
+from lowthrust import _aot
+from lowthrust._blas import single_thread_blas
+lowthrust.fly_problem(lowthrust.load_problem({str(problem)!r}))
+c = _aot.counts()
+print("RESULT", c.get("exported_traced", 0), c.get("exported_loaded", 0))
+"""
+    env = {"LOWTHRUST_CACHE": str(tmp_path / "cache")}
+    first, second = _python(code, **env), _python(code, **env)
+    r1 = next(line for line in first.stdout.splitlines() if line.startswith("RESULT")).split()
+    r2 = next(line for line in second.stdout.splitlines() if line.startswith("RESULT")).split()
+    assert int(r1[1]) > 0 and int(r1[2]) == 0, first.stdout + first.stderr
+    assert int(r2[1]) == 0 and int(r2[2]) == int(r1[1]), second.stdout + second.stderr
+
+
+def _slsqp_optimum(problem):
+    """The grid's discrete optimum by SciPy's SLSQP from the file's guess, with the exact gradients of
+    the same discretisation (independent of the MLM's steps, its LP and its Newton phase)."""
+    end = end_guess(problem)
+    disc = Discretisation(problem, n_segments=segment_capacity(problem, end))
+    nlp = _Problem(problem, disc)
+    n_act = disc.flown(end)
+    z0 = initial_controls(problem, disc.n).ravel()
+    sJ = abs(float(problem.objective.scale(problem) or 1.0))
+    cache = {}
+
+    def both(z):
+        key = z.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = nlp.value_and_jac(z, n_act)
+        return cache[key]
+
+    with single_thread_blas():  # SLSQP's dense algebra is small too (lowthrust._blas)
+        res = minimize(lambda z: both(z)[0][0] / sJ, z0, jac=lambda z: both(z)[1][0] / sJ, method="SLSQP",
+                       constraints=[{"type": "eq", "fun": lambda z: both(z)[0][1:], "jac": lambda z: both(z)[1][1:]}],
+                       options={"maxiter": 200, "ftol": 1e-14})
+    v = nlp.value(res.x, n_act)
+    return float(v[0]), float(np.max(np.abs(v[1:]))), res.nit
+
+
+def test_the_mlm_reports_the_grids_own_optimum(measured):
+    """Power-limited, T = 9.138 (paper 001, step 0.1, 91 segments, the trivial guess): the LP iteration
+    stops 4.4e-5 above the grid's optimum on its own rule; the Newton phase closes that gap."""
+    problem = lt.load_problem(PROBLEMS_DIR / "power_T9.138.toml")
+    sol = solve_mlm(problem, progress=None)
+    assert sol.converged, sol.message
+    reference, worst, _ = _slsqp_optimum(problem)
+    assert worst < 1e-9
+    J = sol.objective["value"]
+    rel = abs(J - reference) / reference
+    assert rel <= 1e-8, measured("power T = 9.138: |J_MLM - J_SLSQP| / J_SLSQP", rel, 1e-8)
+    newton = sol.extra["newton"]
+    assert newton["steps"] and newton["objective_before"] - reference > 1e-6 * reference  # the LP's stop
+    assert newton["kkt_after"] < 1e-12 and max(abs(r) for r in sol.residuals.values()) < 1e-12
+
+
+def test_the_newton_phase_can_be_switched_off():
+    problem = lt.load_problem(PROBLEMS_DIR / "power_T9.138.toml")
+    sol = solve_mlm(problem, progress=None, newton_steps=0)
+    assert sol.converged and sol.extra["newton"] == {}
+
+
+def test_the_lagrangian_hessian_is_that_of_the_flown_map(measured):
+    """Columns of the Hessian (second-order adjoints, segment curvature by differences of exact
+    segment Jacobians) against central differences of the exact gradient; the sail's free end too."""
+    problem = lt.load_problem(PROBLEMS_DIR / "sail.toml")
+    end = end_guess(problem)
+    disc = Discretisation(problem, n_segments=segment_capacity(problem, end))
+    nlp = _Problem(problem, disc)
+    rng = np.random.default_rng(3)
+    n_act = disc.flown(end)
+    z = np.concatenate([np.clip(0.7 + 0.1 * rng.standard_normal(disc.n), -1.4, 1.4), [end]])
+    v, _ = nlp.value_and_jac(z, n_act)
+    w = rng.standard_normal(len(v))
+    U, e = nlp.split(z)
+    H = disc.lagrangian_hessian(np.asarray(U), e, n_act, w, nlp.node_adjoints)
+    worst = 0.0
+    for i in [0, n_act // 2, n_act - 1, len(z) - 1]:
+        h = 1e-5 * max(1.0, abs(z[i]))
+        zp, zm = z.copy(), z.copy()
+        zp[i] += h
+        zm[i] -= h
+        col = (w @ nlp.value_and_jac(zp, n_act)[1] - w @ nlp.value_and_jac(zm, n_act)[1]) / (2 * h)
+        worst = max(worst, float(np.max(np.abs(col - H[:, i])) / np.max(np.abs(col))))
+    assert np.allclose(H, H.T)
+    assert worst < 1e-6, measured("sail: Hessian column vs differences of the gradient (relative)", worst, 1e-6)
+
+
+def test_fly_prints_the_answer_first_and_no_plots_writes_none(tmp_path):
+    from test_cli import _run_main
+
+    f = tmp_path / "small.toml"
+    f.write_text(MINIMAL_POWER_TOML)
+    rc, out, err = _run_main(["fly", f, "--out", tmp_path / "o", "--no-plots"])
+    assert rc == 0, err
+    lines = out.splitlines()
+    answer = next(i for i, line in enumerate(lines) if "objective energy" in line)
+    reflown = next(i for i, line in enumerate(lines) if "(re-flown with DOP853)" in line)
+    assert answer < reflown and "(verification " in lines[reflown]
+    assert lines[-1].strip() == "plots: none (--no-plots)"
+    assert (tmp_path / "o" / "solution.json").is_file() and not list((tmp_path / "o").glob("*.png"))
+    assert lt.load_solution(tmp_path / "o" / "solution.json").verification["ok"]
+
+
+def test_sweep_cases_share_one_structure(tmp_path):
+    """`dataclasses.replace` of the numbers (what a sweep does) keeps the structure key."""
+    from lowthrust.flight import structure_key
+
+    a = _small(tmp_path, 1.3)
+    b = dataclasses.replace(a, x0=a.x0 * 1.01)
+    assert structure_key(a, 10) == structure_key(b, 10) == structure_key(_small(tmp_path, 1.4), 10)
