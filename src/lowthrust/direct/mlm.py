@@ -40,7 +40,6 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-from scipy.optimize import linprog
 
 from .._aot import cached_jit
 from .._blas import with_single_thread_blas
@@ -58,9 +57,6 @@ from ..flight import (
 from ..problem import Problem, load_problem
 from ..solution import Solution, solution_from_flight
 from .adjoint import costate_estimate
-
-# HiGHS statuses through scipy.optimize.linprog, mapped once (scipy's own codes).
-LP_STATUS = {0: "optimal", 1: "iteration_limit", 2: "infeasible", 3: "unbounded", 4: "numerical_difficulty"}
 
 
 def controls_from_solution(problem: Problem, init: Solution, nodes_new) -> np.ndarray:
@@ -180,20 +176,64 @@ def _nlp_functions(disc: Discretisation, free: bool):
     return out
 
 
-def _lp_step(cJ, A, g, lo, hi, penalty):
-    """The elastic LP; returns (d, s, status word, equality duals)."""
+class _LPSolver:
+    """The elastic LP in one HiGHS instance (``highspy``) for the whole run: the structure is the
+    same at every iteration (the variations, then ``s+`` and ``s-``; a row per residual), so each
+    solve passes the new numbers to the same instance, without SciPy's per-call checks and
+    conversions (``scipy.optimize.linprog`` solves the same LP with the same HiGHS: the iterates
+    are identical). Not warm-started from the previous basis: the LPs are degenerate (many
+    optimal vertices), a warm start picks other vertices and the iteration path changes (measured
+    in ``docs/mlm.md``: the sail 59 iterations instead of 49, for 0.9 ms less per LP)."""
+
+    _STATUS = {"kOptimal": "optimal", "kInfeasible": "infeasible", "kUnbounded": "unbounded",
+               "kUnboundedOrInfeasible": "unbounded", "kIterationLimit": "iteration_limit"}
+
+    def __init__(self):
+        import highspy
+
+        self._hs = highspy
+        # the core class, as SciPy uses it: highspy.Highs() prints HiGHS's banner before any option is set
+        self.h = getattr(highspy._core, "_Highs", highspy.Highs)()
+        self.h.setOptionValue("output_flag", False)
+
+    def solve(self, c, A_eq, b_eq, lower, upper):
+        """``min c.x`` s.t. ``A_eq x = b_eq``, ``lower <= x <= upper``: ``(x, status word, row duals)``."""
+        hs = self._hs
+        ng, nx = A_eq.shape
+        lp = hs.HighsLp()
+        lp.num_col_, lp.num_row_ = nx, ng
+        lp.col_cost_ = np.asarray(c, float)
+        lp.col_lower_ = np.asarray(lower, float)
+        lp.col_upper_ = np.asarray(upper, float)
+        lp.row_lower_ = lp.row_upper_ = np.asarray(b_eq, float)
+        lp.a_matrix_.format_ = hs.MatrixFormat.kColwise
+        lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = nx, ng
+        lp.a_matrix_.start_ = np.arange(0, ng * nx + 1, ng, dtype=np.int32)
+        lp.a_matrix_.index_ = np.tile(np.arange(ng, dtype=np.int32), nx)
+        lp.a_matrix_.value_ = np.asarray(A_eq, float).T.ravel()
+        self.h.passModel(lp)
+        self.h.run()
+        status = self.h.getModelStatus()
+        word = self._STATUS.get(status.name, "numerical_difficulty")
+        if word != "optimal":
+            return None, word, None
+        solution = self.h.getSolution()
+        return np.asarray(solution.col_value), word, np.asarray(solution.row_dual)
+
+
+def _lp_step(cJ, A, g, lo, hi, penalty, solver: _LPSolver | None = None):
+    """The elastic LP; returns (d, s, status word, equality duals). ``solver``: the run's HiGHS
+    instance (warm starts); without one, a fresh instance."""
     nz, ng = len(cJ), len(g)
     c = np.concatenate([cJ, penalty * np.ones(2 * ng)])
     A_eq = np.hstack([A, -np.eye(ng), np.eye(ng)])
-    bounds = np.column_stack([np.concatenate([lo, np.zeros(2 * ng)]),
-                              np.concatenate([hi, np.full(2 * ng, np.inf)])])
-    res = linprog(c, A_eq=A_eq, b_eq=-g, bounds=bounds, method="highs")
-    status = LP_STATUS.get(res.status, f"status_{res.status}")
-    if res.status != 0 or res.x is None:
+    lower = np.concatenate([lo, np.zeros(2 * ng)])
+    upper = np.concatenate([hi, np.full(2 * ng, np.inf)])
+    x, status, duals = (solver or _LPSolver()).solve(c, A_eq, -g, lower, upper)
+    if x is None:
         return None, None, status, None
-    x = res.x
     d = np.clip(x[:nz], lo, hi)  # re-check the backend's answer against the box
-    return d, x[nz:], status, np.asarray(res.eqlin.marginals)
+    return d, x[nz:], status, duals
 
 
 @with_single_thread_blas
@@ -257,6 +297,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         return v[0] / sJ + M * np.sum(np.abs(v[1:]))
 
     history, prev_d, restarts = [], np.zeros_like(z), 0
+    lp = _LPSolver()
     names = target_names(problem)
     status, message, it = "max_iterations", "", 0
     pred_obj = np.inf
@@ -274,16 +315,16 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         lo[: n * m][idle] = 0.0
         hi[: n * m][idle] = 0.0
         t0 = time.perf_counter()
-        d, s, lp_status, duals = _lp_step(jac[0] / sJ, jac[1:], g, lo, hi, M)
+        d, s, lp_status, _ = _lp_step(jac[0] / sJ, jac[1:], g, lo, hi, M, lp)
         if d is not None and np.sum(s) > 1e-12 * max(1.0, np.sum(np.abs(g))):
             # steering (Byrd, Nocedal & Waltz): the penalty must be large enough that the LP reduces the
             # linearised violation by a fair share of what the box allows at best
-            _, s_best, _, _ = _lp_step(np.zeros_like(jac[0]), jac[1:], g, lo, hi, 1.0)
+            _, s_best, _, _ = _lp_step(np.zeros_like(jac[0]), jac[1:], g, lo, hi, 1.0, lp)
             best = np.sum(s_best) if s_best is not None else np.sum(s)
             while (np.sum(np.abs(g)) - np.sum(s) < 0.1 * (np.sum(np.abs(g)) - best)
                    and M < opts.penalty * 1e6):
                 M *= 10.0
-                d, s, lp_status, duals = _lp_step(jac[0] / sJ, jac[1:], g, lo, hi, M)
+                d, s, lp_status, _ = _lp_step(jac[0] / sJ, jac[1:], g, lo, hi, M, lp)
                 if d is None:
                     break
         times["lp"] += time.perf_counter() - t0
@@ -296,7 +337,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
                 box <= opts.box_min_factor * box0):
             # the paper's test passes also when the box has merely shrunk: the same LP with the
             # initial box measures stationarity; if it still predicts progress, reset the box
-            stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m)
+            stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp)
             if stationarity > opts.stationarity_tolerance and restarts < opts.max_restarts:
                 restarts += 1
                 say(f"it {it:4d}  box reset {restarts}: predicted change {abs(pred_obj):.1e} < epsilon but with "
@@ -375,7 +416,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
 
     # The paper's test (predicted change < epsilon) also passes when the box has merely shrunk;
     # the same LP with the initial box measures stationarity independently of the box.
-    stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m)
+    stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp)
     polish = {}
     stationary = abs(pred_obj) < opts.epsilon and stationarity <= opts.stationarity_tolerance
     newton = {}
@@ -388,7 +429,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
                 say(f"Newton phase: {len(newton['steps'])} steps, J = {vals[0]:.12g} (LP iteration "
                     f"{newton['objective_before']:.12g}), KKT residual {newton['kkt_before']:.1e} -> "
                     f"{newton['kkt_after']:.1e}, {times['newton']:.2f} s")
-            stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m)
+            stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp)
         z, vals, polish = _polish(nlp, z, vals, lower, upper, opts, n_act)
         worst = float(np.max(np.abs(vals[1:])))
         if worst <= opts.constraint_tolerance and status != "converged":
@@ -414,14 +455,14 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
                                  "constraint_tolerance": opts.constraint_tolerance}})
 
 
-def _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m) -> float:
+def _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp=None) -> float:
     """|predicted objective change| of the LP solved with the initial box: zero at a KKT point."""
     lo = np.maximum(-box0, lower - z)
     hi = np.minimum(box0, upper - z)
     idle = np.repeat(np.arange(n) >= n_act, m)
     lo[: n * m][idle] = 0.0
     hi[: n * m][idle] = 0.0
-    d0, _, _, _ = _lp_step(jac[0] / sJ, jac[1:], vals[1:], lo, hi, M)
+    d0, _, _, _ = _lp_step(jac[0] / sJ, jac[1:], vals[1:], lo, hi, M, lp)
     return float(abs(jac[0] @ d0 / sJ)) if d0 is not None else np.inf
 
 
