@@ -97,6 +97,8 @@ class cached_jit:  # noqa: N801  (used like jax.jit)
 
     def __call__(self, *args):
         leaves, tree = jax.tree_util.tree_flatten(args)
+        if any(isinstance(a, jax.core.Tracer) for a in leaves):
+            return self.jitted(*args)  # called inside a transformation (grad, vmap, jit): the traced function
         sig = (str(tree), tuple((tuple(jnp_shape(a)), str(jnp_dtype(a)), bool(getattr(a, "weak_type", False)))
                                 for a in leaves), bool(jax.config.jax_enable_x64))
         f = self._calls.get(sig)
