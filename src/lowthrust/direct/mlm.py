@@ -420,16 +420,23 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     polish = {}
     stationary = abs(pred_obj) < opts.epsilon and stationarity <= opts.stationarity_tolerance
     newton = {}
-    if status == "converged" or (status in ("box_collapsed", "max_iterations") and stationary):
-        if opts.newton_steps and n_act * m <= opts.newton_max_variables:
-            t0 = time.perf_counter()
-            z, vals, jac, newton = _newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M)
-            times["newton"] = time.perf_counter() - t0
-            if newton["steps"]:
-                say(f"Newton phase: {len(newton['steps'])} steps, J = {vals[0]:.12g} (LP iteration "
-                    f"{newton['objective_before']:.12g}), KKT residual {newton['kkt_before']:.1e} -> "
-                    f"{newton['kkt_after']:.1e}, {times['newton']:.2f} s")
-            stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp)
+    near = status == "converged" or (status in ("box_collapsed", "max_iterations") and stationary)
+    if (near or status == "not_stationary") and opts.newton_steps and n_act * m <= opts.newton_max_variables:
+        t0 = time.perf_counter()
+        z, vals, jac, newton = _newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M)
+        times["newton"] = time.perf_counter() - t0
+        if newton["steps"]:
+            say(f"Newton phase: {len(newton['steps'])} steps, J = {vals[0]:.12g} (LP iteration "
+                f"{newton['objective_before']:.12g}), KKT residual {newton['kkt_before']:.1e} -> "
+                f"{newton['kkt_after']:.1e}, {times['newton']:.2f} s")
+        stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp)
+        if status == "not_stationary" and newton["kkt_after"] <= max(opts.constraint_tolerance, 1e-12):
+            # the LP iteration stalled, but Newton's method reached a KKT point of the grid's problem
+            message = (f"the LP iteration stopped not stationary after {restarts} box resets; the Newton phase "
+                       f"reached a KKT point (residual {newton['kkt_after']:.1e}; with the initial box the LP now "
+                       f"predicts {stationarity:.1e})")
+            status, near = "converged", True
+    if near:
         z, vals, polish = _polish(nlp, z, vals, lower, upper, opts, n_act)
         worst = float(np.max(np.abs(vals[1:])))
         if worst <= opts.constraint_tolerance and status != "converged":
