@@ -19,6 +19,7 @@ DISPATCH = {
     "solar_sail": ".planar",
     "mee_time": ".mee",
     "mee_longitude": ".mee",
+    "mee": ".fuel",
     "quaternion": ".quaternion",
 }
 

@@ -236,6 +236,15 @@ INDIRECT_FAMILY = {
         "search_step": Option(0.25, float, "first step of the l_f continuation [rad]", 0.0, True),
         "end_guess_inverse_acceleration": Option(0.1689, float, "a mee_time file's end guess for the longitude "
                                                  "form: l_f = coefficient / a0 + l0 (paper 001's rule)", 0.0, True),
+        "smoothing_start": Option(1.0, float, "minimum fuel (model mee): the smoothing eps of the logarithmic "
+                                  "barrier where the homotopy starts", 0.0, True),
+        "smoothing_end": Option(1e-6, float, "minimum fuel: the smoothing where the homotopy ends, before the "
+                                "exact bang-bang solve", 0.0, True, maximum=1e-6),
+        "smoothing_step": Option(0.05, float, "minimum fuel: the first step of the homotopy in "
+                                 "ln(eps) / ln(eps_end / eps_start)", 0.0, True),
+        "structure_samples": Option(4001, int, "minimum fuel: samples of the switching function on which the "
+                                    "switching structure is read (and per flight, the control samples written)",
+                                    101),
     },
     "quaternion": {
         "homotopy": Option(True, bool, "continue the target orientation from Lambda0 to +-Lambda* (slerp)"),

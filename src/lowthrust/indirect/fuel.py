@@ -1,0 +1,480 @@
+r"""Minimum fuel, exactly: the maximum principle on the general model ``mee`` with a smoothing
+homotopy down to the bang-bang optimum.
+
+Problem. ``min m(t0) - m(tf)`` at a fixed ``tf``, the model ``mee`` (state ``x = (p, ex, ey, ix,
+iy, l, m)``, control ``u`` with ``|u| <= 1``: throttle ``eta = |u|``, direction ``d = u / |u|``),
+terminal conditions from the file (a rendezvous fixes the six elements, ``l`` absolute; the mass
+is free, so ``lam_m(tf) = 0`` by the generic transversality of `pmp.BoundaryProblem`).
+
+Smoothing (Bertrand & Epenoy's logarithmic barrier). The cost is written as the running cost
+``L = (T/c) (eta - eps ln(eta (1 - eta)))``; at ``eps = 0`` it is the propellant flow. The
+Hamiltonian (maximum form, ``lam0 = -1``) is affine in ``u`` apart from ``|u|``:
+``H = lam·f(0) + eta a·d + eta beta - L(eta)``, with ``a = ∂(lam·f)/∂u (u = 0)`` (the primer
+vector ``B^T lam_el T/m``; the model's ``|u|`` has a zero derivative at 0) and ``beta`` the
+coefficient of ``|u|`` in ``lam·f`` (``-lam_m T/c``), both read off the model's own rhs by AD, so
+no equation is retyped. The maximiser: ``d = a / |a|`` and, with the switching function
+``rho = 1 - (|a| + beta) / kappa`` (``kappa = T/c``: thrust where ``rho < 0``),
+
+    eta = 2 eps / (rho + 2 eps + sqrt(rho^2 + 4 eps^2))
+
+(smooth for ``eps > 0``; ``eta -> 1`` where ``rho < 0`` and ``0`` where ``rho > 0`` as ``eps -> 0``).
+Why the logarithmic barrier rather than the quadratic one (``eta - eps eta (1 - eta)``, whose
+throttle ``clip((eps - rho) / (2 eps), 0, 1)`` has corners): the barrier's law is smooth, so the
+corrector's Newton iterations stay quadratic along the whole path (docs/indirect-fuel.md has the
+measurement).
+
+The chain (`solve`):
+
+1. a start at ``eps = 1``: the costates of an ``init`` solution (the MLM's discrete adjoint in
+   the longitude form, converted to time: ``lam_l = -H_l``) or a vectorised multi-start of random
+   costates (`shooting.multi_start`);
+2. the homotopy ``eps: 1 -> eps_end <= 1e-6`` by pseudo-arclength in ``ln eps`` (predictor along
+   the tangent, corrector by chord Newton, steps that grow when the corrector is quick and shrink
+   when it is not: `continuation.pseudo_arclength`);
+3. the bang-bang solve: the switching structure read off the last smoothed extremal (the
+   zero-crossings of ``rho``, located by bisection on dense samples), then the exact problem with
+   ``eta`` in ``{0, 1}`` flown arc by arc, the switch times unknowns with ``rho(t_j) = 0`` as their
+   equations (so they are located to the integrator's tolerance), and a check that ``rho`` has no
+   other sign change and the right sign on every arc.
+
+Variables are canonical: length ``Lu`` (the target ``p``, else the initial one), time
+``Tu = sqrt(Lu^3/mu)``, mass ``m0``, through `pmp.scaled_model` (the equations stay the model's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._jax import jacfwd_chunked
+from ..flight import target_residuals
+from ..problem import Problem
+from ..solution import Solution, Status, verify_solution
+from ..solution.build import free_parameters, problem_record, targets_of
+from .continuation import pseudo_arclength
+from .options import make_integrator, read_options
+from .pmp import BoundaryProblem, scaled_model
+from .shooting import ShootingResult, multi_start, newton_gd
+
+
+def smoothed_cost(eps):
+    """``L(t, x, u, k) = (T/c) (|u| - eps ln(|u| (1 - |u|)))`` (physical units, kg/s); for
+    ``eps = 0`` (a number) the propellant flow ``(T/c) |u|`` itself (the barrier is not finite on
+    a bang-bang arc)."""
+    if isinstance(eps, (int, float)) and eps == 0:
+        def L0(t, x, u, k):
+            return k[1] / k[2] * jnp.sqrt(jnp.sum(u * u) + 1e-300)
+
+        return L0
+
+    def L(t, x, u, k):
+        eta = jnp.sqrt(jnp.sum(u * u) + 1e-300)
+        return k[1] / k[2] * (eta - eps * jnp.log(eta * (1.0 - eta)))
+
+    return L
+
+
+def primer(model, s, x, lam, k):
+    """``(a, beta, h0)``: ``lam·f(u) = h0 + a·u + beta |u|`` for a model affine in ``u`` but for
+    ``|u|`` (module docstring), by AD of the model's rhs."""
+    def h(u):
+        return jnp.dot(lam, model.rhs(s, x, u, k))
+
+    zero = jnp.zeros(model.n_control)
+    h0 = h(zero)
+    a = jax.grad(h)(zero)
+    na = jnp.sqrt(jnp.sum(a * a) + 1e-300)
+    beta = h(a / na) - h0 - na
+    return a, beta, h0
+
+
+def switching_function(model, kappa):
+    """``rho(s, x, lam, k) = 1 - (|a| + beta) / kappa``: thrust where it is negative."""
+    def rho(s, x, lam, k):
+        a, beta, _ = primer(model, s, x, lam, k)
+        return 1.0 - (jnp.sqrt(jnp.sum(a * a)) + beta) / kappa
+
+    return rho
+
+
+def smoothed_law(model, kappa, eps):
+    """The maximiser of the smoothed Hamiltonian (module docstring)."""
+    def law(s, x, lam, k):
+        a, beta, _ = primer(model, s, x, lam, k)
+        na = jnp.sqrt(jnp.sum(a * a) + 1e-300)
+        rho = 1.0 - (na + beta) / kappa
+        eta = 2.0 * eps / (rho + 2.0 * eps + jnp.sqrt(rho * rho + 4.0 * eps * eps))
+        return eta * a / na
+
+    return law
+
+
+def bang_law(model, throttle):
+    """Thrust ``throttle`` (0 or 1) along the primer vector: the exact law on one arc."""
+    def law(s, x, lam, k):
+        a, _, _ = primer(model, s, x, lam, k)
+        return throttle * a / jnp.sqrt(jnp.sum(a * a) + 1e-300)
+
+    return law
+
+
+class FuelTransfer:
+    """The smoothed minimum-fuel BVPs of one ``mee`` problem file as jitted functions of
+    ``(z, p)``, ``z = lam(t0)`` (canonical units), ``p = (eps, tau)``: the smoothing and the
+    Newton-homotopy parameter (the residual is ``r(z) - (1 - tau) roff``)."""
+
+    def __init__(self, problem: Problem, opts):
+        self.problem, self.opts = problem, opts
+        model = problem.model
+        k = np.asarray(problem.k, float)
+        mu, thrust, ve = k[0], k[1], k[2]
+        Lu = float(problem.targets.get("p", problem.x0[0]))
+        Tu = math.sqrt(Lu**3 / mu)
+        Mu = float(problem.x0[6])
+        self.Lu, self.Tu, self.Mu = Lu, Tu, Mu
+        self.D = np.array([Lu, 1, 1, 1, 1, 1, Mu])
+        self.S = Tu
+        self.k = jnp.asarray(k)
+        self.kappa = Tu * thrust / ve / Mu  # d(cost)/d(throttle), canonical
+        self.x0 = jnp.asarray(problem.x0 / self.D)
+        self.s0 = float(problem.s0 / Tu)
+        self.end = float(problem.final.value / Tu)
+        self.m = len(problem.conditions)
+        D = jnp.asarray(self.D)
+        self._g = lambda s, x: target_residuals(problem, D * x, self.k)
+        self.integrator = make_integrator(opts)
+        self.coarse_integrator = make_integrator({**opts, "rtol": opts["continuation_rtol"],
+                                                  "atol": opts["continuation_rtol"]})
+        self._jit = {}
+
+    def smodel(self, eps):
+        base = dataclasses.replace(self.problem.model, running_cost=smoothed_cost(eps))
+        return scaled_model(base, self.D, self.S, cost_scale=self.Mu)
+
+    def bp(self, eps, coarse=False) -> BoundaryProblem:
+        model = self.smodel(eps)
+        return BoundaryProblem(model=model, k=self.k, s0=self.s0, x0=self.x0,
+                               control_law=smoothed_law(model, self.kappa, eps), terminal=self._g, m=self.m,
+                               end=self.end, running_cost=True, transversality=self.opts["transversality"],
+                               integrator=self.coarse_integrator if coarse else self.integrator)
+
+    def functions(self, coarse=False):
+        """``(res, rjp)``: ``res(z, p, roff) -> (r, aux)``, ``rjp(z, p, roff) -> (r, Jz, Jp, aux)``."""
+        if coarse in self._jit:
+            return self._jit[coarse]
+        n = 7
+
+        def full(zp, roff):
+            z, p = zp[:n], zp[n:]
+            r, aux = self.bp(p[0], coarse).residual_aux(z)
+            r = r - (1.0 - p[1]) * roff
+            return r, (r, aux)
+
+        jfull = jacfwd_chunked(full, has_aux=True)
+
+        def rjp(z, p, roff):
+            J, (r, aux) = jfull(jnp.concatenate([z, p]), roff)
+            return r, J[:, :n], J[:, n:], aux
+
+        def res(z, p, roff):
+            r, aux = self.bp(p[0], coarse).residual_aux(z)
+            return r - (1.0 - p[1]) * roff, aux
+
+        out = (jax.jit(res), jax.jit(rjp))
+        self._jit[coarse] = out
+        return out
+
+    def shoot(self, z0, eps, tol=None, max_iter=None, coarse=False) -> ShootingResult:
+        res, rjp = self.functions(coarse)
+        p = jnp.array([eps, 1.0])
+        zero = jnp.zeros(7)
+
+        def rj(z):
+            r, Jz, _, aux = rjp(jnp.asarray(z), p, zero)
+            return r, Jz, aux
+
+        return newton_gd(rj, z0, residual=lambda z: res(jnp.asarray(z), p, zero),
+                         tol=tol or self.opts["tolerance"], max_iter=max_iter or self.opts["max_iterations"])
+
+    def multistart(self, eps, count, seed, progress=None):
+        """Random costates (unit-normal in canonical units) at ``eps``, all at once."""
+        rng = np.random.default_rng(seed)
+        Z0 = rng.standard_normal((count, 7))
+        bp = self.bp(eps, coarse=True)
+        _, rjp = self.functions(coarse=True)
+        p, zero = jnp.array([eps, 1.0]), jnp.zeros(7)
+
+        def rj(z):
+            r, Jz, _, aux = rjp(jnp.asarray(z), p, zero)
+            return r, Jz, aux
+
+        found, rn = multi_start(bp.residual, rj, Z0, tol=self.opts["continuation_corrector_tolerance"],
+                                screen_tol=1e-3, polish=min(8, count), progress=progress)
+        return found, rn
+
+    def homotopy(self, z0, eps0, eps_end, progress=None):
+        """Pseudo-arclength in ``sigma`` with ``eps = eps0 (eps_end / eps0)^sigma`` (module docstring)."""
+        res, rjp = self.functions(coarse=True)
+        ratio = math.log(eps_end / eps0)
+        zero = jnp.zeros(7)
+
+        def path(sigma):
+            return jnp.array([eps0 * math.exp(ratio * sigma), 1.0])
+
+        def F(z, sigma):
+            p = path(sigma)
+            r, Jz, Jp, aux = rjp(jnp.asarray(z), p, zero)
+            return np.asarray(r), np.asarray(Jz), np.asarray(Jp)[:, 0] * float(p[0]) * ratio, aux
+
+        def R(z, sigma):
+            r, aux = res(jnp.asarray(z), path(sigma), zero)
+            return np.asarray(r), aux
+
+        return pseudo_arclength(F, z0, 0.0, 1.0, res=R, step=self.opts["smoothing_step"],
+                                max_step=0.25, tol=self.opts["continuation_corrector_tolerance"],
+                                max_steps=self.opts["continuation_max_steps"], progress=progress,
+                                label="smoothing homotopy",
+                                record=lambda z, s, aux: {"sigma": float(s), "eps": float(path(s)[0]),
+                                                          "objective": float(aux["objective"])})
+
+    # -- the switching structure and the exact bang-bang problem
+    def sample(self, z, eps, n=4001):
+        """Dense ``(t, x, lam, u, rho)`` along the smoothed extremal (canonical units)."""
+        bp = self.bp(eps)
+        nodes = jnp.linspace(self.s0, self.end, n)
+        out, status = jax.jit(bp.sample)(jnp.asarray(z), nodes)
+        rho = jax.vmap(lambda s, x, lm: switching_function(bp.model, self.kappa)(s, x, lm, self.k))(
+            nodes, out["x"], out["lam"])
+        return {k: np.asarray(v) for k, v in out.items()} | {"rho": np.asarray(rho)}, int(status)
+
+    def structure(self, t, rho):
+        """``(switch times, throttle of the first arc)`` from the sign changes of ``rho`` on a dense
+        grid (thrust where ``rho < 0``)."""
+        neg = rho < 0
+        idx = np.flatnonzero(neg[1:] != neg[:-1])
+        times = []
+        for i in idx:  # linear interpolation between the samples bracketing the change
+            t0, t1, r0, r1 = t[i], t[i + 1], rho[i], rho[i + 1]
+            times.append(float(t0 - r0 * (t1 - t0) / (r1 - r0)))
+        return np.asarray(times), float(neg[0])
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class BangBang:
+    """The exact (``eps = 0``) minimum-fuel problem with a given switching structure: arcs of
+    throttle 1 and 0 alternating from ``first``, switching at unknown times. Unknowns
+    ``z = (lam(t0) (7), t_1, ..., t_K)``; residuals ``(terminal conditions and transversality of
+    the flight arc by arc, rho(t_j) for each switch)``."""
+
+    tr: FuelTransfer
+    first: float
+    count: int
+
+    def residual_aux(self, z):
+        tr = self.tr
+        n = 7
+        model = tr.smodel(0.0)
+        times = z[n:]
+        lam = z[:n]
+        bp_on = BoundaryProblem(model=model, k=tr.k, s0=tr.s0, x0=tr.x0, control_law=bang_law(model, 1.0),
+                                terminal=tr._g, m=tr.m, end=tr.end, running_cost=True,
+                                transversality=tr.opts["transversality"], integrator=tr.integrator)
+        bp_off = dataclasses.replace(bp_on, control_law=bang_law(model, 0.0))
+        rho = switching_function(model, tr.kappa)
+        y = bp_on.initial(lam)
+        edges = jnp.concatenate([jnp.array([tr.s0]), times, jnp.array([tr.end])])
+        status = jnp.zeros((), jnp.int32)
+        rhos = []
+        for j in range(self.count + 1):
+            on = (self.first > 0.5) == (j % 2 == 0)
+            bp = bp_on if on else bp_off
+            y, st = bp.integrator(bp.flow(-1.0), y, edges[j], edges[j + 1])
+            status = jnp.maximum(status, st)
+            if j < self.count:
+                rhos.append(rho(edges[j + 1], y[:n], y[n:2 * n], tr.k))
+        # the generic end conditions (terminal + transversality), from the final point
+        r_end, aux = _end_residual(bp_on, y, lam)
+        r = jnp.concatenate([r_end, jnp.asarray(rhos)]) if rhos else r_end
+        r = jnp.where(status == 0, r, jnp.nan)
+        return r, {**aux, "status": status, "zf": y}
+
+
+def _end_residual(bp: BoundaryProblem, zf, lam):
+    """Terminal conditions and projected transversality at the final point ``zf`` (as
+    `BoundaryProblem.residual_aux` does; fixed end, ``lam0 = -1``)."""
+    n = bp.n
+    xf, lamf = zf[:n], zf[n:2 * n]
+    g = bp.terminal(bp.end, xf)
+    G = jax.jacfwd(bp.terminal, argnums=1)(bp.end, xf)
+    from .pmp import _null_basis
+
+    N = _null_basis(G, n)
+    nu = jnp.linalg.solve(G @ G.T, G @ lamf)
+    return jnp.concatenate([g, N.T @ (lamf - G.T @ nu)]), {"objective": zf[2 * n]}
+
+
+def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Solution:
+    """Minimum fuel on ``mee`` at a fixed time by the chain of the module docstring."""
+    t0 = time.perf_counter()
+    say = progress or (lambda *a: None)
+    opts = read_options(problem, overrides)
+    tr = FuelTransfer(problem, opts)
+    eps0, eps_end = opts["smoothing_start"], opts["smoothing_end"]
+    say(f"indirect/fuel: canonical units Lu = {tr.Lu:.6g} m, Tu = {tr.Tu:.6g} s, Mu = {tr.Mu:g} kg; "
+        f"smoothing {eps0:g} -> {eps_end:g}")
+    timing = {}
+    t = time.perf_counter()
+    start = None
+    if init is not None and "costate_estimate" in init.extra:
+        z = costates_from_estimate(tr, init.extra["costate_estimate"])
+        r = tr.shoot(z, eps0, tol=opts["continuation_corrector_tolerance"], coarse=True)
+        say(f"indirect/fuel: start from the init's costates at eps = {eps0:g}: {r.status}, |r| = {r.residual_norm:.1e}")
+        start = r if r.converged else None
+    if start is None:
+        found, _ = tr.multistart(eps0, opts["multistart"], opts["seed"], progress=say)
+        say(f"indirect/fuel: multi-start at eps = {eps0:g}: {len(found)} of {opts['multistart']} starts converged")
+        start = min(found, key=lambda f: float(f.aux["objective"])) if found else None
+    timing["start"] = time.perf_counter() - t
+    if start is None:
+        return _failure(problem, tr, "no extremal of the smoothed problem found at the start: more multi-start "
+                                     "points ([solver.indirect] multistart), another seed, or --init with a direct "
+                                     "solution", t0)
+    t = time.perf_counter()
+    hom = tr.homotopy(np.asarray(start.z), eps0, eps_end, progress=say)
+    timing["homotopy"] = time.perf_counter() - t
+    say(f"indirect/fuel: {hom.message} ({hom.steps} steps, {hom.rejected} refused, {timing['homotopy']:.1f} s)")
+    if not hom.reached:
+        return _failure(problem, tr, f"the smoothing homotopy did not reach eps = {eps_end:g}: {hom.message}", t0)
+    smooth = tr.shoot(hom.z, eps_end)
+    say(f"indirect/fuel: eps = {eps_end:g}: {smooth.status}, |r| = {smooth.residual_norm:.1e}, propellant "
+        f"{float(smooth.aux['objective']) * tr.Mu:.9g} kg")
+    t = time.perf_counter()
+    dense, _ = tr.sample(smooth.z, eps_end, n=opts["structure_samples"])
+    times, first = tr.structure(dense["s"], dense["rho"])
+    bb = BangBang(tr, first, len(times))
+    rj = _jacobian(bb)
+    exact = newton_gd(rj, np.concatenate([np.asarray(smooth.z), times]), tol=opts["tolerance"],
+                      max_iter=opts["max_iterations"])
+    timing["bang_bang"] = time.perf_counter() - t
+    say(f"indirect/fuel: bang-bang solve with {len(times)} switches: {exact.status}, |r| = {exact.residual_norm:.1e}")
+    return _solution(problem, tr, bb, exact, smooth, eps_end, hom, timing, t0, say)
+
+
+def _jacobian(bb: BangBang):
+    def fun(z):
+        r, aux = bb.residual_aux(z)
+        return r, (r, aux)
+
+    jac = jacfwd_chunked(fun, has_aux=True)
+
+    @jax.jit
+    def rj(z):
+        J, (r, aux) = jac(z)
+        return r, J, aux
+
+    return rj
+
+
+def costates_from_estimate(tr: FuelTransfer, estimate: dict) -> np.ndarray:
+    """Canonical ``lam(t0)`` from a costate estimate at the start (SI, ``lam0 = -1`` on the file's
+    objective in kg): ``lam_c = lam D / Mu`` (the cost is scaled by ``Mu``)."""
+    lam = np.asarray(estimate["values"][0], float)
+    return lam * tr.D / tr.Mu
+
+
+def _failure(problem, tr, message, t0):
+    from ..solvers import fly_problem
+
+    sol = fly_problem(problem)
+    return sol.with_(status=Status.NOT_CONVERGED, method="indirect", message=message,
+                     wall_time=time.perf_counter() - t0)
+
+
+def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, smooth, eps_end, hom, timing, t0, say):
+    """The Solution of the bang-bang extremal: control samples with a repeated node at every switch
+    (a jump), the arcs, the switching function along the flight."""
+    n = 7
+    z = np.asarray(exact.z)
+    times = z[n:]
+    edges = np.concatenate([[tr.s0], times, [tr.end]])
+    model = tr.smodel(0.0)
+    rho_fn = switching_function(model, tr.kappa)
+    S, D = tr.S, tr.D
+    nodes_all, us, xs, lams, rhos = [], [], [], [], []
+    y = None
+    arcs = []
+    for j in range(len(edges) - 1):
+        on = (bb.first > 0.5) == (j % 2 == 0)
+        bp = BoundaryProblem(model=model, k=tr.k, s0=float(edges[j]), x0=tr.x0, control_law=bang_law(model, float(on)),
+                             terminal=tr._g, m=tr.m, end=float(edges[j + 1]), running_cost=True,
+                             integrator=tr.integrator)
+        m_pts = max(16, int(tr.opts["structure_samples"] * (edges[j + 1] - edges[j]) / (tr.end - tr.s0)) + 16)
+        nodes = jnp.linspace(float(edges[j]), float(edges[j + 1]), m_pts)
+        y0 = bp.initial(jnp.asarray(z[:n])) if y is None else y
+        F = bp.flow(-1.0)
+        ys, status = bp.integrator.nodes(F, jnp.asarray(y0), nodes)
+        ys = np.asarray(ys)
+        y = jnp.asarray(ys[-1])
+        u = np.asarray(jax.vmap(lambda s, x, lm: bp.control_law(s, x, lm, tr.k))(nodes, ys[:, :n], ys[:, n:2 * n]))
+        rh = np.asarray(jax.vmap(lambda s, x, lm: rho_fn(s, x, lm, tr.k))(nodes, ys[:, :n], ys[:, n:2 * n]))
+        nodes_all.append(np.asarray(nodes))
+        us.append(u)
+        xs.append(ys[:, :n] * D)
+        lams.append(ys[:, n:2 * n])
+        rhos.append(rh)
+        arcs.append({"kind": "burn" if on else "coast", "start": float(edges[j]) * S, "end": float(edges[j + 1]) * S})
+    t_all = np.concatenate(nodes_all) * S
+    U = np.concatenate(us)
+    X = np.concatenate(xs)
+    R = np.concatenate(rhos)
+    xf = X[-1]
+    res = np.asarray(target_residuals(problem, jnp.asarray(xf), tr.k))
+    # consistency of the structure: rho < 0 on burns, > 0 on coasts (within its tolerance)
+    wrong = 0
+    for arc, rh in zip(arcs, rhos):
+        inner = rh[2:-2]
+        wrong += int(np.sum(inner > 1e-9) if arc["kind"] == "burn" else np.sum(inner < -1e-9))
+    status = Status.CONVERGED if exact.converged and wrong == 0 else Status.NOT_CONVERGED
+    propellant = float(problem.x0[6] - xf[6])
+    message = (f"bang-bang extremal: {len(times)} switches, {sum(a['kind'] == 'burn' for a in arcs)} burn arcs; "
+               f"shooting |r| = {exact.residual_norm:.1e}; smoothing reached eps = {eps_end:g} in {hom.steps} steps")
+    if wrong:
+        message += f"; the switching function has the wrong sign at {wrong} samples inside arcs (structure incomplete)"
+    targets, derived = targets_of(problem)
+    sol = Solution(
+        model=problem.model.name, constants=dict(problem.constants),
+        independent={"name": "t", "start": float(problem.s0), "end": float(problem.final.value)},
+        state_names=list(problem.model.state_names), control_names=list(problem.model.control_names),
+        initial_state=np.asarray(problem.x0).tolist(), final_state=xf.tolist(),
+        control={"kind": "samples", "interpolation": "cubic", "nodes": t_all.tolist(), "values": U.tolist()},
+        objective={"name": "fuel", "value": propellant}, targets=targets, derived_targets=derived,
+        status=status, message=message, method="indirect", problem=problem_record(problem),
+        iterations=int(exact.iterations), wall_time=time.perf_counter() - t0,
+        free_parameters=free_parameters(problem, float(problem.final.value), xf),
+        residuals=dict(zip([c.quantity for c in problem.conditions], np.abs(res).tolist())),
+        trajectory={"s": t_all.tolist(), "states": X.tolist(), "switching_function": R.tolist(),
+                    "costates": np.concatenate(lams).tolist()},
+        extra={"structure": {"arcs": arcs, "switches": len(times), "switch_times": (times * S).tolist(),
+                             "first_arc": "burn" if bb.first > 0.5 else "coast"},
+               "smoothing": {"barrier": "logarithmic", "eps_end": eps_end, "steps": hom.steps,
+                             "refused": hom.rejected, "path": hom.path,
+                             "propellant_at_eps_end": float(smooth.aux["objective"]) * tr.Mu},
+               "costates0": z[:n].tolist(), "costates_units": "canonical (Lu, Tu, Mu), lam0 = -1 on fuel / Mu",
+               "canonical_units": {"Lu": tr.Lu, "Tu": tr.Tu, "Mu": tr.Mu},
+               "shooting_residual_norm": float(exact.residual_norm), "timing": timing},
+        warnings=list(problem.warnings),
+    )
+    say(f"indirect/fuel: propellant {propellant:.9g} kg ({len(times)} switches), {sol.wall_time:.1f} s")
+    return sol.with_(verification=verify_solution(sol))
+
+
+def supports(problem: Problem) -> bool:
+    return problem.model.name == "mee" and problem.objective.name == "fuel" and not problem.final.free
+
+
+__all__ = ["BangBang", "FuelTransfer", "smoothed_law", "solve", "supports", "switching_function"]
