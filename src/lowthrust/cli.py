@@ -1,4 +1,4 @@
-"""The ``lowthrust`` command: solve | fly | verify | plot | reproduce.
+"""The ``lowthrust`` command: solve | fly | verify | plot | reproduce | sweep.
 
 Exit status: 0 success (converged), 1 a solver or a check did not converge or failed (what it has
 is still written, marked), 2 bad input (one line on stderr naming the file and the field).
@@ -140,6 +140,38 @@ def cmd_reproduce(args):
                      full=args.full)
 
 
+def cmd_sweep(args):
+    """A trade study: the problem solved over a grid of parameter values on Dask (lowthrust.sweep)."""
+    from . import solvers
+    from .problem import ProblemError, parse_problem
+    from .sweep import SweepError, load_sweep
+
+    try:
+        sw = load_sweep(args.file, args.vary or [])
+    except SweepError as exc:
+        raise UserError(str(exc)) from None
+    for name in ("workers", "chains", "attempts"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            raise UserError(f"sweep: --{name}: must be at least 1, got {getattr(args, name)}")
+    if args.timeout is not None and not args.timeout > 0:
+        raise UserError(f"sweep: --timeout: must be a positive number of seconds, got {args.timeout}")
+    try:
+        first = parse_problem(sw.case_data(sw.cases[0]), str(sw.problem_path), sw.text)
+    except ProblemError as exc:
+        raise UserError(str(exc)) from None
+    method = args.method or sw.method or first.method
+    if not solvers.available(first, method):
+        raise UserError(f"{args.file}: method: {method!r} is not implemented for model {first.model.name}")
+    if args.init:
+        _load_solution(args.init)
+    from .sweep.engine import run_sweep
+
+    out = Path(args.out) if args.out else Path("out") / f"sweep_{Path(args.file).stem}"
+    return run_sweep(sw, out, method=method, workers=args.workers, scheduler=args.scheduler, timeout=args.timeout,
+                     chains=args.chains, attempts=args.attempts, cold=args.cold,
+                     init=Path(args.init) if args.init else None, plots=not args.no_plots)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr (exit 2), like every other user error."""
 
@@ -180,6 +212,21 @@ def build_parser():
     r.add_argument("--out", default="out/reproduce")
     r.add_argument("--only", nargs="*", help="problem file stems to run")
     r.set_defaults(fn=cmd_reproduce)
+    w = sub.add_parser("sweep", help="solve a problem over a grid of parameter values, warm-started, on Dask")
+    w.add_argument("file", help="a problem file, or a sweep file with a [sweep] table (docs/scale.md)")
+    w.add_argument("--vary", action="append", metavar="KEY=VALUES",
+                   help="a problem key and its values: a,b,c or START:STOP:NUM[:log]; repeat for a grid")
+    w.add_argument("--method", choices=("mlm", "indirect", "qlaw"), help="default: the problem file's method")
+    w.add_argument("--out", help="output directory (default: out/sweep_FILE)")
+    w.add_argument("--workers", type=int, default=2, help="workers of the embedded local cluster (default 2)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster (tcp://host:port)")
+    w.add_argument("--timeout", type=float, help="seconds per attempt of one case (default 3600)")
+    w.add_argument("--chains", type=int, help="independent warm-start chains (default: the cluster's threads)")
+    w.add_argument("--attempts", type=int, help="attempts per case before it is recorded failed (default 3)")
+    w.add_argument("--init", help="a solution file the seeds of the chains start from (default: cold)")
+    w.add_argument("--cold", action="store_true", help="no continuation: every case from the file's own guess")
+    w.add_argument("--no-plots", action="store_true", help="write no plots (per case and of the sweep)")
+    w.set_defaults(fn=cmd_sweep)
     return ap
 
 

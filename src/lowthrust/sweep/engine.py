@@ -1,0 +1,485 @@
+"""Running a sweep on Dask distributed: an embedded local cluster, or an existing one.
+
+Default: `distributed.LocalCluster` with process workers, one thread each, started with the
+``spawn`` method (JAX is never forked) and stopped by the command. ``--scheduler ADDRESS`` connects
+to a cluster started with ``dask scheduler`` / ``dask worker`` instead (docs/scale.md).
+
+Each worker keeps one solver process (`child`) per thread, started when the worker starts (a
+`WorkerPlugin`), which imports lowthrust once; the persistent JAX compilation cache on disk
+(``$LOWTHRUST_CACHE``) is shared by all of them. A case is one Dask task that hands the case to
+that process and waits at most the case's time limit: past it the process is killed (and a fresh
+one started), and the case is recorded as ``timeout``. A solver process that dies is recorded as
+``crashed``. The task returns the solution file and its plots as bytes, so workers need no shared
+disk; the client writes them, each to a temporary name in the case's folder then renamed, the
+solution file last: a folder with a ``solution.json`` is a finished case and nothing partial ever
+has that name. A worker lost mid-case (killed, its machine gone) loses nothing: the scheduler
+reruns its task on another worker.
+
+On start, every case folder that has a ``solution.json`` is re-verified (on the workers): a file
+that solved this very case (same problem and method), converged, and re-flies within tolerance is
+a finished case and is skipped; any other case runs. So an interrupted sweep resumes by running
+the same command again.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import uuid
+from collections import deque
+from multiprocessing.connection import Connection
+from pathlib import Path
+
+from distributed import WorkerPlugin
+
+from .plan import COLD, Planner
+from .results import atomic_write_bytes, write_plots, write_table
+from .spec import Sweep
+
+DEFAULT_TIMEOUT = 3600.0  # seconds per attempt of one case
+START_TIMEOUT = 300.0  # seconds for a solver process to import lowthrust and say it is ready
+
+
+# ---------------------------------------------------------------------------------------------
+# worker side: the solver processes
+
+
+class ChildDied(RuntimeError):
+    pass
+
+
+class _Child:
+    """One solver process (``python -m lowthrust.sweep.child``) and its two pipes."""
+
+    def __init__(self):
+        self.log = tempfile.NamedTemporaryFile(prefix="lowthrust-solver-", suffix=".log", delete=False)
+        self.proc = subprocess.Popen([sys.executable, "-m", "lowthrust.sweep.child"], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, stderr=self.log, close_fds=True)
+        self.tx = Connection(os.dup(self.proc.stdin.fileno()), readable=False)
+        self.rx = Connection(os.dup(self.proc.stdout.fileno()), writable=False)
+        self.ready = False
+
+    def _recv(self, timeout: float):
+        if not self.rx.poll(timeout):
+            raise TimeoutError
+        try:
+            return self.rx.recv()
+        except (EOFError, OSError):
+            raise ChildDied(self._death()) from None
+
+    def _death(self) -> str:
+        try:
+            code = self.proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            code = None
+        why = f"signal {-code}" if code is not None and code < 0 else f"exit status {code}"
+        tail = ""
+        try:
+            lines = Path(self.log.name).read_text(errors="replace").strip().splitlines()
+            tail = lines[-1] if lines else ""
+        except OSError:
+            pass
+        return f"the solver process died ({why})" + (f": {tail}" if tail else "")
+
+    def wait_ready(self):
+        if not self.ready:
+            msg = self._recv(START_TIMEOUT)
+            self.ready = bool(msg.get("ready"))
+
+    def call(self, req: dict, timeout: float | None) -> dict:
+        self.wait_ready()
+        try:
+            self.tx.send(req)
+        except (BrokenPipeError, OSError):
+            raise ChildDied(self._death()) from None
+        return self._recv(timeout)
+
+    def kill(self):
+        for c in (self.tx, self.rx):
+            try:
+                c.close()
+            except OSError:
+                pass
+        if self.proc.poll() is None:
+            self.proc.kill()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            pass
+        for f in (self.proc.stdin, self.proc.stdout):
+            try:
+                f.close()
+            except OSError:
+                pass
+        try:
+            os.unlink(self.log.name)
+        except OSError:
+            pass
+
+
+_IDLE: deque = deque()
+_LOCK = threading.Lock()
+
+
+def _take() -> _Child:
+    with _LOCK:
+        while _IDLE:
+            c = _IDLE.popleft()
+            if c.proc.poll() is None:
+                return c
+            c.kill()
+    return _Child()
+
+
+def _give(c: _Child):
+    with _LOCK:
+        _IDLE.append(c)
+
+
+def prestart(n: int = 1):
+    """Start ``n`` solver processes now (they import lowthrust while the worker waits for work)."""
+    with _LOCK:
+        missing = n - len(_IDLE)
+    for _ in range(max(0, missing)):
+        _give(_Child())
+
+
+def shutdown_children():
+    with _LOCK:
+        while _IDLE:
+            _IDLE.popleft().kill()
+
+
+class SolverPlugin(WorkerPlugin):
+    """Starts each worker's solver processes with the worker and ends them with it."""
+
+    name = "lowthrust-solver"
+
+    def setup(self, worker):
+        prestart(max(1, int(getattr(worker.state, "nthreads", 1) or 1)))
+
+    def teardown(self, worker):
+        shutdown_children()
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        w = get_worker()
+        return str(w.name) if str(w.name) != str(w.address) else str(w.address).replace("tcp://", "")
+    except ValueError:
+        return "local"
+
+
+def run_on_child(req: dict) -> dict:
+    """A Dask task: one request to this worker's solver process, at most ``req["timeout"]`` seconds."""
+    req = {**req, "worker": _worker_name()}
+    t0 = time.perf_counter()
+    child = _take()
+    try:
+        resp = child.call(req, req.get("timeout"))
+    except TimeoutError:
+        child.kill()
+        _give(_Child())  # a fresh process for the next case (it imports while the worker is idle)
+        limit = req.get("timeout")
+        return {"status": "timeout", "ok": False, "message": f"no result within the limit of {limit:g} s; stopped",
+                "seconds": time.perf_counter() - t0, "worker": req["worker"]}
+    except ChildDied as exc:
+        child.kill()
+        return {"status": "crashed", "ok": False, "message": str(exc), "seconds": time.perf_counter() - t0,
+                "worker": req["worker"]}
+    _give(child)
+    resp.setdefault("seconds", time.perf_counter() - t0)
+    resp["worker"] = req["worker"]
+    return resp
+
+
+# ---------------------------------------------------------------------------------------------
+# client side: progress display
+
+
+def _clock(s: float) -> str:
+    s = int(round(s))
+    h, rem = divmod(s, 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h}h{m:02d}m{sec:02d}s" if h else f"{m}m{sec:02d}s"
+
+
+class Progress:
+    """One live line on stderr (rewritten in place on a terminal) and one line per case on stdout."""
+
+    def __init__(self, total: int, out=None, err=None):
+        self.out, self.err = out or sys.stdout, err or sys.stderr
+        self.total = total
+        self.t0 = time.perf_counter()
+        self.tty = hasattr(self.err, "isatty") and self.err.isatty()
+        self.finished_here = 0
+        self._shown = False
+        self.counts = {}
+
+    def line(self, counts: dict) -> str:
+        self.counts = counts
+        done, failed, running = counts["done"], counts["failed"], counts["running"]
+        remaining = self.total - done - failed
+        el = time.perf_counter() - self.t0
+        eta = "?" if self.finished_here == 0 else _clock(el / self.finished_here * remaining)
+        return (f"sweep: {done}/{self.total} done, {failed} failed, {running} running, {remaining - running} waiting; "
+                f"elapsed {_clock(el)}, ETA {eta if remaining else '0m00s'}")
+
+    def show(self, counts: dict):
+        text = self.line(counts)
+        if self.tty:
+            self.err.write("\r\033[K" + text)
+            self._shown = True
+        else:
+            self.err.write(text + "\n")
+        self.err.flush()
+
+    def tick(self, counts: dict):
+        if self.tty:
+            self.show(counts)
+
+    def log(self, msg: str):
+        if self.tty and self._shown:
+            self.err.write("\r\033[K")
+            self.err.flush()
+        print(msg, file=self.out, flush=True)
+
+    def close(self):
+        if self.tty and self._shown:
+            self.err.write("\n")
+            self.err.flush()
+
+
+# ---------------------------------------------------------------------------------------------
+# client side: the sweep
+
+
+def _cluster(workers: int):
+    """The embedded cluster: process workers, one thread each, spawned (never forked)."""
+    import dask
+    from distributed import LocalCluster
+
+    dask.config.set({"distributed.worker.multiprocessing-method": "spawn",
+                     "distributed.worker.daemon": False,
+                     "distributed.scheduler.allowed-failures": 3,
+                     "distributed.admin.tick.limit": "10s"})
+    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                        silence_logs=logging.ERROR, memory_limit=0)
+
+
+def _case_dir(out: Path, name: str) -> Path:
+    return out / name
+
+
+def _write_case(out: Path, name: str, resp: dict):
+    """A case's files: plots first, the solution file last (each written to a temporary name and
+    renamed), then ``case.json`` with the record of its attempts."""
+    d = _case_dir(out, name)
+    d.mkdir(parents=True, exist_ok=True)
+    files = resp.get("files") or {}
+    for fname, blob in files.items():
+        if fname != "solution.json":
+            atomic_write_bytes(d / fname, blob)
+    if "solution.json" in files:
+        atomic_write_bytes(d / "solution.json", files["solution.json"])
+
+
+def _record(out: Path, name: str, record: dict):
+    atomic_write_bytes(_case_dir(out, name) / "case.json", (json.dumps(record, indent=1, default=str) + "\n").encode())
+
+
+def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler: str | None = None,
+              timeout: float | None = None, chains: int | None = None, attempts: int = 3, cold: bool = False,
+              init: Path | None = None, plots: bool = True, stdout=None, stderr=None) -> int:
+    """Run every case of ``sw`` into ``out``; returns 0 when every case converged, else 1."""
+    from distributed import Client, as_completed
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    clean_partial(out)
+    timeout = float(timeout or sw.timeout or DEFAULT_TIMEOUT)
+    attempts = int(attempts or sw.attempts or 3)
+    init_blob = Path(init).read_bytes() if init else None
+    seed_source = "init" if init_blob is not None else COLD
+    cases = {c.name: c for c in sw.cases}
+    hashes = {c.name: sw.case_hash(c, method) for c in sw.cases}
+    progress = Progress(len(cases), stdout, stderr)
+    t_start = time.perf_counter()
+    atomic_write_bytes(out / "sweep.json", (json.dumps({
+        "problem": str(sw.problem_path), "method": method, "keys": sw.keys, "values": sw.values,
+        "cases": [c.name for c in sw.cases], "cold": cold, "timeout": timeout, "attempts": attempts,
+    }, indent=1) + "\n").encode())
+
+    cluster = None
+    client = None
+    rows: dict[str, dict] = {}
+    records: dict[str, dict] = {}
+    try:
+        if scheduler:
+            client = Client(scheduler, timeout="60s")
+        else:
+            cluster = _cluster(workers)
+            client = Client(cluster)
+        client.register_plugin(SolverPlugin(), name=SolverPlugin.name)
+
+        def slots() -> int:
+            return max(1, sum(client.nthreads().values()))
+
+        n_slots = slots()
+        planner = Planner(sw.cases, chains=chains or sw.chains or n_slots, attempts=attempts, seed_source=seed_source)
+        if cold:  # no continuation: every case from the problem file's own guess, all at once
+            planner = Planner(sw.cases, chains=len(sw.cases), attempts=1, seed_source=seed_source)
+        where = scheduler or f"a local cluster of {workers} process worker{'s' * (workers > 1)}"
+        progress.log(f"sweep: {len(cases)} cases of {sw.problem_path} by {method} on {where} "
+                     f"({n_slots} thread{'s' * (n_slots > 1)}); output {out}")
+
+        # resume: every folder with a solution file is re-verified on the workers
+        found = [n for n in cases if (_case_dir(out, n) / "solution.json").is_file()]
+        if found:
+            futs = {}
+            for n in found:
+                req = {"kind": "verify", "blob": (_case_dir(out, n) / "solution.json").read_bytes(),
+                       "hash": hashes[n], "timeout": timeout}
+                futs[client.submit(run_on_child, req, key=f"verify-{uuid.uuid4().hex[:10]}", pure=False)] = n
+            for fut in as_completed(futs):
+                n = futs[fut]
+                try:
+                    resp = fut.result()
+                except Exception as exc:  # noqa: BLE001  (a verification that cannot run: the case reruns)
+                    resp = {"ok": False, "message": str(exc)}
+                if resp.get("ok"):
+                    meta = resp.get("meta") or {}
+                    rows[n] = {**_values(sw, cases[n]), **resp["row"], "case": n, "resumed": True,
+                               "worker": meta.get("worker"), "source": meta.get("source"),
+                               "attempts": meta.get("attempt"), "message": ""}
+                    planner.mark_done(n)
+                    progress.log(f"{n}: finished before, verified; skipped")
+                else:
+                    progress.log(f"{n}: its solution.json does not count ({resp.get('message')}); solving it again")
+
+        inflight: dict = {}
+        ac = as_completed()
+        last_tick = 0.0
+        while not planner.done():
+            free = slots() - len(inflight)
+            for name, source in planner.next_work(free):
+                case = cases[name]
+                req = {"kind": "solve", "problem": sw.case_data(case), "path": str(sw.problem_path),
+                       "text": sw.case_text(case), "method": method, "case": name,
+                       "values": _values(sw, case), "source": source, "attempt": len(planner.cases[name].tried),
+                       "hash": hashes[name], "timeout": timeout, "plots": plots,
+                       "init": (init_blob if source == "init" else
+                                None if source == COLD else (_case_dir(out, source) / "solution.json").read_bytes())}
+                fut = client.submit(run_on_child, req, key=f"case-{uuid.uuid4().hex[:10]}", pure=False, retries=1)
+                inflight[fut] = (name, source, time.perf_counter())
+                ac.add(fut)
+            if not inflight:
+                break  # nothing runs and nothing can start: the planner has recorded the rest as failed
+            counts = planner.counts()
+            if time.perf_counter() - last_tick > 1.0:
+                progress.tick(counts)
+                last_tick = time.perf_counter()
+            batch = ac.next_batch(block=False)
+            if not batch:
+                time.sleep(0.2)
+                continue
+            for fut in batch:
+                name, source, t_sub = inflight.pop(fut)
+                try:
+                    resp = fut.result()
+                except Exception as exc:  # noqa: BLE001  (a task Dask gave up on: e.g. workers lost again and again)
+                    resp = {"status": "crashed", "message": f"{type(exc).__name__}: {exc}", "worker": "?"}
+                status = resp.get("status", "crashed")
+                ok = status == "converged"
+                rec = records.setdefault(name, {"case": name, "values": _values(sw, cases[name]), "attempts": []})
+                rec["attempts"].append({"source": source, "status": status, "message": resp.get("message", ""),
+                                        "seconds": resp.get("seconds"), "worker": resp.get("worker"),
+                                        "peak_rss_mb": resp.get("peak_rss_mb")})
+                _write_case(out, name, resp)
+                state = planner.finished(name, ok)
+                progress.finished_here += state != "pending"
+                row = {**_values(sw, cases[name]), **(resp.get("row") or {}), "case": name, "status": status,
+                       "worker": resp.get("worker"), "source": source, "attempts": len(rec["attempts"]),
+                       "resumed": False, "message": resp.get("message", "")}
+                row["wall_time"] = resp.get("seconds") if row.get("wall_time") is None else row["wall_time"]
+                row["case_seconds"] = sum(a.get("seconds") or 0.0 for a in rec["attempts"])
+                rows[name] = row
+                rec.update(status=status if state != "pending" else "retrying", message=resp.get("message", ""))
+                if state != "pending":
+                    if "files" not in resp or not resp["files"]:
+                        stale = _case_dir(out, name) / "solution.json"
+                        if stale.exists():
+                            stale.unlink()  # a solution of an earlier run that no longer stands
+                    _record(out, name, rec)
+                progress.log(_case_line(name, source, resp, state))
+                progress.show(planner.counts())
+        for name in planner.unfinished():
+            rows.setdefault(name, {**_values(sw, cases[name]), "case": name, "status": "not_run"})
+    finally:
+        progress.close()
+        try:
+            if client is not None:
+                client.close(timeout=20)
+        except Exception:  # noqa: BLE001  (closing a client that lost its scheduler)
+            pass
+        try:
+            if cluster is not None:
+                cluster.close(timeout=30)
+        except Exception:  # noqa: BLE001
+            pass
+        if rows:
+            ordered = [rows[c.name] for c in sw.cases if c.name in rows]
+            for r in ordered:
+                if "case_seconds" not in r:
+                    r["case_seconds"] = None
+            write_table(ordered, sw.keys, out)
+            if plots:
+                write_plots(ordered, sw.keys, sw.values, sw.base, out)
+
+    ordered = [rows[c.name] for c in sw.cases if c.name in rows]
+    bad = [r for r in ordered if r["status"] != "converged"]
+    el = time.perf_counter() - t_start
+    progress.log(f"sweep: {len(ordered) - len(bad)} of {len(cases)} cases converged and verified"
+                 + (f"; not converged: {', '.join(r['case'] + ' (' + r['status'] + ')' for r in bad)}" if bad else "")
+                 + f"; {_clock(el)}; table {out / 'results.parquet'} and {out / 'results.csv'}")
+    return 0 if not bad else 1
+
+
+def _values(sw: Sweep, case) -> dict:
+    return dict(zip(sw.keys, case.values))
+
+
+def _case_line(name: str, source: str, resp: dict, state: str) -> str:
+    status = resp.get("status", "crashed")
+    src = "cold" if source == COLD else ("from --init" if source == "init" else f"from {source}")
+    row = resp.get("row") or {}
+    parts = [f"{name}: {status} ({src}"]
+    if row.get("objective") is not None:
+        parts.append(f"; {row['objective_name']} = {row['objective']:.10g}, {row.get('iterations')} iterations")
+    parts.append(f"; {resp.get('seconds', float('nan')):.1f} s on {resp.get('worker', '?')})")
+    line = "".join(parts)
+    if status != "converged" and resp.get("message"):
+        line += f": {resp['message']}"
+    if state == "pending":
+        line += "; will retry from another start"
+    return line
+
+
+def clean_partial(out: Path):
+    """Remove temporary files a killed run left (names starting with '.' and holding '.tmp-')."""
+    for p in Path(out).glob("*/.*.tmp-*"):
+        try:
+            p.unlink()
+        except OSError:
+            pass
+
+
+__all__ = ["DEFAULT_TIMEOUT", "Progress", "SolverPlugin", "clean_partial", "run_on_child", "run_sweep"]

@@ -1,0 +1,217 @@
+"""The order of a sweep: which case runs next, and from which solved neighbour it starts.
+
+Continuation across the sweep: a case starts from the solution of its nearest solved neighbour,
+so the cases must be solved in an order in which neighbours exist. The grid's cases are laid on a
+snake path (each key's index runs back and forth, so consecutive cases are grid neighbours) and
+the path is cut into ``chains`` blocks; each block's middle case is its seed, solved from the
+problem file's own guess ("cold"), and the block then grows outward from it, every case starting
+from a solved grid neighbour (index distance 1 along every key, the nearest first). With
+``chains`` equal to the number of workers, every worker has a chain to follow from the start.
+
+A case whose attempt fails is retried, while it has attempts left (``attempts``, default 3), from
+another solved neighbour that it has not started from yet, once one exists; its last attempt, or
+any attempt when nothing else can run (the sweep has stalled), starts from the farther solved
+cases, nearest first, and finally cold. Only then is it recorded as failed. A lost worker is not a
+failed attempt (Dask reruns the task elsewhere); a timeout or a crash is.
+
+The planner is plain bookkeeping (no Dask, no solver): `engine` asks it for work and tells it
+what finished, and the tests drive it directly.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+COLD = "cold"
+
+
+def snake_order(shape: tuple) -> list[tuple]:
+    """Every index tuple of a grid of this shape, consecutive ones adjacent (boustrophedon)."""
+    if not shape:
+        return [()]
+    if len(shape) == 1:
+        return [(i,) for i in range(shape[0])]
+    out = []
+    inner = snake_order(shape[1:])
+    for i in range(shape[0]):
+        seq = inner if i % 2 == 0 else inner[::-1]
+        out.extend((i,) + t for t in seq)
+    return out
+
+
+def _distance(a: tuple, b: tuple) -> float:
+    return math.sqrt(sum((x - y) ** 2 for x, y in zip(a, b)))
+
+
+def _adjacent(a: tuple, b: tuple) -> bool:
+    return a != b and max(abs(x - y) for x, y in zip(a, b)) <= 1
+
+
+@dataclass
+class CaseState:
+    name: str
+    index: tuple
+    block: int
+    state: str = "pending"  # pending | running | done | failed
+    tried: list = field(default_factory=list)  # sources started from, in order
+    seed: bool = False
+
+
+class Planner:
+    """Bookkeeping of a sweep's cases: `next_work` hands out (case, source) pairs; `finished`
+    records an attempt's outcome. ``source`` is a case name, `COLD`, or ``"init"`` (a given
+    solution file) for the seeds when the sweep has one."""
+
+    def __init__(self, cases, chains: int = 1, attempts: int = 3, seed_source: str = COLD):
+        self.cases = {c.name: CaseState(c.name, tuple(c.index), 0) for c in cases}
+        self.by_index = {s.index: s for s in self.cases.values()}
+        self.attempts = max(1, int(attempts))
+        self.seed_source = seed_source
+        shape = tuple(max(ix[k] for ix in self.by_index) + 1 for k in range(len(next(iter(self.by_index)))))
+        path = [ix for ix in snake_order(shape) if ix in self.by_index]
+        chains = max(1, min(int(chains), len(path)))
+        self.blocks: list[list[str]] = []
+        for b in range(chains):
+            lo, hi = (b * len(path)) // chains, ((b + 1) * len(path)) // chains
+            names = [self.by_index[ix].name for ix in path[lo:hi]]
+            for n in names:
+                self.cases[n].block = b
+            self.blocks.append(names)
+        self._ready_order = itertools.count()
+        self._queued: dict[str, int] = {}  # pending cases that have a neighbour, in the order they got it
+
+    # -- state -----------------------------------------------------------------------------------
+
+    def mark_done(self, name: str):
+        """A case already solved (e.g. found finished on resume): a source for its neighbours."""
+        self.cases[name].state = "done"
+        self._enqueue_neighbours(name)
+
+    def _enqueue_neighbours(self, name):
+        me = self.cases[name]
+        for other in self.cases.values():
+            if other.state == "pending" and other.name not in self._queued and _adjacent(me.index, other.index):
+                self._queued[other.name] = next(self._ready_order)
+
+    def solved(self) -> list[str]:
+        return [n for n, s in self.cases.items() if s.state == "done"]
+
+    def unfinished(self) -> list[str]:
+        return [n for n, s in self.cases.items() if s.state in ("pending", "running")]
+
+    def running(self) -> list[str]:
+        return [n for n, s in self.cases.items() if s.state == "running"]
+
+    def counts(self) -> dict:
+        out = {"pending": 0, "running": 0, "done": 0, "failed": 0}
+        for s in self.cases.values():
+            out[s.state] += 1
+        return out
+
+    # -- choosing work ---------------------------------------------------------------------------
+
+    def _sources(self, case: CaseState, far: bool) -> list[str]:
+        """Solved cases this one has not started from, nearest first (adjacent ones only unless far)."""
+        cands = [s for s in self.cases.values() if s.state == "done" and s.name not in case.tried
+                 and (far or _adjacent(s.index, case.index))]
+        cands.sort(key=lambda s: (_distance(s.index, case.index), s.name))
+        return [s.name for s in cands]
+
+    def _source_for(self, case: CaseState, stalled: bool) -> str | None:
+        """Where the case's next attempt starts from; None: wait (or, when stalled, nothing left)."""
+        n = len(case.tried)
+        if n >= self.attempts:
+            return None
+        cold_tried = COLD in case.tried or self.seed_source in case.tried
+        if n == self.attempts - 1:  # the last attempt: cold if not tried yet, else the nearest untried case
+            if not cold_tried:
+                return self.seed_source
+            far = self._sources(case, far=True)
+            return far[0] if far else None
+        near = self._sources(case, far=False)
+        if near:
+            return near[0]
+        if not stalled:
+            return None  # wait: a neighbour may be solved yet
+        far = self._sources(case, far=True)
+        if far:
+            return far[0]
+        return None if cold_tried else self.seed_source
+
+    def _seeds(self, taken) -> list[str]:
+        """For every block with nothing solved or running and no case able to start from a
+        neighbour, its middle case that has not been tried yet (started from the seed source)."""
+        out = []
+        for names in self.blocks:
+            states = [self.cases[n] for n in names]
+            if any(s.state in ("done", "running") or s.name in taken for s in states):
+                continue
+            pend = [s for s in states if s.state == "pending" and not s.tried]
+            if not pend:
+                continue
+            mid = self.cases[names[len(names) // 2]]
+            seed = mid if mid in pend else pend[len(pend) // 2]
+            seed.seed = True
+            out.append(seed.name)
+        return out
+
+    def next_work(self, free: int) -> list[tuple[str, str]]:
+        """Up to ``free`` (case, source) pairs to start now; marks them running."""
+        work: list[tuple[str, str]] = []
+        if free <= 0:
+            return work
+        queued = sorted((n for n in self._queued if self.cases[n].state == "pending"), key=self._queued.get)
+        startable = [(n, src) for n in queued if (src := self._source_for(self.cases[n], stalled=False))]
+        for name in self._seeds({n for n, _ in startable}):
+            if len(work) < free:
+                work.append((name, self.seed_source))
+        for pair in startable:
+            if len(work) >= free:
+                break
+            work.append(pair)
+        if not work and not self.running():
+            # stalled: nothing runs and no case has a neighbour to start from; widen the search
+            pending = [s for s in self.cases.values() if s.state == "pending"]
+            pending.sort(key=lambda s: (min((_distance(s.index, d.index) for d in self.cases.values()
+                                             if d.state == "done"), default=math.inf), s.name))
+            for s in pending:
+                if len(work) >= free:
+                    break
+                src = self._source_for(s, stalled=True)
+                if src is None:
+                    s.state = "failed"
+                else:
+                    work.append((s.name, src))
+        for name, src in work:
+            st = self.cases[name]
+            st.state = "running"
+            st.tried.append(src)
+            self._queued.pop(name, None)
+        return work
+
+    def finished(self, name: str, ok: bool) -> str:
+        """Record an attempt's outcome; returns the case's state afterwards (done, pending, failed)."""
+        st = self.cases[name]
+        if ok:
+            st.state = "done"
+            self._enqueue_neighbours(name)
+            return "done"
+        if len(st.tried) >= self.attempts:
+            st.state = "failed"
+            return "failed"
+        st.state = "pending"
+        self._queued.setdefault(name, next(self._ready_order))
+        return "pending"
+
+    def lost(self, name: str):
+        """An attempt that never ran to an outcome (a lost worker, an interrupted sweep): not counted."""
+        st = self.cases[name]
+        if st.tried:
+            st.tried.pop()
+        st.state = "pending"
+        self._queued.setdefault(name, next(self._ready_order))
+
+    def done(self) -> bool:
+        return not self.unfinished()
