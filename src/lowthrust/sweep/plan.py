@@ -174,8 +174,9 @@ class Planner:
         if not work and not self.running():
             # stalled: nothing runs and no case has a neighbour to start from; widen the search
             pending = [s for s in self.cases.values() if s.state == "pending"]
-            pending.sort(key=lambda s: (min((_distance(s.index, d.index) for d in self.cases.values()
-                                             if d.state == "done"), default=math.inf), s.name))
+            # cases not tried yet first (one may become the neighbour a failed case lacks), nearest first
+            pending.sort(key=lambda s: (bool(s.tried), min((_distance(s.index, d.index) for d in self.cases.values()
+                                                            if d.state == "done"), default=math.inf), s.name))
             for s in pending:
                 if len(work) >= free:
                     break

@@ -1,0 +1,333 @@
+"""``lowthrust sweep``: parsing of --vary and sweep files, the warm-start order, and real sweeps on
+Dask: an embedded cluster interrupted and resumed, and a real ``dask scheduler`` with two
+``dask worker`` processes, one of them killed mid-sweep.
+
+The Dask tests solve the power-limited problem (``problems/power_T1.741.toml``) over three target
+radii. Each value is a new problem for the compiler, so each case pays an XLA compilation on a
+cold cache; the three radii are the same in both tests so the second finds them in the
+persistent compilation cache.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import pytest
+from conftest import PROBLEM_FILES, PROBLEMS_DIR, REPO, require_verifier
+
+from lowthrust.cli import main
+from lowthrust.sweep import SweepError, load_sweep
+from lowthrust.sweep.plan import COLD, Planner
+from lowthrust.sweep.results import pareto_front
+from lowthrust.sweep.spec import Case, dump_toml, parse_vary
+
+POWER = PROBLEMS_DIR / "power_T1.741.toml"
+GEO = PROBLEMS_DIR / "geo_3N_14deg.toml"
+RADII = "target.r=1.45,1.5,1.52"
+
+
+# ---------------------------------------------------------------------------------------------
+# parsing
+
+
+def test_parse_vary_lists_and_ranges():
+    assert parse_vary("constants.thrust=1.5,3,6") == ("constants.thrust", [1.5, 3, 6])
+    key, vals = parse_vary("constants.thrust=1.5:12:8")
+    assert key == "constants.thrust" and vals == [1.5, 3.0, 4.5, 6.0, 7.5, 9.0, 10.5, 12.0]
+    _, vals = parse_vary("constants.thrust=1:16:5:log")
+    assert [round(v, 12) for v in vals] == [1.0, 2.0, 4.0, 8.0, 16.0]
+    assert parse_vary("control.grid=fixed,scaled") == ("control.grid", ["fixed", "scaled"])
+
+
+def test_grid_of_two_keys_and_types_follow_the_file():
+    sw = load_sweep(POWER, ["final.value=1.741,2", "integrator.substeps=2:4:3"])
+    assert len(sw.cases) == 6
+    data = sw.case_data(sw.cases[-1])
+    assert data["final"]["value"] == 2.0 and isinstance(data["final"]["value"], float)
+    assert data["integrator"]["substeps"] == 4 and isinstance(data["integrator"]["substeps"], int)
+    assert sw.cases[-1].index == (1, 2)
+    # the case's text is a problem file that reads back as exactly its dictionary
+    text = sw.case_text(sw.cases[-1])
+    assert tomllib.loads(text) == data
+
+
+@pytest.mark.parametrize("path", PROBLEM_FILES, ids=lambda p: p.stem)
+def test_problem_dictionaries_round_trip_through_dump_toml(path):
+    data = tomllib.loads(path.read_text())
+    assert tomllib.loads(dump_toml(data)) == data
+
+
+@pytest.mark.parametrize("vary, words", [
+    (["constants.thrusts=1,2"], ["constants.thrusts", "unknown key", "thrust"]),
+    (["constants.thrust=fast,slow"], ["constants.thrust", "expected a number"]),
+    (["constants.thrust=1:2:0"], ["constants.thrust", "empty range"]),
+    (["constants.thrust=3:3:4"], ["constants.thrust", "empty range"]),
+    (["constants.thrust=-1,2"], ["constants.thrust", "positive"]),
+    (["constants.thrust="], ["constants.thrust", "no values"]),
+    (["integrator.substeps=1.5"], ["integrator.substeps", "integer"]),
+    (["constants.thrust"], ["KEY=VALUES"]),
+    (["constants.thrust=1,1"], ["given twice"]),
+])
+def test_bad_vary_is_one_line_exit_2(vary, words, capsys):
+    argv = ["sweep", str(GEO)] + [a for v in vary for a in ("--vary", v)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    for w in words:
+        assert w in err, err
+
+
+def test_sweep_file_names_its_problem(tmp_path):
+    f = tmp_path / "thrust.toml"
+    f.write_text(f'[sweep]\nproblem = "{GEO.as_posix()}"\nmethod = "mlm"\ntimeout = 600\nchains = 2\n'
+                 '[sweep.vary]\n"constants.thrust" = { start = 1.5, stop = 12.0, num = 8 }\n')
+    sw = load_sweep(f)
+    assert sw.keys == ["constants.thrust"] and len(sw.cases) == 8 and sw.timeout == 600 and sw.chains == 2
+    assert sw.case_data(sw.cases[0])["constants"]["thrust"] == 1.5
+    # the command line overrides the file's values
+    assert [c.values[0] for c in load_sweep(f, ["constants.thrust=2,4"]).cases] == [2.0, 4.0]
+    # a problem file may carry its own [sweep] table
+    g = tmp_path / "inline.toml"
+    g.write_text(POWER.read_text() + '\n[sweep.vary]\n"final.value" = [1.741, 2.0]\n')
+    assert [c.values for c in load_sweep(g).cases] == [(1.741,), (2.0,)]
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[sweep]\nproblem = "x.toml"\nworkers = 3\n')
+    with pytest.raises(SweepError, match="sweep.workers: unknown key"):
+        load_sweep(bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# the order of the cases
+
+
+def _cases(n):
+    return [Case(f"c{i}", (i,), (i,)) for i in range(n)]
+
+
+def _run(planner, outcome, slots=2):
+    log = []
+    while not planner.done():
+        work = planner.next_work(slots)
+        assert work, "the planner stalled with cases unfinished"
+        for name, src in work:
+            ok = outcome(name, src)
+            log.append((name, src, ok))
+            planner.finished(name, ok)
+    return log
+
+
+def test_every_case_starts_from_a_solved_neighbour():
+    log = _run(Planner(_cases(8), chains=2), lambda n, s: True)
+    solved = set()
+    for name, src, _ in log:
+        i = int(name[1:])
+        if src == COLD:
+            assert name in ("c2", "c6")  # the middles of the two blocks
+        else:
+            assert src in solved and abs(int(src[1:]) - i) == 1, (name, src)
+        solved.add(name)
+    assert len(solved) == 8
+
+
+def test_a_failed_case_is_retried_from_another_neighbour_then_cold():
+    # c3 fails from c4; it must then try c2 (its other neighbour, once solved) and last start cold
+    tries = []
+
+    def outcome(name, src):
+        if name == "c3":
+            tries.append(src)
+            return src == COLD
+        return True
+
+    planner = Planner(_cases(8), chains=1)  # seed c4
+    _run(planner, outcome, slots=1)
+    assert tries == ["c4", "c2", COLD] and planner.cases["c3"].state == "done"
+
+
+def test_a_case_failing_everywhere_is_recorded_and_the_rest_finish():
+    planner = Planner(_cases(5), chains=1, attempts=3)
+    log = _run(planner, lambda n, s: n != "c1", slots=1)
+    assert planner.cases["c1"].state == "failed" and len([x for x in log if x[0] == "c1"]) == 3
+    assert all(planner.cases[f"c{i}"].state == "done" for i in (0, 2, 3, 4))
+
+
+def test_pareto_front():
+    pts = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 1.0), (2.5, 3.0)]
+    assert pareto_front(pts) == [0, 1, 3]
+
+
+# ---------------------------------------------------------------------------------------------
+# the solver process of a worker: time limit and bad input, without Dask
+
+
+def test_solver_process_enforces_the_time_limit():
+    from lowthrust.sweep.engine import run_on_child, shutdown_children
+
+    sw = load_sweep(POWER, ["target.r=1.5"])
+    case = sw.cases[0]
+    req = {"kind": "solve", "problem": sw.case_data(case), "path": str(POWER), "text": sw.case_text(case),
+           "method": "mlm", "case": case.name, "values": {"target.r": 1.5}, "source": COLD, "attempt": 1,
+           "hash": "x", "timeout": 1.0, "plots": False, "init": None}
+    try:
+        bad = run_on_child({**req, "method": "no-such-method", "timeout": 120.0})
+        assert bad["status"] == "crashed" and "no-such-method" in bad["message"]
+        t0 = time.perf_counter()
+        resp = run_on_child(req)
+        assert resp["status"] == "timeout" and "1 s" in resp["message"], resp
+        assert time.perf_counter() - t0 < 15
+    finally:
+        shutdown_children()
+
+
+# ---------------------------------------------------------------------------------------------
+# real sweeps
+
+
+def _env():
+    env = dict(os.environ, PYTHONPATH=str(REPO / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               MPLBACKEND="Agg")
+    return env
+
+
+def _check_case(folder: Path, shared: Path | None):
+    """Every finished case: converged, re-verified by lowthrust's verifier and the shared one."""
+    from lowthrust.solution import load_solution, verify_solution
+
+    sol = load_solution(folder / "solution.json")
+    assert sol.status == "converged", folder
+    rep = verify_solution(sol)
+    assert rep["ok"] and rep["max_target_residual"] < 1e-6 and rep["objective_rel_diff"] < 1e-6, (folder, rep)
+    if shared is not None:
+        r = subprocess.run([sys.executable, str(shared), str(folder / "solution.json")], capture_output=True,
+                           text=True, timeout=300)
+        assert r.returncode == 0, (folder, r.stdout[-2000:], r.stderr[-2000:])
+    return sol
+
+
+def _shared():
+    try:
+        return require_verifier()
+    except pytest.skip.Exception:
+        return None
+
+
+def _wait_for(pred, timeout, what, proc=None):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if pred():
+            return
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"the sweep ended (exit {proc.returncode}) before {what}")
+        time.sleep(0.2)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_sweep_interrupted_then_resumed(tmp_path):
+    """Warm-started sweep on the embedded cluster, interrupted after its first case, run again:
+    the finished case is skipped (not re-solved), the others start from it; all verified."""
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "lowthrust.cli", "sweep", str(POWER), "--vary", RADII, "--chains", "1",
+           "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seed = out / "target.r=1.5" / "solution.json"
+    try:
+        _wait_for(seed.exists, 240, "the first case finished", proc)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, (stdout, stderr)
+    finished = sorted(p.parent.name for p in out.glob("*/solution.json"))
+    assert "target.r=1.5" in finished and len(finished) < 3, finished
+    mtimes = {n: (out / n / "solution.json").stat().st_mtime_ns for n in finished}
+
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=600)
+    wall = time.perf_counter() - t0
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    for n in finished:
+        assert f"{n}: finished before, verified; skipped" in r.stdout, r.stdout
+        assert (out / n / "solution.json").stat().st_mtime_ns == mtimes[n], f"{n} was written again"
+    shared = _shared()
+    sources = {}
+    for n in ("target.r=1.45", "target.r=1.5", "target.r=1.52"):
+        sol = _check_case(out / n, shared)
+        sources[n] = sol.extra["sweep"]["source"]
+        assert (out / n / "solution_trajectory.png").is_file()
+    assert sources == {"target.r=1.45": "target.r=1.5", "target.r=1.5": COLD, "target.r=1.52": "target.r=1.5"}
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    assert [row["target.r"] for row in table] == [1.45, 1.5, 1.52]
+    assert all(row["status"] == "converged" and math.isfinite(row["objective"]) for row in table)
+    assert [row["resumed"] for row in table] == [n in finished for n in ("target.r=1.45", "target.r=1.5",
+                                                                         "target.r=1.52")]
+    # the energy needed grows with the radius to reach
+    assert table[0]["objective"] < table[1]["objective"] < table[2]["objective"]
+    assert (out / "results.csv").read_text().count("\n") == 4
+    assert (out / "objective_vs_target.r.png").is_file()
+    print(f"resumed sweep: {wall:.1f} s")
+
+
+def _start(cmd, log):
+    return subprocess.Popen(cmd, env=_env(), stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def test_sweep_on_a_real_cluster_survives_a_killed_worker(tmp_path):
+    """``dask scheduler`` and two ``dask worker`` processes on localhost; the sweep runs through
+    ``--scheduler``; one worker is killed (SIGKILL) while it solves a case: every case still
+    finishes, converged and verified, all of them on the surviving worker."""
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    sched_file = tmp_path / "scheduler.json"
+    logs = [open(tmp_path / f"{n}.log", "w") for n in ("scheduler", "w1", "w2")]
+    procs = [_start(dask + ["--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
+                            str(sched_file)], logs[0])]
+    try:
+        _wait_for(sched_file.exists, 60, "the scheduler file")
+        address = json.loads(sched_file.read_text())["address"]
+        for i in (1, 2):
+            procs.append(_start([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                                 "--no-nanny", "--host", "127.0.0.1", "--name", f"w{i}", "--memory-limit", "0"],
+                                logs[i]))
+        out = tmp_path / "sweep"
+        cmd = [sys.executable, "-m", "lowthrust.cli", "sweep", str(POWER), "--vary", RADII, "--chains", "2",
+               "--scheduler", address, "--out", str(out), "--no-plots"]
+        sweep = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            _wait_for(lambda: any(out.glob("*/solution.json")), 300, "a first case", sweep)
+            done = list(out.glob("*/solution.json"))
+            assert len(done) == 1, done  # the other seed is still being solved: the victim is busy
+            first = done[0]
+            winner = json.loads(first.read_text())["sweep"]["worker"]
+            victim = {"w1": procs[1], "w2": procs[2]}["w2" if winner == "w1" else "w1"]
+            os.kill(victim.pid, signal.SIGKILL)
+            stdout, stderr = sweep.communicate(timeout=600)
+        finally:
+            if sweep.poll() is None:
+                sweep.kill()
+        assert sweep.returncode == 0, (stdout, stderr)
+        shared = _shared()
+        for n in ("target.r=1.45", "target.r=1.5", "target.r=1.52"):
+            sol = _check_case(out / n, shared)
+            assert sol.extra["sweep"]["worker"] == winner, (n, sol.extra["sweep"])
+        assert stdout.count("converged (") == 3, stdout
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+        for f in logs:
+            f.close()
