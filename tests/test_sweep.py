@@ -21,8 +21,8 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from conftest import PROBLEM_FILES, PROBLEMS_DIR, REPO, require_verifier
 
+from conftest import PROBLEM_FILES, PROBLEMS_DIR, REPO, require_verifier
 from lowthrust.cli import main
 from lowthrust.sweep import SweepError, load_sweep
 from lowthrust.sweep.plan import COLD, Planner
@@ -169,22 +169,23 @@ def test_pareto_front():
 
 
 def test_solver_process_enforces_the_time_limit():
-    from lowthrust.sweep.engine import run_on_child, shutdown_children
+    from lowthrust.sweep.worker import Pool, run_on_child
 
     sw = load_sweep(POWER, ["target.r=1.5"])
     case = sw.cases[0]
     req = {"kind": "solve", "problem": sw.case_data(case), "path": str(POWER), "text": sw.case_text(case),
            "method": "mlm", "case": case.name, "values": {"target.r": 1.5}, "source": COLD, "attempt": 1,
            "hash": "x", "timeout": 1.0, "plots": False, "init": None}
+    pool = Pool()
     try:
-        bad = run_on_child({**req, "method": "no-such-method", "timeout": 120.0})
+        bad = run_on_child({**req, "method": "no-such-method", "timeout": 120.0}, pool)
         assert bad["status"] == "crashed" and "no-such-method" in bad["message"]
         t0 = time.perf_counter()
-        resp = run_on_child(req)
+        resp = run_on_child(req, pool)
         assert resp["status"] == "timeout" and "1 s" in resp["message"], resp
         assert time.perf_counter() - t0 < 15
     finally:
-        shutdown_children()
+        pool.shutdown()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -307,7 +308,7 @@ def test_sweep_on_a_real_cluster_survives_a_killed_worker(tmp_path):
             done = list(out.glob("*/solution.json"))
             assert len(done) == 1, done  # the other seed is still being solved: the victim is busy
             first = done[0]
-            winner = json.loads(first.read_text())["sweep"]["worker"]
+            winner = json.loads(first.read_text())["extra"]["sweep"]["worker"]
             victim = {"w1": procs[1], "w2": procs[2]}["w2" if winner == "w1" else "w1"]
             os.kill(victim.pid, signal.SIGKILL)
             stdout, stderr = sweep.communicate(timeout=600)

@@ -4,16 +4,12 @@ Default: `distributed.LocalCluster` with process workers, one thread each, start
 ``spawn`` method (JAX is never forked) and stopped by the command. ``--scheduler ADDRESS`` connects
 to a cluster started with ``dask scheduler`` / ``dask worker`` instead (docs/scale.md).
 
-Each worker keeps one solver process (`child`) per thread, started when the worker starts (a
-`WorkerPlugin`), which imports lowthrust once; the persistent JAX compilation cache on disk
-(``$LOWTHRUST_CACHE``) is shared by all of them. A case is one Dask task that hands the case to
-that process and waits at most the case's time limit: past it the process is killed (and a fresh
-one started), and the case is recorded as ``timeout``. A solver process that dies is recorded as
-``crashed``. The task returns the solution file and its plots as bytes, so workers need no shared
-disk; the client writes them, each to a temporary name in the case's folder then renamed, the
-solution file last: a folder with a ``solution.json`` is a finished case and nothing partial ever
-has that name. A worker lost mid-case (killed, its machine gone) loses nothing: the scheduler
-reruns its task on another worker.
+Each worker keeps a solver process per thread (`worker`, `child`); a case is one Dask task that
+hands the case to it under a time limit. The task returns the solution file and its plots as
+bytes, so workers need no shared disk; the client writes them, each to a temporary name in the
+case's folder then renamed, the solution file last: a folder with a ``solution.json`` is a finished
+case and nothing partial ever has that name. A worker lost mid-case (killed, its machine gone)
+loses nothing: the scheduler reruns its task on another worker.
 
 On start, every case folder that has a ``solution.json`` is re-verified (on the workers): a file
 that solved this very case (same problem and method), converged, and re-flies within tolerance is
@@ -23,182 +19,21 @@ the same command again.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
-import os
-import subprocess
 import sys
-import tempfile
-import threading
 import time
+import types
 import uuid
-from collections import deque
-from multiprocessing.connection import Connection
 from pathlib import Path
 
-from distributed import WorkerPlugin
-
+from . import worker as worker_side
 from .plan import COLD, Planner
 from .results import atomic_write_bytes, write_plots, write_table
 from .spec import Sweep
 
 DEFAULT_TIMEOUT = 3600.0  # seconds per attempt of one case
-START_TIMEOUT = 300.0  # seconds for a solver process to import lowthrust and say it is ready
-
-
-# ---------------------------------------------------------------------------------------------
-# worker side: the solver processes
-
-
-class ChildDied(RuntimeError):
-    pass
-
-
-class _Child:
-    """One solver process (``python -m lowthrust.sweep.child``) and its two pipes."""
-
-    def __init__(self):
-        self.log = tempfile.NamedTemporaryFile(prefix="lowthrust-solver-", suffix=".log", delete=False)
-        self.proc = subprocess.Popen([sys.executable, "-m", "lowthrust.sweep.child"], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=self.log, close_fds=True)
-        self.tx = Connection(os.dup(self.proc.stdin.fileno()), readable=False)
-        self.rx = Connection(os.dup(self.proc.stdout.fileno()), writable=False)
-        self.ready = False
-
-    def _recv(self, timeout: float):
-        if not self.rx.poll(timeout):
-            raise TimeoutError
-        try:
-            return self.rx.recv()
-        except (EOFError, OSError):
-            raise ChildDied(self._death()) from None
-
-    def _death(self) -> str:
-        try:
-            code = self.proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            code = None
-        why = f"signal {-code}" if code is not None and code < 0 else f"exit status {code}"
-        tail = ""
-        try:
-            lines = Path(self.log.name).read_text(errors="replace").strip().splitlines()
-            tail = lines[-1] if lines else ""
-        except OSError:
-            pass
-        return f"the solver process died ({why})" + (f": {tail}" if tail else "")
-
-    def wait_ready(self):
-        if not self.ready:
-            msg = self._recv(START_TIMEOUT)
-            self.ready = bool(msg.get("ready"))
-
-    def call(self, req: dict, timeout: float | None) -> dict:
-        self.wait_ready()
-        try:
-            self.tx.send(req)
-        except (BrokenPipeError, OSError):
-            raise ChildDied(self._death()) from None
-        return self._recv(timeout)
-
-    def kill(self):
-        for c in (self.tx, self.rx):
-            try:
-                c.close()
-            except OSError:
-                pass
-        if self.proc.poll() is None:
-            self.proc.kill()
-        try:
-            self.proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            pass
-        for f in (self.proc.stdin, self.proc.stdout):
-            try:
-                f.close()
-            except OSError:
-                pass
-        try:
-            os.unlink(self.log.name)
-        except OSError:
-            pass
-
-
-_IDLE: deque = deque()
-_LOCK = threading.Lock()
-
-
-def _take() -> _Child:
-    with _LOCK:
-        while _IDLE:
-            c = _IDLE.popleft()
-            if c.proc.poll() is None:
-                return c
-            c.kill()
-    return _Child()
-
-
-def _give(c: _Child):
-    with _LOCK:
-        _IDLE.append(c)
-
-
-def prestart(n: int = 1):
-    """Start ``n`` solver processes now (they import lowthrust while the worker waits for work)."""
-    with _LOCK:
-        missing = n - len(_IDLE)
-    for _ in range(max(0, missing)):
-        _give(_Child())
-
-
-def shutdown_children():
-    with _LOCK:
-        while _IDLE:
-            _IDLE.popleft().kill()
-
-
-class SolverPlugin(WorkerPlugin):
-    """Starts each worker's solver processes with the worker and ends them with it."""
-
-    name = "lowthrust-solver"
-
-    def setup(self, worker):
-        prestart(max(1, int(getattr(worker.state, "nthreads", 1) or 1)))
-
-    def teardown(self, worker):
-        shutdown_children()
-
-
-def _worker_name() -> str:
-    try:
-        from distributed import get_worker
-
-        w = get_worker()
-        return str(w.name) if str(w.name) != str(w.address) else str(w.address).replace("tcp://", "")
-    except ValueError:
-        return "local"
-
-
-def run_on_child(req: dict) -> dict:
-    """A Dask task: one request to this worker's solver process, at most ``req["timeout"]`` seconds."""
-    req = {**req, "worker": _worker_name()}
-    t0 = time.perf_counter()
-    child = _take()
-    try:
-        resp = child.call(req, req.get("timeout"))
-    except TimeoutError:
-        child.kill()
-        _give(_Child())  # a fresh process for the next case (it imports while the worker is idle)
-        limit = req.get("timeout")
-        return {"status": "timeout", "ok": False, "message": f"no result within the limit of {limit:g} s; stopped",
-                "seconds": time.perf_counter() - t0, "worker": req["worker"]}
-    except ChildDied as exc:
-        child.kill()
-        return {"status": "crashed", "ok": False, "message": str(exc), "seconds": time.perf_counter() - t0,
-                "worker": req["worker"]}
-    _give(child)
-    resp.setdefault("seconds", time.perf_counter() - t0)
-    resp["worker"] = req["worker"]
-    return resp
 
 
 # ---------------------------------------------------------------------------------------------
@@ -262,6 +97,22 @@ class Progress:
 # client side: the sweep
 
 
+@contextlib.contextmanager
+def _plain_main():
+    """Start processes without re-running ``__main__`` in them.
+
+    ``spawn`` runs the parent's main module again in each new process; for ``lowthrust`` (or
+    ``python -m lowthrust.cli``, or pytest) that imports lowthrust and JAX into every Dask worker,
+    seconds of CPU and hundreds of MB for nothing: a worker's solves run in its solver process.
+    While the embedded cluster starts its workers, ``__main__`` is a blank module."""
+    saved = sys.modules["__main__"]
+    sys.modules["__main__"] = types.ModuleType("__main__")
+    try:
+        yield
+    finally:
+        sys.modules["__main__"] = saved
+
+
 def _cluster(workers: int):
     """The embedded cluster: process workers, one thread each, spawned (never forked)."""
     import dask
@@ -271,8 +122,9 @@ def _cluster(workers: int):
                      "distributed.worker.daemon": False,
                      "distributed.scheduler.allowed-failures": 3,
                      "distributed.admin.tick.limit": "10s"})
-    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                        silence_logs=logging.ERROR, memory_limit=0)
+    with _plain_main():
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                            silence_logs=logging.ERROR, memory_limit=0)
 
 
 def _case_dir(out: Path, name: str) -> Path:
@@ -328,7 +180,15 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
         else:
             cluster = _cluster(workers)
             client = Client(cluster)
-        client.register_plugin(SolverPlugin(), name=SolverPlugin.name)
+        # the worker side travels by value: a Dask worker process never imports lowthrust (nor JAX)
+        import cloudpickle
+
+        cloudpickle.register_pickle_by_value(worker_side)
+        client.register_plugin(worker_side.SolverPlugin(), name=worker_side.SolverPlugin.name)
+        task = worker_side.task_function()
+
+        def submit(req, key, **kw):
+            return client.submit(task, req, key=key, pure=False, **kw)
 
         def slots() -> int:
             return max(1, sum(client.nthreads().values()))
@@ -348,7 +208,7 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
             for n in found:
                 req = {"kind": "verify", "blob": (_case_dir(out, n) / "solution.json").read_bytes(),
                        "hash": hashes[n], "timeout": timeout}
-                futs[client.submit(run_on_child, req, key=f"verify-{uuid.uuid4().hex[:10]}", pure=False)] = n
+                futs[submit(req, f"verify-{uuid.uuid4().hex[:10]}")] = n
             for fut in as_completed(futs):
                 n = futs[fut]
                 try:
@@ -378,7 +238,7 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                        "hash": hashes[name], "timeout": timeout, "plots": plots,
                        "init": (init_blob if source == "init" else
                                 None if source == COLD else (_case_dir(out, source) / "solution.json").read_bytes())}
-                fut = client.submit(run_on_child, req, key=f"case-{uuid.uuid4().hex[:10]}", pure=False, retries=1)
+                fut = submit(req, f"case-{uuid.uuid4().hex[:10]}", retries=1)
                 inflight[fut] = (name, source, time.perf_counter())
                 ac.add(fut)
             if not inflight:
@@ -482,4 +342,4 @@ def clean_partial(out: Path):
             pass
 
 
-__all__ = ["DEFAULT_TIMEOUT", "Progress", "SolverPlugin", "clean_partial", "run_on_child", "run_sweep"]
+__all__ = ["DEFAULT_TIMEOUT", "Progress", "clean_partial", "run_sweep"]
