@@ -254,6 +254,7 @@ def test_sweep_interrupted_then_resumed(tmp_path):
     t0 = time.perf_counter()
     r = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=600)
     wall = time.perf_counter() - t0
+    print(stdout, r.stdout)
     assert r.returncode == 0, (r.stdout, r.stderr)
     for n in finished:
         assert f"{n}: finished before, verified; skipped" in r.stdout, r.stdout
@@ -315,6 +316,7 @@ def test_sweep_on_a_real_cluster_survives_a_killed_worker(tmp_path):
         finally:
             if sweep.poll() is None:
                 sweep.kill()
+        print(stdout)
         assert sweep.returncode == 0, (stdout, stderr)
         shared = _shared()
         for n in ("target.r=1.45", "target.r=1.5", "target.r=1.52"):
