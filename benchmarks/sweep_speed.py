@@ -52,10 +52,10 @@ def run(name: str, problem: Path, vary: str, out: Path, shared_cache: bool, time
     print(f"[{name}] {' '.join(cmd[2:])}" + (f" (LOWTHRUST_CACHE={cache})" if cache else ""), flush=True)
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    with open(out / f"{name}.log", "w") as log:
+        r = subprocess.run(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
     wall = time.perf_counter() - t0
     load = (load0, os.getloadavg()[0])  # the 1-minute load average before and after: others' jobs show here
-    (out / f"{name}.log").write_text(r.stdout + "\n--- stderr ---\n" + r.stderr)
     cases = []
     for d in sorted(folder.iterdir()):
         rec = d / "case.json"
@@ -129,10 +129,11 @@ def main():
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per attempt of one case")
     ap.add_argument("--shared-cache", action="store_true", help="use the usual compile cache (warm after the first)")
     ap.add_argument("--no-plots", action="store_true")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed to lowthrust sweep")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    extra = ["--no-plots"] if args.no_plots else []
+    extra = (["--no-plots"] if args.no_plots else []) + [a for kv in args.set for a in ("--set", kv)]
     results = []
     report = out / "report.json"
     old = {r["name"]: r for r in json.loads(report.read_text())} if report.is_file() else {}

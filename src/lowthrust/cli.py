@@ -147,7 +147,7 @@ def cmd_sweep(args):
     from .sweep import SweepError, load_sweep
 
     try:
-        sw = load_sweep(args.file, args.vary or [])
+        sw = load_sweep(args.file, args.vary or [], args.set or [])
     except SweepError as exc:
         raise UserError(str(exc)) from None
     for name in ("workers", "chains", "attempts"):
@@ -216,6 +216,7 @@ def build_parser():
     w.add_argument("file", help="a problem file, or a sweep file with a [sweep] table (docs/scale.md)")
     w.add_argument("--vary", action="append", metavar="KEY=VALUES",
                    help="a problem key and its values: a,b,c or START:STOP:NUM[:log]; repeat for a grid")
+    w.add_argument("--set", action="append", metavar="KEY=VALUE", help="a problem key set in every case")
     w.add_argument("--method", choices=("mlm", "indirect", "qlaw"), help="default: the problem file's method")
     w.add_argument("--out", help="output directory (default: out/sweep_FILE)")
     w.add_argument("--workers", type=int, default=2, help="workers of the embedded local cluster (default 2)")

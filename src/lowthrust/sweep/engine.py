@@ -22,7 +22,9 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import signal
 import sys
+import threading
 import time
 import types
 import uuid
@@ -34,6 +36,22 @@ from .results import atomic_write_bytes, write_plots, write_table
 from .spec import Sweep
 
 DEFAULT_TIMEOUT = 3600.0  # seconds per attempt of one case
+
+# Dask settings of the embedded cluster (its workers get them from their nanny). Spawned workers,
+# never forked; non-daemonic (a worker starts its solver processes). The scheduler's and workers'
+# periodic chores are slowed down from their defaults (an event-loop tick every 20 ms, a system
+# monitor every 500 ms, work stealing every 100 ms): a sweep's tasks last seconds to hours, and on
+# a small machine idle Dask processes otherwise take a noticeable share of the CPU the solvers need.
+# Work stealing is off: the engine never queues more cases than there are threads.
+QUIET = {"distributed.worker.multiprocessing-method": "spawn",
+         "distributed.worker.daemon": False,
+         "distributed.scheduler.allowed-failures": 3,
+         "distributed.scheduler.work-stealing": False,
+         "distributed.admin.tick.interval": "500ms",
+         "distributed.admin.tick.limit": "30s",
+         "distributed.admin.system-monitor.interval": "5s",
+         "distributed.admin.system-monitor.gil.enabled": False,
+         "distributed.worker.profile.enabled": False}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -118,10 +136,7 @@ def _cluster(workers: int):
     import dask
     from distributed import LocalCluster
 
-    dask.config.set({"distributed.worker.multiprocessing-method": "spawn",
-                     "distributed.worker.daemon": False,
-                     "distributed.scheduler.allowed-failures": 3,
-                     "distributed.admin.tick.limit": "10s"})
+    dask.config.set(QUIET)
     with _plain_main():
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                             silence_logs=logging.ERROR, memory_limit=0)
@@ -152,7 +167,7 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
               timeout: float | None = None, chains: int | None = None, attempts: int = 3, cold: bool = False,
               init: Path | None = None, plots: bool = True, stdout=None, stderr=None) -> int:
     """Run every case of ``sw`` into ``out``; returns 0 when every case converged, else 1."""
-    from distributed import Client, as_completed
+    from distributed import Client, as_completed, wait
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -173,6 +188,7 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
     cluster = None
     client = None
     rows: dict[str, dict] = {}
+    old_term = _term_as_interrupt()
     records: dict[str, dict] = {}
     try:
         if scheduler:
@@ -190,8 +206,13 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
         def submit(req, key, **kw):
             return client.submit(task, req, key=key, pure=False, **kw)
 
+        slot_cache = [0.0, 1]
+
         def slots() -> int:
-            return max(1, sum(client.nthreads().values()))
+            """Threads of the cluster (asked of the scheduler at most every 5 s: workers may come and go)."""
+            if time.perf_counter() - slot_cache[0] > 5.0:
+                slot_cache[:] = [time.perf_counter(), max(1, sum(client.nthreads().values()))]
+            return slot_cache[1]
 
         n_slots = slots()
         planner = Planner(sw.cases, chains=chains or sw.chains or n_slots, attempts=attempts, seed_source=seed_source)
@@ -247,9 +268,13 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
             if time.perf_counter() - last_tick > 1.0:
                 progress.tick(counts)
                 last_tick = time.perf_counter()
+            if not ac.has_ready():
+                try:  # block until a case finishes, waking each second to redraw the progress line
+                    wait(list(inflight), timeout=1.0, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    pass
             batch = ac.next_batch(block=False)
             if not batch:
-                time.sleep(0.2)
                 continue
             for fut in batch:
                 name, source, t_sub = inflight.pop(fut)
@@ -284,6 +309,8 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
         for name in planner.unfinished():
             rows.setdefault(name, {**_values(sw, cases[name]), "case": name, "status": "not_run"})
     finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
         progress.close()
         try:
             if client is not None:
@@ -311,6 +338,18 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                  + (f"; not converged: {', '.join(r['case'] + ' (' + r['status'] + ')' for r in bad)}" if bad else "")
                  + f"; {_clock(el)}; table {out / 'results.parquet'} and {out / 'results.csv'}")
     return 0 if not bad else 1
+
+
+def _term_as_interrupt():
+    """SIGTERM (a batch system stopping the job, ``kill``) stops the sweep as Ctrl-C does: the
+    cluster is closed and what finished is in the table. Returns the previous handler."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGTERM, handler)
 
 
 def _values(sw: Sweep, case) -> dict:

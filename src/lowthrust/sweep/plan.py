@@ -199,12 +199,19 @@ class Planner:
             st.state = "done"
             self._enqueue_neighbours(name)
             return "done"
-        if len(st.tried) >= self.attempts:
+        if len(st.tried) >= self.attempts or not self._may_start(st):
             st.state = "failed"
             return "failed"
         st.state = "pending"
         self._queued.setdefault(name, next(self._ready_order))
         return "pending"
+
+    def _may_start(self, case: CaseState) -> bool:
+        """Whether some start is left for this case, now or once other cases are solved."""
+        if COLD not in case.tried and self.seed_source not in case.tried:
+            return True
+        return any(s.name not in case.tried and s.state != "failed" and s.name != case.name
+                   for s in self.cases.values())
 
     def lost(self, name: str):
         """An attempt that never ran to an outcome (a lost worker, an interrupted sweep): not counted."""

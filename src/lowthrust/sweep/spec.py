@@ -40,7 +40,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-SWEEP_KEYS = {"problem", "method", "timeout", "chains", "attempts", "vary"}
+SWEEP_KEYS = {"problem", "method", "timeout", "chains", "attempts", "vary", "set"}
 RANGE_KEYS = {"start", "stop", "num", "scale"}
 
 
@@ -69,6 +69,7 @@ class Sweep:
     text: str
     keys: list
     values: list  # one list per key
+    fixed: dict = field(default_factory=dict)  # KEY -> value set in every case (--set, [sweep.set])
     method: str | None = None
     timeout: float | None = None
     chains: int | None = None
@@ -78,13 +79,15 @@ class Sweep:
     def case_data(self, case: Case) -> dict:
         """The problem dictionary of one case: the base with the case's values set."""
         data = copy.deepcopy(self.base)
+        for key, value in self.fixed.items():
+            _set(data, key, value)
         for key, value in zip(self.keys, case.values):
             _set(data, key, value)
         return data
 
     def case_text(self, case: Case) -> str:
         """TOML text of one case's problem (what its solution file records as the problem)."""
-        assigned = ", ".join(f"{k} = {_show(v)}" for k, v in zip(self.keys, case.values))
+        assigned = ", ".join(f"{k} = {_show(v)}" for k, v in [*self.fixed.items(), *zip(self.keys, case.values)])
         return (f"# lowthrust sweep case {case.name}: {self.problem_path} with {assigned}\n"
                 + dump_toml(self.case_data(case)))
 
@@ -338,8 +341,9 @@ def _case_name(keys, values) -> str:
     return ",".join(parts)
 
 
-def load_sweep(path, vary_args=(), *, parse=True) -> Sweep:
-    """Read FILE (a problem file, or a sweep file with ``[sweep]``) and the ``--vary`` arguments.
+def load_sweep(path, vary_args=(), set_args=(), *, parse=True) -> Sweep:
+    """Read FILE (a problem file, or a sweep file with ``[sweep]``), the ``--vary`` arguments and
+    the ``--set KEY=VALUE`` ones (one value set in every case, e.g. a solver option).
 
     Every case's problem is parsed here (``parse``), so a bad value is found before anything runs."""
     path = Path(path)
@@ -398,6 +402,20 @@ def load_sweep(path, vary_args=(), *, parse=True) -> Sweep:
             raise SweepError(f"--vary {key}: given twice")
         given.add(key)
         raw[key] = vals  # the command line overrides the file
+    set_table = table.get("set", {})
+    if not isinstance(set_table, dict):
+        raise SweepError(f"{path}: sweep.set: expected a table of KEY = value")
+    fixed_raw = dict(set_table)
+    for arg in set_args:
+        key, vals = parse_vary(arg)
+        if len(vals) != 1:
+            raise SweepError(f"--set {key}: one value, got {len(vals)}")
+        fixed_raw[key] = vals[0]
+    for key, value in fixed_raw.items():
+        _check_key_syntax(key)
+        if key in raw:
+            raise SweepError(f"--set {key}: is also varied")
+        sw.fixed[key] = _coerce(key, _lookup(base, key), [value])[0]
     if not raw:
         raise SweepError(f"{path}: nothing to vary: give --vary KEY=VALUES or a [sweep.vary] table")
     for key, vals in raw.items():
