@@ -334,3 +334,29 @@ def test_sweep_on_a_real_cluster_survives_a_killed_worker(tmp_path):
                 os.killpg(p.pid, signal.SIGKILL)
         for f in logs:
             f.close()
+
+
+def test_table_and_plots_of_a_two_key_grid(tmp_path):
+    """Synthetic rows of a 3 x 3 grid with one failed case: the table holds every row, the plots
+    are the objective against each key, the contour and the fuel-time front."""
+    import pyarrow.parquet as pq
+
+    from lowthrust.sweep.results import write_plots, write_table
+
+    keys, values = ["constants.thrust", "initial.m"], [[1.0, 2.0, 4.0], [1000.0, 1500.0, 2000.0]]
+    rows = []
+    for T in values[0]:
+        for m in values[1]:
+            tof = m / T * 100.0
+            ok = not (T == 2.0 and m == 1500.0)
+            rows.append({"case": f"T={T},m={m}", "constants.thrust": T, "initial.m": m,
+                         "status": "converged" if ok else "timeout", "objective_name": "final_time",
+                         "objective": tof if ok else None, "fuel": T * tof / 2e4 if ok else None,
+                         "time_of_flight": tof if ok else None, "iterations": 10})
+    paths = write_table(rows, keys, tmp_path)
+    table = pq.read_table(paths[0]).to_pylist()
+    assert len(table) == 9 and table[4]["status"] == "timeout" and table[4]["objective"] is None
+    assert table[0]["constants.thrust"] == 1.0 and table[0]["initial.m"] == 1000.0
+    plots = {p.name for p in write_plots(rows, keys, values, {"model": "mee_longitude"}, tmp_path)}
+    assert plots == {"objective_vs_constants.thrust.png", "objective_vs_initial.m.png",
+                     "contour_constants.thrust_initial.m.png", "pareto_fuel_time.png"}

@@ -139,7 +139,6 @@ def write_table(rows: list[dict], keys: list[str], out: Path) -> list[Path]:
 # ---------------------------------------------------------------------------------------------
 # plots
 
-_STATUS_STYLE = {"converged": dict(color="tab:blue", marker="o", linestyle="-")}
 _OTHER_MARKERS = ["x", "s", "^", "v", "D", "P", "*"]
 
 
@@ -198,7 +197,6 @@ def write_plots(rows: list[dict], keys: list[str], values: list[list], base: dic
         others = [k for k in keys if k != key]
         for si, st in enumerate(statuses):
             pts = [r for r in solved if r["status"] == st]
-            style = _STATUS_STYLE.get(st, dict(color=f"C{si + 1}", marker=_OTHER_MARKERS[si % 7], linestyle="none"))
             groups: dict = {}
             for r in pts:
                 groups.setdefault(tuple(r[k] for k in others), []).append(r)
@@ -206,11 +204,13 @@ def write_plots(rows: list[dict], keys: list[str], values: list[list], base: dic
                 rs = sorted(rs, key=lambda r: xs_all.index(r[key]))
                 x = [r[key] if numeric else xs_all.index(r[key]) for r in rs]
                 y = [r["objective"] * scale for r in rs]
-                lab = st if gi == 0 else None
-                if others and st == "converged" and len(groups) > 1:
-                    lab = f"{st}, " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
-                                                for k, v in zip(others, g))
-                ax.plot(x, y, label=lab, **style)
+                if st == "converged":  # a curve per value of the other keys
+                    lab = "converged" + ("" if len(groups) == 1 else ", " + ", ".join(
+                        f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in zip(others, g)))
+                    ax.plot(x, y, marker="o", linestyle="-", color=f"C{gi % 10}", label=lab)
+                else:  # other statuses: markers only, one legend entry per status
+                    ax.plot(x, y, marker=_OTHER_MARKERS[si % len(_OTHER_MARKERS)], linestyle="none",
+                            color="tab:red" if si % 2 else "0.3", markersize=8, label=st if gi == 0 else None)
         if not numeric:
             ax.set_xticks(range(len(xs_all)), [str(v) for v in xs_all])
         ax.set_xlabel(key)
