@@ -249,6 +249,7 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
         inflight: dict = {}
         ac = as_completed()
         last_tick = 0.0
+        changed = False
         while not planner.done():
             free = slots() - len(inflight)
             for name, source in planner.next_work(free):
@@ -264,9 +265,11 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 ac.add(fut)
             if not inflight:
                 break  # nothing runs and nothing can start: the planner has recorded the rest as failed
-            counts = planner.counts()
-            if time.perf_counter() - last_tick > 1.0:
-                progress.tick(counts)
+            if changed:  # after the new cases are started, so that "running" counts them
+                progress.show(planner.counts())
+                changed = False
+            elif time.perf_counter() - last_tick > 1.0:
+                progress.tick(planner.counts())
                 last_tick = time.perf_counter()
             if not ac.has_ready():
                 try:  # block until a case finishes, waking each second to redraw the progress line
@@ -305,7 +308,9 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                             stale.unlink()  # a solution of an earlier run that no longer stands
                     _record(out, name, rec)
                 progress.log(_case_line(name, source, resp, state))
-                progress.show(planner.counts())
+                changed = True
+        if changed:
+            progress.show(planner.counts())
         for name in planner.unfinished():
             rows.setdefault(name, {**_values(sw, cases[name]), "case": name, "status": "not_run"})
     finally:
