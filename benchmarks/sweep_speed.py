@@ -68,7 +68,7 @@ def run(name: str, problem: Path, vary: str, out: Path, shared_cache: bool, time
         last = record["attempts"][-1]
         cases.append({
             "case": record["case"], "values": record["values"], "status": record["status"],
-            "attempts": [{k: a.get(k) for k in ("source", "status", "seconds", "worker", "peak_rss_mb")}
+            "attempts": [{k: a.get(k) for k in ("source", "status", "seconds", "worker", "peak_rss_mb", "cpu_seconds")}
                          for a in record["attempts"]],
             "case_seconds": sum(a.get("seconds") or 0.0 for a in record["attempts"]),
             "last_seconds": last.get("seconds"), "solver_wall": (sol or {}).get("wall_time"),

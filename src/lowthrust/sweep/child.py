@@ -35,7 +35,8 @@ def _watch_parent(parent: int):
 
 
 class _PeakMemory:
-    """Peak resident memory of this process while a case runs (sampled every 50 ms)."""
+    """Peak resident memory of this process while a case runs (sampled every 50 ms), and the CPU
+    time it used."""
 
     def __init__(self):
         import psutil
@@ -46,6 +47,7 @@ class _PeakMemory:
 
     def __enter__(self):
         self.peak = self.proc.memory_info().rss
+        self.cpu0 = self.proc.cpu_times()
         self._t = threading.Thread(target=self._run, daemon=True)
         self._t.start()
         return self
@@ -58,6 +60,10 @@ class _PeakMemory:
         self._stop.set()
         self._t.join()
         self.peak = max(self.peak, self.proc.memory_info().rss)
+        c1 = self.proc.cpu_times()
+        # CPU seconds of every thread of this process (JAX's included): the case's work, however
+        # busy the machine is with other jobs
+        self.cpu = (c1.user - self.cpu0.user) + (c1.system - self.cpu0.system)
 
     @property
     def mb(self) -> float:
@@ -115,12 +121,12 @@ def solve_request(req: dict) -> dict:
             kind = "not_flyable" if type(exc).__name__ == "NotFlyable" else "crashed"
             last = traceback.format_exception_only(type(exc), exc)[-1].strip()
             return {"status": kind, "message": " ".join(last.split()), "log": log[-20:],
-                    "seconds": time.perf_counter() - t0, "peak_rss_mb": mem.mb}
+                    "seconds": time.perf_counter() - t0, "peak_rss_mb": mem.mb, "cpu_seconds": mem.cpu}
         solve_seconds = time.perf_counter() - t0
         status, message = check_verification(sol)
         meta = {"case": req["case"], "values": req["values"], "source": req["source"], "attempt": req["attempt"],
                 "hash": req["hash"], "worker": req.get("worker", ""), "status": status,
-                "solve_seconds": solve_seconds, "peak_rss_mb": mem.mb}
+                "solve_seconds": solve_seconds, "peak_rss_mb": mem.mb, "cpu_seconds": mem.cpu}
         # other extremals a solver returns under "_others" are not part of a sweep's result
         extra = {k: v for k, v in sol.extra.items() if k != "_others"}
         sol = replace(sol, extra={**extra, "sweep": meta})
@@ -134,9 +140,10 @@ def solve_request(req: dict) -> dict:
             sol.save(out / "solution.json")
         files = {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.is_file()}
     row = row_from_solution(sol)
-    row.update(status=status, solve_seconds=solve_seconds, peak_rss_mb=mem.mb)
+    row.update(status=status, solve_seconds=solve_seconds, peak_rss_mb=mem.mb, cpu_seconds=mem.cpu)
     return {"status": status, "message": message or sol.message, "files": files, "row": row, "log": log[-20:],
-            "seconds": time.perf_counter() - t0, "peak_rss_mb": mem.mb, "iterations": sol.iterations}
+            "seconds": time.perf_counter() - t0, "peak_rss_mb": mem.mb, "cpu_seconds": mem.cpu,
+            "iterations": sol.iterations}
 
 
 def verify_request(req: dict) -> dict:
@@ -164,7 +171,8 @@ def verify_request(req: dict) -> dict:
         return {"ok": False, "message": f"re-flight differs: objective {rep['objective_rel_diff']:.1e}, "
                                         f"targets {rep['max_target_residual']:.1e}"}
     row = row_from_solution(replace(sol, verification=rep))
-    row.update(status="converged", solve_seconds=meta.get("solve_seconds"), peak_rss_mb=meta.get("peak_rss_mb"))
+    row.update(status="converged", solve_seconds=meta.get("solve_seconds"), peak_rss_mb=meta.get("peak_rss_mb"),
+               cpu_seconds=meta.get("cpu_seconds"))
     return {"ok": True, "row": row, "meta": meta}
 
 

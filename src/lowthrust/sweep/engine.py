@@ -290,7 +290,8 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 rec = records.setdefault(name, {"case": name, "values": _values(sw, cases[name]), "attempts": []})
                 rec["attempts"].append({"source": source, "status": status, "message": resp.get("message", ""),
                                         "seconds": resp.get("seconds"), "worker": resp.get("worker"),
-                                        "peak_rss_mb": resp.get("peak_rss_mb")})
+                                        "peak_rss_mb": resp.get("peak_rss_mb"),
+                                        "cpu_seconds": resp.get("cpu_seconds")})
                 _write_case(out, name, resp)
                 state = planner.finished(name, ok)
                 progress.finished_here += state != "pending"
