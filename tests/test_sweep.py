@@ -360,3 +360,9 @@ def test_table_and_plots_of_a_two_key_grid(tmp_path):
     plots = {p.name for p in write_plots(rows, keys, values, {"model": "mee_longitude"}, tmp_path)}
     assert plots == {"objective_vs_constants.thrust.png", "objective_vs_initial.m.png",
                      "contour_constants.thrust_initial.m.png", "pareto_fuel_time.png"}
+
+
+def test_seeds_at_the_first_values_make_one_way_chains():
+    log = _run(Planner(_cases(8), chains=2, seed_at="first"), lambda n, s: True)
+    assert [(n, s) for n, s, _ in log if s == COLD] == [("c0", COLD), ("c4", COLD)]
+    assert all(s == COLD or int(s[1:]) == int(n[1:]) - 1 for n, s, _ in log)  # every start from below

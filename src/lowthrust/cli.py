@@ -168,7 +168,7 @@ def cmd_sweep(args):
 
     out = Path(args.out) if args.out else Path("out") / f"sweep_{Path(args.file).stem}"
     return run_sweep(sw, out, method=method, workers=args.workers, scheduler=args.scheduler, timeout=args.timeout,
-                     chains=args.chains, attempts=args.attempts, cold=args.cold,
+                     chains=args.chains, attempts=args.attempts, cold=args.cold, seed_at=args.seed_at,
                      init=Path(args.init) if args.init else None, plots=not args.no_plots)
 
 
@@ -224,6 +224,8 @@ def build_parser():
     w.add_argument("--timeout", type=float, help="seconds per attempt of one case (default 3600)")
     w.add_argument("--chains", type=int, help="independent warm-start chains (default: the cluster's threads)")
     w.add_argument("--attempts", type=int, help="attempts per case before it is recorded failed (default 3)")
+    w.add_argument("--seed-at", choices=("middle", "first", "last"),
+                   help="where each chain starts in its block of cases (default middle: both ways)")
     w.add_argument("--init", help="a solution file the seeds of the chains start from (default: cold)")
     w.add_argument("--cold", action="store_true", help="no continuation: every case from the file's own guess")
     w.add_argument("--no-plots", action="store_true", help="write no plots (per case and of the sweep)")

@@ -164,8 +164,9 @@ def _record(out: Path, name: str, record: dict):
 
 
 def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler: str | None = None,
-              timeout: float | None = None, chains: int | None = None, attempts: int = 3, cold: bool = False,
-              init: Path | None = None, plots: bool = True, stdout=None, stderr=None) -> int:
+              timeout: float | None = None, chains: int | None = None, attempts: int | None = None,
+              cold: bool = False, init: Path | None = None, plots: bool = True, seed_at: str | None = None,
+              stdout=None, stderr=None) -> int:
     """Run every case of ``sw`` into ``out``; returns 0 when every case converged, else 1."""
     from distributed import Client, as_completed, wait
 
@@ -215,7 +216,8 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
             return slot_cache[1]
 
         n_slots = slots()
-        planner = Planner(sw.cases, chains=chains or sw.chains or n_slots, attempts=attempts, seed_source=seed_source)
+        planner = Planner(sw.cases, chains=chains or sw.chains or n_slots, attempts=attempts, seed_source=seed_source,
+                          seed_at=seed_at or sw.seed_at or "middle")
         if cold:  # no continuation: every case from the problem file's own guess, all at once
             planner = Planner(sw.cases, chains=len(sw.cases), attempts=1, seed_source=seed_source)
         where = scheduler or f"a local cluster of {workers} process worker{'s' * (workers > 1)}"

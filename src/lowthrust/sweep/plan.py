@@ -3,8 +3,9 @@
 Continuation across the sweep: a case starts from the solution of its nearest solved neighbour,
 so the cases must be solved in an order in which neighbours exist. The grid's cases are laid on a
 snake path (each key's index runs back and forth, so consecutive cases are grid neighbours) and
-the path is cut into ``chains`` blocks; each block's middle case is its seed, solved from the
-problem file's own guess ("cold"), and the block then grows outward from it, every case starting
+the path is cut into ``chains`` blocks; each block's middle case (``seed_at``: or its first or
+last, so that the chain runs one way, from the first values of the keys or from the last) is its
+seed, solved from the problem file's own guess ("cold"), and the block then grows outward from it, every case starting
 from a solved grid neighbour (index distance 1 along every key, the nearest first). With
 ``chains`` equal to the number of workers, every worker has a chain to follow from the start.
 
@@ -25,6 +26,7 @@ import math
 from dataclasses import dataclass, field
 
 COLD = "cold"
+SEED_AT = ("middle", "first", "last")  # where in its block a chain's seed sits (along the snake path)
 
 
 def snake_order(shape: tuple) -> list[tuple]:
@@ -64,11 +66,14 @@ class Planner:
     records an attempt's outcome. ``source`` is a case name, `COLD`, or ``"init"`` (a given
     solution file) for the seeds when the sweep has one."""
 
-    def __init__(self, cases, chains: int = 1, attempts: int = 3, seed_source: str = COLD):
+    def __init__(self, cases, chains: int = 1, attempts: int = 3, seed_source: str = COLD, seed_at: str = "middle"):
         self.cases = {c.name: CaseState(c.name, tuple(c.index), 0) for c in cases}
         self.by_index = {s.index: s for s in self.cases.values()}
         self.attempts = max(1, int(attempts))
         self.seed_source = seed_source
+        if seed_at not in SEED_AT:
+            raise ValueError(f"seed_at: expected one of {', '.join(SEED_AT)}, got {seed_at!r}")
+        self.seed_at = seed_at
         shape = tuple(max(ix[k] for ix in self.by_index) + 1 for k in range(len(next(iter(self.by_index)))))
         path = [ix for ix in snake_order(shape) if ix in self.by_index]
         chains = max(1, min(int(chains), len(path)))
@@ -89,10 +94,21 @@ class Planner:
         self.cases[name].state = "done"
         self._enqueue_neighbours(name)
 
+    def _feeds(self, src: tuple, dst: tuple) -> bool:
+        """Whether a solved case at ``src`` is a neighbour ``dst`` starts from: adjacent, and with the
+        seeds at the first (last) values, no later (earlier) along any key: chains run one way."""
+        if not _adjacent(src, dst):
+            return False
+        if self.seed_at == "first":
+            return all(a <= b for a, b in zip(src, dst))
+        if self.seed_at == "last":
+            return all(a >= b for a, b in zip(src, dst))
+        return True
+
     def _enqueue_neighbours(self, name):
         me = self.cases[name]
         for other in self.cases.values():
-            if other.state == "pending" and other.name not in self._queued and _adjacent(me.index, other.index):
+            if other.state == "pending" and other.name not in self._queued and self._feeds(me.index, other.index):
                 self._queued[other.name] = next(self._ready_order)
 
     def solved(self) -> list[str]:
@@ -115,7 +131,7 @@ class Planner:
     def _sources(self, case: CaseState, far: bool) -> list[str]:
         """Solved cases this one has not started from, nearest first (adjacent ones only unless far)."""
         cands = [s for s in self.cases.values() if s.state == "done" and s.name not in case.tried
-                 and (far or _adjacent(s.index, case.index))]
+                 and (far or self._feeds(s.index, case.index))]
         cands.sort(key=lambda s: (_distance(s.index, case.index), s.name))
         return [s.name for s in cands]
 
@@ -151,8 +167,10 @@ class Planner:
             pend = [s for s in states if s.state == "pending" and not s.tried]
             if not pend:
                 continue
-            mid = self.cases[names[len(names) // 2]]
-            seed = mid if mid in pend else pend[len(pend) // 2]
+            pick = {"middle": lambda seq: seq[len(seq) // 2], "first": lambda seq: seq[0],
+                    "last": lambda seq: seq[-1]}[self.seed_at]
+            mid = self.cases[pick(names)]
+            seed = mid if mid in pend else pick(pend)
             seed.seed = True
             out.append(seed.name)
         return out

@@ -24,6 +24,7 @@ problem file with an extra ``[sweep]`` table (removed before the problem is pars
     method = "mlm"          # optional: default the problem file's method
     timeout = 1800          # optional: seconds per attempt of one case
     chains = 2              # optional: independent warm-start chains (default: the workers)
+    seed_at = "first"       # optional: where each chain starts: "middle" (default), "first", "last"
     [sweep.vary]
     "constants.thrust" = { start = 1.5, stop = 12.0, num = 8 }
 """
@@ -40,7 +41,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-SWEEP_KEYS = {"problem", "method", "timeout", "chains", "attempts", "vary", "set"}
+SWEEP_KEYS = {"problem", "method", "timeout", "chains", "attempts", "seed_at", "vary", "set"}
 RANGE_KEYS = {"start", "stop", "num", "scale"}
 
 
@@ -74,6 +75,7 @@ class Sweep:
     timeout: float | None = None
     chains: int | None = None
     attempts: int | None = None
+    seed_at: str | None = None
     cases: list = field(default_factory=list)
 
     def case_data(self, case: Case) -> dict:
@@ -381,12 +383,15 @@ def load_sweep(path, vary_args=(), set_args=(), *, parse=True) -> Sweep:
         base.pop("sweep", None)
 
     sw = Sweep(problem_path=problem_path, base=base, text=base_text, keys=[], values=[])
-    for name, kind in (("method", str), ("timeout", (int, float)), ("chains", int), ("attempts", int)):
+    for name, kind in (("method", str), ("timeout", (int, float)), ("chains", int), ("attempts", int),
+                       ("seed_at", str)):
         if name in table:
             v = table[name]
             if isinstance(v, bool) or not isinstance(v, kind):
                 raise SweepError(f"{path}: sweep.{name}: wrong type: {v!r}")
-            if name != "method" and v <= 0:
+            if name == "seed_at" and v not in ("middle", "first", "last"):
+                raise SweepError(f"{path}: sweep.seed_at: expected middle, first or last, got {v!r}")
+            if name not in ("method", "seed_at") and v <= 0:
                 raise SweepError(f"{path}: sweep.{name}: must be positive, got {v!r}")
             setattr(sw, name, v)
     raw: dict[str, list] = {}
