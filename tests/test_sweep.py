@@ -214,9 +214,13 @@ def _check_case(folder: Path, shared: Path | None):
 
 
 def _shared():
+    """The shared verifier, or None (then only lowthrust's verifier checks, and a warning says so)."""
     try:
         return require_verifier()
-    except pytest.skip.Exception:
+    except pytest.skip.Exception as exc:
+        import warnings
+
+        warnings.warn(f"only lowthrust's verifier checks this sweep: {exc}", stacklevel=2)
         return None
 
 
