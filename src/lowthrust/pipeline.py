@@ -7,6 +7,9 @@ when the problem is solved in another form. No solver calls another; the chains 
   of true longitude, phase-locked to the orbit) and written back in time
   (`lowthrust.solution.build.in_time_form`): exactly the trajectory flown. A start given in time
   is mapped to longitude first.
+- **Direct -> indirect.** The indirect method on a minimum-fuel problem of model ``mee`` with no
+  ``--init`` starts from the MLM's solution (its discrete-adjoint costates, converted to the time
+  form).
 - **Guidance -> direct.** A problem with no ``--init`` and no ``[control] guess`` whose target is
   an orbit (``[solver.mlm] guidance = "auto"`` or ``"qlaw"``) is first flown by the Q-law; its
   flight (and, for a free end without a guess, its end) starts the MLM. For a fixed final time
@@ -40,6 +43,14 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
         return in_time_form(sol_l, problem).with_(others=others)
     t0 = time.perf_counter()
     chain = []
+    if method == "indirect" and init is None and needs_direct_start(problem):
+        say("stage: the direct method (MLM) first: its discrete adjoint starts the indirect method")
+        t1 = time.perf_counter()
+        init = run(problem, "mlm", None, progress, call)
+        chain.append({"stage": "mlm", "status": str(init.status), "seconds": time.perf_counter() - t1,
+                      "objective": init.objective["value"]})
+        say(f"stage: MLM {init.status}, {init.objective['name']} = {init.objective['value']:.10g}, "
+            f"{time.perf_counter() - t1:.1f} s; now the indirect method from its costates")
     if needs_guidance(problem, method, init):
         init, stage = guidance_start(problem, say, call, progress)
         chain.append(stage)
@@ -83,6 +94,13 @@ def constant_start(problem: Problem, say) -> Problem:
     guess = np.array(problem.control_guess, float)
     guess[0] = 0.0
     return dataclasses.replace(problem, control_guess=guess)
+
+
+def needs_direct_start(problem: Problem) -> bool:
+    """Whether the indirect method starts from a direct solution (its discrete-adjoint costates):
+    for the thrust-vector model's minimum fuel (model mee), where random costates rarely reach a
+    multi-revolution extremal."""
+    return problem.model.control_map is not None and problem.objective.name == "fuel"
 
 
 def needs_guidance(problem: Problem, method: str, init: Solution | None) -> bool:

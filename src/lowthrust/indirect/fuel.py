@@ -56,10 +56,23 @@ from ..flight import target_residuals
 from ..problem import Problem
 from ..solution import Solution, Status, verify_solution
 from ..solution.build import free_parameters, problem_record, targets_of
-from .continuation import pseudo_arclength
 from .options import make_integrator, read_options
 from .pmp import BoundaryProblem, scaled_model
-from .shooting import ShootingResult, multi_start, newton_gd
+from .shooting import ShootingResult, newton_gd
+
+
+@dataclasses.dataclass
+class Homotopy:
+    """Where the smoothing homotopy got: the extremal ``z`` at ``eps``, the accepted steps."""
+
+    z: np.ndarray
+    eps: float
+    aux: dict
+    path: list = dataclasses.field(default_factory=list)
+    steps: int = 0
+    refused: int = 0
+    reached: bool = False
+    message: str = ""
 
 
 def smoothed_cost(eps):
@@ -130,7 +143,6 @@ class FuelTransfer:
 
     def __init__(self, problem: Problem, opts):
         self.problem, self.opts = problem, opts
-        model = problem.model
         k = np.asarray(problem.k, float)
         mu, thrust, ve = k[0], k[1], k[2]
         Lu = float(problem.targets.get("p", problem.x0[0]))
@@ -201,46 +213,77 @@ class FuelTransfer:
         return newton_gd(rj, z0, residual=lambda z: res(jnp.asarray(z), p, zero),
                          tol=tol or self.opts["tolerance"], max_iter=max_iter or self.opts["max_iterations"])
 
-    def multistart(self, eps, count, seed, progress=None):
-        """Random costates (unit-normal in canonical units) at ``eps``, all at once."""
+    def multistart(self, eps, count, seed, polish=8, progress=None):
+        """Random costates (standard normal in canonical units) at ``eps``: all ``count`` flown at
+        once (one ``vmap`` of the shot), the ``polish`` with the smallest residuals then solved by
+        Newton one by one (a batched Newton would compile the Jacobian of a vmapped adaptive
+        flight inside a loop: minutes, for seconds of work). Returns the converged results."""
         rng = np.random.default_rng(seed)
         Z0 = rng.standard_normal((count, 7))
-        bp = self.bp(eps, coarse=True)
-        _, rjp = self.functions(coarse=True)
+        res, _ = self.functions(coarse=True)
         p, zero = jnp.array([eps, 1.0]), jnp.zeros(7)
-
-        def rj(z):
-            r, Jz, _, aux = rjp(jnp.asarray(z), p, zero)
-            return r, Jz, aux
-
-        found, rn = multi_start(bp.residual, rj, Z0, tol=self.opts["continuation_corrector_tolerance"],
-                                screen_tol=1e-3, polish=min(8, count), progress=progress)
-        return found, rn
+        screen = jax.jit(jax.vmap(lambda z: res(z, p, zero)[0]))
+        R = np.asarray(screen(jnp.asarray(Z0)))
+        norms = np.where(np.all(np.isfinite(R), axis=1), np.max(np.abs(R), axis=1), np.inf)
+        found = []
+        for i in np.argsort(norms)[:polish]:
+            if not np.isfinite(norms[i]):
+                continue
+            r = self.shoot(Z0[i], eps, tol=self.opts["continuation_corrector_tolerance"], coarse=True)
+            if progress:
+                progress(f"  multi-start {i}: {r.status}, |r| = {r.residual_norm:.1e} (from {norms[i]:.1e})")
+            if r.converged:
+                found.append(r)
+        return found, norms
 
     def homotopy(self, z0, eps0, eps_end, progress=None):
-        """Pseudo-arclength in ``sigma`` with ``eps = eps0 (eps_end / eps0)^sigma`` (module docstring)."""
-        res, rjp = self.functions(coarse=True)
-        ratio = math.log(eps_end / eps0)
+        """Follow the smoothed extremal from ``eps0`` down to ``eps_end`` in ``ln eps``: a predictor
+        along the path's tangent, ``dz/d ln eps = -J_z^-1 ∂r/∂ ln eps`` (the implicit-function
+        theorem, from the Jacobian the corrector has anyway), then Newton at the new ``eps``; the step
+        grows by 1.5 when the corrector needs at most 3 iterations, shrinks by 0.7 beyond 5, and is
+        halved when it fails (the smoothing has no folds: the path is a graph over ``eps``). At the
+        full integration tolerance: at small ``eps`` the throttle turns sharply and a coarse flight
+        makes the residual noisy. Returns a `Homotopy`."""
+        res, rjp = self.functions(coarse=False)
         zero = jnp.zeros(7)
-
-        def path(sigma):
-            return jnp.array([eps0 * math.exp(ratio * sigma), 1.0])
-
-        def F(z, sigma):
-            p = path(sigma)
-            r, Jz, Jp, aux = rjp(jnp.asarray(z), p, zero)
-            return np.asarray(r), np.asarray(Jz), np.asarray(Jp)[:, 0] * float(p[0]) * ratio, aux
-
-        def R(z, sigma):
-            r, aux = res(jnp.asarray(z), path(sigma), zero)
-            return np.asarray(r), aux
-
-        return pseudo_arclength(F, z0, 0.0, 1.0, res=R, step=self.opts["smoothing_step"],
-                                max_step=0.25, tol=self.opts["continuation_corrector_tolerance"],
-                                max_steps=self.opts["continuation_max_steps"], progress=progress,
-                                label="smoothing homotopy",
-                                record=lambda z, s, aux: {"sigma": float(s), "eps": float(path(s)[0]),
-                                                          "objective": float(aux["objective"])})
+        say = progress or (lambda *a: None)
+        tol = self.opts["continuation_corrector_tolerance"]
+        z, eps = np.asarray(z0, float), float(eps0)
+        r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, 1.0]), zero)
+        h = -abs(self.opts["smoothing_step"]) * math.log(eps0 / eps_end)
+        h_min = 1e-4 * abs(h)
+        out = Homotopy(z=z, eps=eps, aux=aux)
+        while eps > eps_end * (1 + 1e-12):
+            new = max(eps_end, eps * math.exp(h))
+            tz = -np.linalg.lstsq(np.asarray(Jz), np.asarray(Jp)[:, 0], rcond=None)[0]  # dz/d eps
+            guess = z + tz * (new - eps)
+            t0 = time.perf_counter()
+            rr = self.shoot(guess, new, tol=tol, max_iter=8)
+            dt = time.perf_counter() - t0
+            if rr.converged:
+                out.path.append({"eps": new, "objective": float(rr.aux["objective"]), "corrector": rr.iterations,
+                                 "seconds": dt, "seconds_per_iteration": dt / max(rr.iterations, 1)})
+                z, eps = np.asarray(rr.z), new
+                r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, 1.0]), zero)
+                out.steps += 1
+                if rr.iterations <= 3:
+                    h *= 1.5
+                elif rr.iterations > 5:
+                    h *= 0.7
+                say(f"  smoothing: eps = {eps:.3e}, |r| = {rr.residual_norm:.1e} in {rr.iterations} corrector "
+                    f"iterations ({dt:.2f} s)")
+            else:
+                out.refused += 1
+                h *= 0.5
+                if abs(h) < h_min:
+                    out.message = (f"smoothing homotopy: the step fell below {h_min:.1e} in ln eps at eps = {eps:.3e} "
+                                   f"({rr.status} at {new:.3e})")
+                    break
+        out.z, out.eps, out.aux = z, eps, aux
+        out.reached = eps <= eps_end * (1 + 1e-12)
+        if out.reached:
+            out.message = f"smoothing homotopy: reached eps = {eps:.1e} in {out.steps} steps ({out.refused} refused)"
+        return out
 
     # -- the switching structure and the exact bang-bang problem
     def sample(self, z, eps, n=4001):
@@ -332,9 +375,13 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     start = None
     if init is not None and "costate_estimate" in init.extra:
         z = costates_from_estimate(tr, init.extra["costate_estimate"])
-        r = tr.shoot(z, eps0, tol=opts["continuation_corrector_tolerance"], coarse=True)
-        say(f"indirect/fuel: start from the init's costates at eps = {eps0:g}: {r.status}, |r| = {r.residual_norm:.1e}")
-        start = r if r.converged else None
+        # the direct solution is (nearly) bang-bang: its costates are nearest the small smoothings
+        for eps in sorted({min(eps0, e) for e in (1e-3, 1e-2, 1e-1, eps0)}):
+            r = tr.shoot(z, eps, tol=opts["continuation_corrector_tolerance"], coarse=True)
+            say(f"indirect/fuel: from the init's costates at eps = {eps:g}: {r.status}, |r| = {r.residual_norm:.1e}")
+            if r.converged:
+                start, eps0 = r, eps
+                break
     if start is None:
         found, _ = tr.multistart(eps0, opts["multistart"], opts["seed"], progress=say)
         say(f"indirect/fuel: multi-start at eps = {eps0:g}: {len(found)} of {opts['multistart']} starts converged")
@@ -347,14 +394,14 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     t = time.perf_counter()
     hom = tr.homotopy(np.asarray(start.z), eps0, eps_end, progress=say)
     timing["homotopy"] = time.perf_counter() - t
-    say(f"indirect/fuel: {hom.message} ({hom.steps} steps, {hom.rejected} refused, {timing['homotopy']:.1f} s)")
-    if not hom.reached:
-        return _failure(problem, tr, f"the smoothing homotopy did not reach eps = {eps_end:g}: {hom.message}", t0)
-    smooth = tr.shoot(hom.z, eps_end)
-    say(f"indirect/fuel: eps = {eps_end:g}: {smooth.status}, |r| = {smooth.residual_norm:.1e}, propellant "
+    say(f"indirect/fuel: {hom.message} ({timing['homotopy']:.1f} s)")
+    if hom.eps > 1e-3:
+        return _failure(problem, tr, f"the smoothing homotopy did not get below eps = 1e-3: {hom.message}", t0)
+    smooth = tr.shoot(hom.z, hom.eps)
+    say(f"indirect/fuel: eps = {hom.eps:.3g}: {smooth.status}, |r| = {smooth.residual_norm:.1e}, propellant "
         f"{float(smooth.aux['objective']) * tr.Mu:.9g} kg")
     t = time.perf_counter()
-    dense, _ = tr.sample(smooth.z, eps_end, n=opts["structure_samples"])
+    dense, _ = tr.sample(smooth.z, hom.eps, n=opts["structure_samples"])
     times, first = tr.structure(dense["s"], dense["rho"])
     bb = BangBang(tr, first, len(times))
     rj = _jacobian(bb)
@@ -362,7 +409,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
                       max_iter=opts["max_iterations"])
     timing["bang_bang"] = time.perf_counter() - t
     say(f"indirect/fuel: bang-bang solve with {len(times)} switches: {exact.status}, |r| = {exact.residual_norm:.1e}")
-    return _solution(problem, tr, bb, exact, smooth, eps_end, hom, timing, t0, say)
+    return _solution(problem, tr, bb, exact, smooth, hom, timing, t0, say)
 
 
 def _jacobian(bb: BangBang):
@@ -382,9 +429,13 @@ def _jacobian(bb: BangBang):
 
 def costates_from_estimate(tr: FuelTransfer, estimate: dict) -> np.ndarray:
     """Canonical ``lam(t0)`` from a costate estimate at the start (SI, ``lam0 = -1`` on the file's
-    objective in kg): ``lam_c = lam D / Mu`` (the cost is scaled by ``Mu``)."""
-    lam = np.asarray(estimate["values"][0], float)
-    return lam * tr.D / tr.Mu
+    objective in kg, the fuel as the terminal ``m(t0) - m(tf)``): ``lam_c = lam D / Mu`` (the cost
+    is scaled by ``Mu``), and the mass costate shifted by -1: with the fuel as the running cost
+    ``-dm/dt`` here, ``H = lam_el·f_el + (lam_m + 1) dm/dt`` must equal the terminal form's, whose
+    ``lam_m(tf) = 1`` where this one's is 0."""
+    lam = np.asarray(estimate["values"][0], float) * tr.D / tr.Mu
+    lam[6] -= 1.0
+    return lam
 
 
 def _failure(problem, tr, message, t0):
@@ -395,7 +446,7 @@ def _failure(problem, tr, message, t0):
                      wall_time=time.perf_counter() - t0)
 
 
-def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, smooth, eps_end, hom, timing, t0, say):
+def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, smooth, hom, timing, t0, say):
     """The Solution of the bang-bang extremal: control samples with a repeated node at every switch
     (a jump), the arcs, the switching function along the flight."""
     n = 7
@@ -420,7 +471,8 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
         ys, status = bp.integrator.nodes(F, jnp.asarray(y0), nodes)
         ys = np.asarray(ys)
         y = jnp.asarray(ys[-1])
-        u = np.asarray(jax.vmap(lambda s, x, lm: bp.control_law(s, x, lm, tr.k))(nodes, ys[:, :n], ys[:, n:2 * n]))
+        law = bp.control_law
+        u = np.asarray(jax.vmap(lambda s, x, lm, law=law: law(s, x, lm, tr.k))(nodes, ys[:, :n], ys[:, n:2 * n]))
         rh = np.asarray(jax.vmap(lambda s, x, lm: rho_fn(s, x, lm, tr.k))(nodes, ys[:, :n], ys[:, n:2 * n]))
         nodes_all.append(np.asarray(nodes))
         us.append(u)
@@ -439,10 +491,10 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     for arc, rh in zip(arcs, rhos):
         inner = rh[2:-2]
         wrong += int(np.sum(inner > 1e-9) if arc["kind"] == "burn" else np.sum(inner < -1e-9))
-    status = Status.CONVERGED if exact.converged and wrong == 0 else Status.NOT_CONVERGED
+    status = Status.CONVERGED if exact.converged and wrong == 0 and hom.reached else Status.NOT_CONVERGED
     propellant = float(problem.x0[6] - xf[6])
     message = (f"bang-bang extremal: {len(times)} switches, {sum(a['kind'] == 'burn' for a in arcs)} burn arcs; "
-               f"shooting |r| = {exact.residual_norm:.1e}; smoothing reached eps = {eps_end:g} in {hom.steps} steps")
+               f"shooting |r| = {exact.residual_norm:.1e}; {hom.message}")
     if wrong:
         message += f"; the switching function has the wrong sign at {wrong} samples inside arcs (structure incomplete)"
     targets, derived = targets_of(problem)
@@ -461,8 +513,8 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
                     "costates": np.concatenate(lams).tolist()},
         extra={"structure": {"arcs": arcs, "switches": len(times), "switch_times": (times * S).tolist(),
                              "first_arc": "burn" if bb.first > 0.5 else "coast"},
-               "smoothing": {"barrier": "logarithmic", "eps_end": eps_end, "steps": hom.steps,
-                             "refused": hom.rejected, "path": hom.path,
+               "smoothing": {"barrier": "logarithmic", "eps_reached": hom.eps, "steps": hom.steps,
+                             "refused": hom.refused, "path": hom.path,
                              "propellant_at_eps_end": float(smooth.aux["objective"]) * tr.Mu},
                "costates0": z[:n].tolist(), "costates_units": "canonical (Lu, Tu, Mu), lam0 = -1 on fuel / Mu",
                "canonical_units": {"Lu": tr.Lu, "Tu": tr.Tu, "Mu": tr.Mu},

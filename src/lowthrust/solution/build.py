@@ -183,8 +183,39 @@ def in_time_form(sol_l: Solution, problem) -> Solution:
         trajectory={**sol_l.trajectory, "s": Y[:, i_l].tolist(), "states": X.tolist()},
         problem=problem_rec,
         extra={**sol_l.extra, "longitude_nodes": nodes_l.tolist(),
+               **({"costate_estimate": costates_in_time_form(sol_l, problem)}
+                  if "costate_estimate" in sol_l.extra else {}),
                "form": "solved in the longitude form (nodes at equal steps of true longitude), written in time"},
         verification={})
+
+
+def costates_in_time_form(sol_l: Solution, problem) -> dict:
+    """The costate estimate of a longitude-form solution (``mu`` of ``(p..iy, t, m)`` with ``l``
+    independent) as the time form's (``lam`` of ``(p..iy, l, m)`` with ``t`` independent). The
+    value functions agree, ``V(t; el, l, m) = W(l; el, t, m)``, so the elements' and the mass'
+    costates are the same, and the true longitude's is ``lam_l = -dW/dl = -H_l``, the
+    longitude form's Hamiltonian ``mu · f_l`` at the node (no running cost there). Node ``k``
+    takes the control of segment ``k`` (the last node the last segment's)."""
+    est = sol_l.extra["costate_estimate"]
+    lmodel = problem.model.longitude_form
+    i_l = problem.model.state_names.index("l")
+    k = np.asarray(problem.k, float)
+    s = np.asarray(est["s"], float)
+    mu = np.asarray(est["values"], float)
+    traj_s = np.asarray(sol_l.trajectory["s"], float)
+    traj_y = np.asarray(sol_l.trajectory["states"], float)
+    nodes = np.asarray(sol_l.control["nodes"], float)
+    values = np.asarray(sol_l.control["values"], float)
+    lam, times = [], []
+    for j, l in enumerate(s):
+        y = np.array([np.interp(l, traj_s, traj_y[:, c]) for c in range(traj_y.shape[1])])
+        seg = min(int(np.searchsorted(nodes, l, side="right")) - 1, len(values) - 1)
+        h_l = float(np.dot(mu[j], np.asarray(lmodel.rhs(l, y, values[max(seg, 0)], k))))
+        row = mu[j].copy()
+        row[i_l] = -h_l
+        lam.append(row.tolist())
+        times.append(float(y[i_l]))
+    return {**est, "s": times, "values": lam, "form": "time (converted from the longitude form: lam_l = -H_l)"}
 
 
 def in_longitude_form(sol: Solution, lproblem) -> Solution:
