@@ -19,7 +19,7 @@ DISPATCH = {
     "solar_sail": ".planar",
     "mee_time": ".mee",
     "mee_longitude": ".mee",
-    "mee": ".fuel",
+    "mee": ".mee_general",
     "quaternion": ".quaternion",
 }
 

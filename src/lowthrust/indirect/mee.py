@@ -671,21 +671,13 @@ def _other_form(problem, lprob, tr, r, sol_l, opts, say):
 
 
 def _failure(problem, tr, message, t_start):
-    from ..solution import Solution
+    """No extremal: the flight of the file's guess (up to where it stays valid), marked not
+    converged; never invented numbers."""
+    from ..solution import Status
+    from ..solvers import fly_problem
 
-    x0 = np.asarray(problem.x0, float)
-    return Solution(model=problem.model.name, constants=dict(problem.constants),
-                    independent={"name": problem.model.independent, "start": float(problem.s0),
-                                 "end": float(problem.s0) + 1.0},
-                    state_names=list(problem.model.state_names), control_names=list(problem.model.control_names),
-                    initial_state=x0.tolist(), final_state=x0.tolist(),
-                    control={"kind": "piecewise_constant", "nodes": [float(problem.s0), float(problem.s0) + 1.0],
-                             "values": [np.asarray(problem.control_guess).tolist()]},
-                    objective={"name": problem.objective.name, "value": 0.0},
-                    trajectory={"s": [float(problem.s0), float(problem.s0) + 1.0],
-                                "states": [x0.tolist(), x0.tolist()]},
-                    targets={q: float(v) for q, v in problem.targets.items()},
-                    status="not_converged", message=message, method="indirect",
-                    wall_time=time.perf_counter() - t_start)
+    sol = fly_problem(problem)
+    return sol.with_(status=Status.NOT_CONVERGED, method="indirect", message=message,
+                     wall_time=time.perf_counter() - t_start)
 
 

@@ -1,0 +1,94 @@
+"""The indirect method on the general model ``mee``: minimum fuel (`lowthrust.indirect.fuel`) and
+minimum time.
+
+Minimum time at full thrust is the problem of ``mee_time`` exactly: with ``|u| = 1`` the mass is
+``m0 - (T/c) t`` and the thrust direction is paper 001's angles (`models.mee`: the same Gauss
+equations; `tests/test_mee_model.py` checks the flights agree). So a minimum-time ``mee`` problem
+without J2 is solved as its ``mee_time`` twin by the MEE chain (`lowthrust.indirect.mee`: cold
+start or thrust continuation, the global search over revolutions, the longitude form) and the
+answer written back in ``mee``: the mass as a state, the control as the thrust vector at full
+throttle. Two models, one answer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from ..models import MEE_TIME
+from ..models.mee import angles_to_rtn
+from ..problem import Problem
+from ..solution import Solution, verify_solution
+from . import fuel
+
+
+def supports(problem: Problem) -> bool:
+    if fuel.supports(problem):
+        return True
+    return (problem.model.name == "mee" and problem.objective.name == "final_time" and problem.final.free
+            and not problem.constants.get("j2") and all(q in ("p", "ex", "ey", "ix", "iy") for q in problem.targets))
+
+
+def time_twin(problem: Problem) -> Problem:
+    """The ``mee_time`` problem of a minimum-time ``mee`` problem: the initial mass a constant."""
+    c = problem.constants
+    x0 = np.asarray(problem.x0, float)
+    constants = {"mu": c["mu"], "mass": float(x0[6]), "thrust": c["thrust"], "exhaust_velocity": c["exhaust_velocity"]}
+    final = problem.final
+    if not final.has_guess:
+        from ..problem.forms import time_scale
+
+        final = dataclasses.replace(final, guess=problem.s0 + time_scale(problem))
+    return dataclasses.replace(problem, model=MEE_TIME, constants=constants, x0=x0[:6], final=final,
+                               control_guess=np.zeros(2), control_lower=np.array(MEE_TIME.control_lower),
+                               control_upper=np.array(MEE_TIME.control_upper))
+
+
+def in_mee(sol: Solution, problem: Problem) -> Solution:
+    """A ``mee_time`` solution written in ``mee`` (module docstring)."""
+    c = problem.constants
+    m0 = float(problem.x0[6])
+    rate = c["thrust"] / c["exhaust_velocity"]
+
+    def mass(t):
+        return m0 - rate * (np.asarray(t, float) - problem.s0)
+
+    t = np.asarray(sol.trajectory["s"], float)
+    X = np.column_stack([np.asarray(sol.trajectory["states"], float), mass(t)])
+    ang = np.asarray(sol.control["values"], float).reshape(len(sol.control["values"]), -1)
+    U = np.array([np.asarray(angles_to_rtn(a[0], a[1])) for a in ang])
+    t_end = float(sol.independent["end"])
+    xf = np.concatenate([np.asarray(sol.final_state, float), [float(mass(t_end))]])
+    from ..solution.build import free_parameters, problem_record, targets_of
+
+    targets, derived = targets_of(problem)
+    out = dataclasses.replace(
+        sol, model="mee", constants=dict(problem.constants), state_names=list(problem.model.state_names),
+        control_names=list(problem.model.control_names), initial_state=np.asarray(problem.x0).tolist(),
+        final_state=xf.tolist(), control={**sol.control, "values": U.tolist()}, targets=targets,
+        derived_targets=derived, problem=problem_record(problem),
+        free_parameters=free_parameters(problem, t_end, xf),
+        trajectory={**sol.trajectory, "states": X.tolist()},
+        extra={**sol.extra, "solved_as": "mee_time (full thrust: the mass is m0 - (T/c) t), written in mee"},
+        verification={}, others=())
+    return out.with_(verification=verify_solution(out))
+
+
+def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Solution:
+    if fuel.supports(problem):
+        return fuel.solve(problem, init=init, progress=progress, **overrides)
+    from . import mee
+
+    t0 = time.perf_counter()
+    say = progress or (lambda *a: None)
+    say("indirect/mee: minimum time at full thrust: solved as the mee_time problem (the mass m0 - (T/c) t)")
+    twin = time_twin(problem)
+    sol = mee.solve(twin, init=None, progress=progress, **overrides)
+    best = in_mee(sol, problem)
+    others = tuple(in_mee(o, problem) for o in sol.others)
+    return best.with_(others=others, wall_time=time.perf_counter() - t0)
+
+
+__all__ = ["in_mee", "solve", "supports", "time_twin"]

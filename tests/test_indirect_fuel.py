@@ -1,0 +1,106 @@
+"""Minimum fuel by the indirect method on model ``mee`` (issue 11): the smoothed control law against
+a brute-force maximisation of the Hamiltonian, its bang-bang limit, and the whole chain on a
+heliocentric rendezvous (MLM -> smoothing homotopy -> exact bang-bang), verified independently.
+
+The law is the closed-form maximiser of ``H = lam·f(u) - L(|u|)`` over the unit ball; a grid of
+directions and throttles can only come close to it from below, so the check is that no sampled
+control beats the law (to rounding, 1e-12 relative) and the best sample is within the grid's
+resolution of it.
+"""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from conftest import shared_verifier
+from lowthrust.indirect.fuel import FuelTransfer, smoothed_cost, smoothed_law, switching_function
+from lowthrust.indirect.options import read_options
+from lowthrust.problem import parse_problem
+from test_mee_methods import MINIMAL, _problem
+
+
+@pytest.fixture(scope="module")
+def transfer():
+    p = _problem(MINIMAL)
+    return FuelTransfer(p, read_options(p))
+
+
+@pytest.mark.parametrize("eps", [1.0, 1e-2, 1e-4])
+def test_smoothed_law_maximises_the_hamiltonian(transfer, eps):
+    tr = transfer
+    model = tr.smodel(eps)
+    law = jax.jit(smoothed_law(model, tr.kappa, eps))
+    L = smoothed_cost(eps)
+    rng = np.random.default_rng(1)
+    # directions on a fine sphere grid, throttles on (0, 1)
+    th, ph = np.meshgrid(np.linspace(-np.pi, np.pi, 121), np.linspace(-np.pi / 2, np.pi / 2, 61))
+    dirs = np.stack([np.sin(th) * np.cos(ph), np.cos(th) * np.cos(ph), np.sin(ph)], -1).reshape(-1, 3)
+    etas = np.linspace(1e-4, 1 - 1e-4, 400)
+
+    def H(x, lam, u):
+        # the scaled model's Hamiltonian: lam·f - L~ (L~ = S L / Mu, physical L)
+        return jnp.dot(lam, model.rhs(0.1, x, u, tr.k)) - tr.S * L(0.1, x, u, tr.k) / tr.Mu
+
+    Hv = jax.jit(jax.vmap(H, in_axes=(None, None, 0)))
+    for _ in range(3):
+        x = np.array([1.2, 0.05, -0.03, 0.01, 0.02, 2.0, 0.9])
+        lam = rng.normal(size=7) * np.array([1, 1, 1, 1, 1, 0.1, 1])
+        u = np.asarray(law(0.1, jnp.asarray(x), jnp.asarray(lam), tr.k))
+        h_law = float(H(jnp.asarray(x), jnp.asarray(lam), jnp.asarray(u)))
+        eta_law = float(np.linalg.norm(u))
+        # best direction at the law's throttle, then the best throttle along the law's direction
+        hd = np.asarray(Hv(jnp.asarray(x), jnp.asarray(lam), jnp.asarray(eta_law * dirs)))
+        he = np.asarray(Hv(jnp.asarray(x), jnp.asarray(lam), jnp.asarray(etas[:, None] * (u / eta_law))))
+        scale = max(1.0, abs(h_law))
+        assert hd.max() <= h_law + 1e-12 * scale and he.max() <= h_law + 1e-12 * scale
+        assert h_law - max(hd.max(), he.max()) < 1e-3 * scale
+
+
+def test_the_law_tends_to_bang_bang_where_the_switching_function_says(transfer):
+    tr = transfer
+    rng = np.random.default_rng(2)
+    model = tr.smodel(1e-9)
+    law = jax.jit(smoothed_law(model, tr.kappa, 1e-9))
+    rho = jax.jit(switching_function(model, tr.kappa))
+    seen = set()
+    for _ in range(40):
+        x = jnp.asarray([1.2, 0.05, -0.03, 0.01, 0.02, 2.0, 0.9])
+        lam = jnp.asarray(rng.normal(size=7) * 3)
+        r = float(rho(0.1, x, lam, tr.k))
+        eta = float(jnp.linalg.norm(law(0.1, x, lam, tr.k)))
+        if abs(r) > 1e-6:
+            assert abs(eta - (1.0 if r < 0 else 0.0)) < 1e-3, (r, eta)
+            seen.add(r < 0)
+    assert seen == {True, False}  # both arcs sampled
+
+
+@pytest.mark.slow
+def test_minimal_rendezvous_minimum_fuel_is_bang_bang_and_below_the_direct_optimum(tmp_path, measured):
+    """The issue-10 minimal rendezvous file, --method indirect from the file alone: the chain
+    (MLM -> costates -> smoothing down to 1e-6 -> exact bang-bang) converges; the control is
+    bang-bang (every sample's throttle 0 or 1), written with a repeated node at every switch; the
+    independent verifier accepts it; the fuel is at most the direct method's on its grid (a
+    piecewise-constant control is one of the controls the exact problem allows) and within 1 %."""
+    from lowthrust import solve
+
+    p = parse_problem(__import__("tomllib").loads(MINIMAL), "minimal.toml", MINIMAL)
+    sol = solve(p, "indirect", progress=None)
+    assert sol.converged, sol.message
+    direct = next(c for c in sol.extra["chain"] if c["stage"] == "mlm")
+    fuel, fuel_mlm = sol.objective["value"], direct["objective"]
+    assert fuel <= fuel_mlm + 1e-9 and fuel_mlm - fuel < 0.01 * fuel_mlm, (fuel, fuel_mlm)
+    st = sol.extra["structure"]
+    assert st["switches"] >= 1 and sol.extra["smoothing"]["eps_reached"] <= 1e-6
+    eta = np.linalg.norm(np.asarray(sol.control["values"]), axis=1)
+    assert np.all(np.minimum(np.abs(eta), np.abs(eta - 1)) < 1e-12)
+    nodes = np.asarray(sol.control["nodes"])
+    assert int(np.sum(np.diff(nodes) == 0)) == st["switches"]  # one repeated node per switch (a jump)
+    rep = shared_verifier().check(json.loads(json.dumps(sol.to_dict())), 1e-12)
+    msg = measured("minimal rendezvous, indirect fuel: worst target residual (shared verifier)",
+                   rep["max_target_residual"], 1e-8)
+    assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, msg
