@@ -63,7 +63,8 @@ def main(argv=None):
         base, tb = run(fixed, max_iterations=max(sol.iterations, 1))
         unit = 3600.0 if sol.objective["name"] == "final_time" else 1.0
         print(f"  baseline, grid in time, same iteration budget: {describe(base, tb)}")
-        print(f"  ratio time (longitude grid / grid in time): {t2 / tb:.2f}; objective {sol2.objective['value'] / unit:.6f}"
+        print(f"  ratio time (longitude grid / grid in time): {t2 / tb:.2f}; "
+              f"objective {sol2.objective['value'] / unit:.6f}"
               f" vs {base.objective['value'] / unit:.6f}")
 
 

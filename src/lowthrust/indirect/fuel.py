@@ -75,10 +75,13 @@ class Homotopy:
     message: str = ""
 
 
-def smoothed_cost(eps):
-    """``L(t, x, u, k) = (T/c) (|u| - eps ln(|u| (1 - |u|)))`` (physical units, kg/s); for
-    ``eps = 0`` (a number) the propellant flow ``(T/c) |u|`` itself (the barrier is not finite on
-    a bang-bang arc)."""
+BARRIERS = ("log", "quadratic")
+
+
+def smoothed_cost(eps, barrier="log"):
+    """``L(t, x, u, k) = (T/c) (|u| - eps psi(|u|))`` (physical units, kg/s) with
+    ``psi = ln(eta (1 - eta))`` (``log``) or ``eta (1 - eta)`` (``quadratic``); for ``eps = 0`` (a
+    number) the propellant flow ``(T/c) |u|`` itself (the barrier is not finite on a bang-bang arc)."""
     if isinstance(eps, (int, float)) and eps == 0:
         def L0(t, x, u, k):
             return k[1] / k[2] * jnp.sqrt(jnp.sum(u * u) + 1e-300)
@@ -87,7 +90,8 @@ def smoothed_cost(eps):
 
     def L(t, x, u, k):
         eta = jnp.sqrt(jnp.sum(u * u) + 1e-300)
-        return k[1] / k[2] * (eta - eps * jnp.log(eta * (1.0 - eta)))
+        psi = jnp.log(eta * (1.0 - eta)) if barrier == "log" else eta * (1.0 - eta)
+        return k[1] / k[2] * (eta - eps * psi)
 
     return L
 
@@ -115,13 +119,18 @@ def switching_function(model, kappa):
     return rho
 
 
-def smoothed_law(model, kappa, eps):
-    """The maximiser of the smoothed Hamiltonian (module docstring)."""
+def smoothed_law(model, kappa, eps, barrier="log"):
+    """The maximiser of the smoothed Hamiltonian (module docstring): ``log``
+    ``eta = 2 eps / (rho + 2 eps + sqrt(rho^2 + 4 eps^2))``; ``quadratic``
+    ``eta = clip((eps - rho) / (2 eps), 0, 1)``."""
     def law(s, x, lam, k):
         a, beta, _ = primer(model, s, x, lam, k)
         na = jnp.sqrt(jnp.sum(a * a) + 1e-300)
         rho = 1.0 - (na + beta) / kappa
-        eta = 2.0 * eps / (rho + 2.0 * eps + jnp.sqrt(rho * rho + 4.0 * eps * eps))
+        if barrier == "log":
+            eta = 2.0 * eps / (rho + 2.0 * eps + jnp.sqrt(rho * rho + 4.0 * eps * eps))
+        else:
+            eta = jnp.clip((eps - rho) / (2.0 * eps), 0.0, 1.0)
         return eta * a / na
 
     return law
@@ -143,6 +152,7 @@ class FuelTransfer:
 
     def __init__(self, problem: Problem, opts):
         self.problem, self.opts = problem, opts
+        self.barrier = opts["smoothing_barrier"]
         k = np.asarray(problem.k, float)
         mu, thrust, ve = k[0], k[1], k[2]
         Lu = float(problem.targets.get("p", problem.x0[0]))
@@ -165,13 +175,14 @@ class FuelTransfer:
         self._jit = {}
 
     def smodel(self, eps):
-        base = dataclasses.replace(self.problem.model, running_cost=smoothed_cost(eps))
+        base = dataclasses.replace(self.problem.model, running_cost=smoothed_cost(eps, self.barrier))
         return scaled_model(base, self.D, self.S, cost_scale=self.Mu)
 
     def bp(self, eps, coarse=False) -> BoundaryProblem:
         model = self.smodel(eps)
         return BoundaryProblem(model=model, k=self.k, s0=self.s0, x0=self.x0,
-                               control_law=smoothed_law(model, self.kappa, eps), terminal=self._g, m=self.m,
+                               control_law=smoothed_law(model, self.kappa, eps, self.barrier), terminal=self._g,
+                               m=self.m,
                                end=self.end, running_cost=True, transversality=self.opts["transversality"],
                                integrator=self.coarse_integrator if coarse else self.integrator)
 

@@ -236,6 +236,9 @@ INDIRECT_FAMILY = {
         "search_step": Option(0.25, float, "first step of the l_f continuation [rad]", 0.0, True),
         "end_guess_inverse_acceleration": Option(0.1689, float, "a mee_time file's end guess for the longitude "
                                                  "form: l_f = coefficient / a0 + l0 (paper 001's rule)", 0.0, True),
+        "smoothing_barrier": Option("log", str, "minimum fuel: the smoothing of the throttle, 'log' "
+                                    "(ln(eta (1 - eta)), a smooth law) or 'quadratic' (eta (1 - eta), a clipped law)",
+                                    choices=("log", "quadratic")),
         "smoothing_start": Option(1.0, float, "minimum fuel (model mee): the smoothing eps of the logarithmic "
                                   "barrier where the homotopy starts", 0.0, True),
         "smoothing_end": Option(1e-6, float, "minimum fuel: the smoothing where the homotopy ends, before the "

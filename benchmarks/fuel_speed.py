@@ -1,0 +1,55 @@
+"""Speed of the minimum-fuel indirect method (issue 11) on an Earth -> Venus rendezvous, and the
+smoothing's two barriers side by side.
+
+From a direct solution (``--init``, e.g. ``lowthrust solve problems/earth_venus_fuel_3rev.toml
+--method mlm``; without it the MLM runs first, timed apart), for each barrier: the smoothing
+homotopy's steps, corrector iterations and the time per corrector iteration (one Jacobian of the
+shooting function and its line search), then the bang-bang solve, and the whole indirect solve.
+The peer's figure beside it: pykep's epsilon-homotopy (heyoka Taylor integrator) takes about
+12 ms per step on an Earth -> Mars case (its documentation; not run here).
+
+    python benchmarks/fuel_speed.py [--problem problems/earth_venus_fuel_3rev.toml] [--init MLM.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import lowthrust as lt
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--problem", default=str(ROOT / "problems" / "earth_venus_fuel_3rev.toml"))
+    ap.add_argument("--init", help="a direct solution of the same problem (else the MLM runs first)")
+    ap.add_argument("--barriers", nargs="*", default=["log", "quadratic"])
+    a = ap.parse_args(argv)
+    problem = lt.load_problem(a.problem)
+    if a.init:
+        init = lt.load_solution(a.init)
+    else:
+        t0 = time.perf_counter()
+        init = lt.solve(problem, "mlm", progress=None)
+        print(f"MLM first: {init.status}, fuel {init.objective['value']:.6f} kg, {time.perf_counter() - t0:.1f} s")
+    for barrier in a.barriers:
+        for run in ("first (compile included)", "second (compiled)"):
+            t0 = time.perf_counter()
+            sol = lt.solve(problem, "indirect", init=init, progress=None, smoothing_barrier=barrier)
+            wall = time.perf_counter() - t0
+            sm = sol.extra.get("smoothing", {})
+            path = sm.get("path", [])
+            its = sum(p["corrector"] for p in path)
+            per = sum(p["seconds"] for p in path[1:]) / max(sum(p["corrector"] for p in path[1:]), 1)
+            print(f"{barrier:9s} {run}: {sol.status}, fuel {sol.objective['value']:.6f} kg, "
+                  f"{sol.extra.get('structure', {}).get('switches')} switches; smoothing {sm.get('steps')} steps "
+                  f"({sm.get('refused')} refused), {its} corrector iterations, {1000 * per:.1f} ms per corrector "
+                  f"iteration after the first step; stages {sol.extra.get('timing')}; {wall:.1f} s")
+    print("peer: pykep epsilon-homotopy about 12 ms per step on an Earth -> Mars case (documentation)")
+
+
+if __name__ == "__main__":
+    main()
