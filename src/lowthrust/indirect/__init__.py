@@ -1,9 +1,12 @@
 """The indirect method: Pontryagin's maximum principle and shooting.
 
 ``pmp.py`` holds the generic machinery (Hamiltonian, costates by AD, transversality, the BVP);
-``shooting.py`` the solvers; one file per model family (``planar.py``, ``mee.py``,
-``quaternion.py``) builds its `BoundaryProblem`, starts and `Solution`. `solve_indirect` dispatches
-on the model name through `DISPATCH` (model name -> module with ``solve`` and ``supports``).
+``shooting.py`` the solvers; ``continuation.py`` the pseudo-arclength continuation. Each model
+family (`Model.family`) has its modules, which build their `BoundaryProblem`, starts and
+`Solution`: ``planar.py``; ``mee.py`` (the angle models, minimum time) and ``mee_general.py``
+(the thrust-vector model: ``fuel.py`` for minimum fuel, minimum time through its ``mee_time``
+twin); ``quaternion.py``. `solve_indirect` takes the first module of the problem's family whose
+``supports(problem)`` is true: no model names here.
 """
 
 from __future__ import annotations
@@ -13,27 +16,20 @@ import importlib
 from .. import solvers
 from ..problem import Problem
 
-# model name -> module (relative to this package) defining solve(problem, ...) and supports(problem)
-DISPATCH = {
-    "polar_power": ".planar",
-    "solar_sail": ".planar",
-    "mee_time": ".mee",
-    "mee_longitude": ".mee",
-    "mee": ".mee_general",
-    "quaternion": ".quaternion",
+#: model family -> the modules (relative to this package) with solve(problem, ...) and supports(problem)
+FAMILIES = {
+    "planar": (".planar",),
+    "mee": (".mee", ".mee_general"),
+    "quaternion": (".quaternion",),
 }
 
 
 def _module(problem: Problem):
-    name = DISPATCH.get(problem.model.name)
-    if name is None:
-        return None
-    try:
-        return importlib.import_module(name, __name__)
-    except ModuleNotFoundError as exc:  # a model family not built yet
-        if exc.name == __name__ + name:
-            return None
-        raise
+    for name in FAMILIES.get(problem.model.family, ()):
+        mod = importlib.import_module(name, __name__)
+        if mod.supports(problem):
+            return mod
+    return None
 
 
 def supports(problem: Problem) -> bool:
@@ -54,4 +50,4 @@ def solve_indirect(problem: Problem, *, init=None, progress=print, **options):
 
 solve_indirect.supports = supports
 
-__all__ = ["DISPATCH", "solve_indirect", "supports"]
+__all__ = ["FAMILIES", "solve_indirect", "supports"]

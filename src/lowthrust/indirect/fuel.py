@@ -18,19 +18,21 @@ no equation is retyped. The maximiser: ``d = a / |a|`` and, with the switching f
     eta = 2 eps / (rho + 2 eps + sqrt(rho^2 + 4 eps^2))
 
 (smooth for ``eps > 0``; ``eta -> 1`` where ``rho < 0`` and ``0`` where ``rho > 0`` as ``eps -> 0``).
-Why the logarithmic barrier rather than the quadratic one (``eta - eps eta (1 - eta)``, whose
-throttle ``clip((eps - rho) / (2 eps), 0, 1)`` has corners): the barrier's law is smooth, so the
-corrector's Newton iterations stay quadratic along the whole path (docs/indirect-fuel.md has the
-measurement).
+The quadratic barrier (``psi = eta (1 - eta)``, throttle ``clip((eps - rho) / (2 eps), 0, 1)``,
+with corners) is the option ``smoothing_barrier = "quadratic"``; the default is the logarithmic
+one, whose law is smooth, so the corrector's Newton iterations stay quadratic along the path
+(docs/indirect-fuel.md has the comparison, measured by ``benchmarks/fuel_speed.py``).
 
 The chain (`solve`):
 
-1. a start at ``eps = 1``: the costates of an ``init`` solution (the MLM's discrete adjoint in
-   the longitude form, converted to time: ``lam_l = -H_l``) or a vectorised multi-start of random
-   costates (`shooting.multi_start`);
-2. the homotopy ``eps: 1 -> eps_end <= 1e-6`` by pseudo-arclength in ``ln eps`` (predictor along
-   the tangent, corrector by chord Newton, steps that grow when the corrector is quick and shrink
-   when it is not: `continuation.pseudo_arclength`);
+1. a start: the costates of an ``init`` solution (the MLM's discrete adjoint in the longitude
+   form, converted to time, `lowthrust.solution.build.costates_in_time_form`), shot at the first
+   smoothing of 1e-3, 1e-2, 1e-1, ``smoothing_start`` that converges (a direct solution is nearly
+   bang-bang); else a vectorised multi-start of random costates at ``smoothing_start`` (all
+   flown at once, the best solved by Newton);
+2. the homotopy down to ``eps_end <= 1e-6`` in ``ln eps`` (`FuelTransfer.homotopy`: a tangent
+   predictor, a Newton corrector, steps that grow when the corrector is quick and shrink when it
+   is not);
 3. the bang-bang solve: the switching structure read off the last smoothed extremal (the
    zero-crossings of ``rho``, located by bisection on dense samples), then the exact problem with
    ``eta`` in ``{0, 1}`` flown arc by arc, the switch times unknowns with ``rho(t_j) = 0`` as their

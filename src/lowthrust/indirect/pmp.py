@@ -375,7 +375,7 @@ class BoundaryProblem:
         if nu is None:
             # N is held constant; nu_eff = (G G^T)^{-1} G w is differentiated, so the residual
             # N^T (w - G^T nu_eff) (= N^T w in value) has the exact Jacobian of N0^T P(z) w(z)
-            # (REQUESTS.md #1: dropping dN/dz costs convergence when null(G) turns with x_f)
+            # (docs/indirect-requests.md #1: dropping dN/dz costs convergence when null(G) turns with x_f)
             N = _null_basis(G, n)
             nu_eff = jnp.linalg.solve(G @ G.T, G @ w) if self.m else jnp.zeros(0)
             parts.append(N.T @ (w - G.T @ nu_eff))

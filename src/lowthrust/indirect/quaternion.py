@@ -319,7 +319,7 @@ class Reorientation:
             return self.rjp_homotopy(jnp.asarray(z), jnp.asarray(s, float), eq, p[1], p[2])
 
         def record(z, s, aux):
-            if np.max(np.abs(z)) > max_norm:  # REQUESTS.md #4: a stop callback would say this directly
+            if np.max(np.abs(z)) > max_norm:  # docs/indirect-requests.md #4: a stop callback would say this directly
                 raise _Diverged(f"{label}: costates above {max_norm:g} at s = {s:.5f} (target out of reach "
                                 "along this branch?)")
             return float(s)
