@@ -196,9 +196,9 @@ class Reorientation:
 
     # -- construction of the generic problems (callable inside a trace: params may be tracers)
     def _targets_problem(self, target):
-        targets = dict(self.problem.targets)
-        targets["orientation"] = target
-        return dataclasses.replace(self.problem, targets=targets)
+        conditions = tuple(dataclasses.replace(c, value=target) if c.quantity == "orientation"
+                           else c for c in self.problem.conditions)
+        return dataclasses.replace(self.problem, conditions=conditions)
 
     def boundary_problem(self, target, end, w, formulation="paper") -> BoundaryProblem:
         prob = self._targets_problem(target)
