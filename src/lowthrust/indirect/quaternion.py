@@ -196,9 +196,9 @@ class Reorientation:
 
     # -- construction of the generic problems (callable inside a trace: params may be tracers)
     def _targets_problem(self, target):
-        targets = dict(self.problem.targets)
-        targets["orientation"] = target
-        return dataclasses.replace(self.problem, targets=targets)
+        conditions = tuple(dataclasses.replace(c, value=target) if c.quantity == "orientation"
+                           else c for c in self.problem.conditions)
+        return dataclasses.replace(self.problem, conditions=conditions)
 
     def boundary_problem(self, target, end, w, formulation="paper") -> BoundaryProblem:
         prob = self._targets_problem(target)
@@ -319,7 +319,7 @@ class Reorientation:
             return self.rjp_homotopy(jnp.asarray(z), jnp.asarray(s, float), eq, p[1], p[2])
 
         def record(z, s, aux):
-            if np.max(np.abs(z)) > max_norm:  # REQUESTS.md #4: a stop callback would say this directly
+            if np.max(np.abs(z)) > max_norm:  # docs/indirect-requests.md #4: a stop callback would say this directly
                 raise _Diverged(f"{label}: costates above {max_norm:g} at s = {s:.5f} (target out of reach "
                                 "along this branch?)")
             return float(s)

@@ -1,0 +1,545 @@
+r"""Minimum fuel, exactly: the maximum principle on the general model ``mee`` with a smoothing
+homotopy down to the bang-bang optimum.
+
+Problem. ``min m(t0) - m(tf)`` at a fixed ``tf``, the model ``mee`` (state ``x = (p, ex, ey, ix,
+iy, l, m)``, control ``u`` with ``|u| <= 1``: throttle ``eta = |u|``, direction ``d = u / |u|``),
+terminal conditions from the file (a rendezvous fixes the six elements, ``l`` absolute; the mass
+is free, so ``lam_m(tf) = 0`` by the generic transversality of `pmp.BoundaryProblem`).
+
+Smoothing (Bertrand & Epenoy's logarithmic barrier). The cost is written as the running cost
+``L = (T/c) (eta - eps ln(eta (1 - eta)))``; at ``eps = 0`` it is the propellant flow. The
+Hamiltonian (maximum form, ``lam0 = -1``) is affine in ``u`` apart from ``|u|``:
+``H = lam·f(0) + eta a·d + eta beta - L(eta)``, with ``a = ∂(lam·f)/∂u (u = 0)`` (the primer
+vector ``B^T lam_el T/m``; the model's ``|u|`` has a zero derivative at 0) and ``beta`` the
+coefficient of ``|u|`` in ``lam·f`` (``-lam_m T/c``), both read off the model's own rhs by AD, so
+no equation is retyped. The maximiser: ``d = a / |a|`` and, with the switching function
+``rho = 1 - (|a| + beta) / kappa`` (``kappa = T/c``: thrust where ``rho < 0``),
+
+    eta = 2 eps / (rho + 2 eps + sqrt(rho^2 + 4 eps^2))
+
+(smooth for ``eps > 0``; ``eta -> 1`` where ``rho < 0`` and ``0`` where ``rho > 0`` as ``eps -> 0``).
+The quadratic barrier (``psi = eta (1 - eta)``, throttle ``clip((eps - rho) / (2 eps), 0, 1)``,
+with corners) is the option ``smoothing_barrier = "quadratic"``; the default is the logarithmic
+one, whose law is smooth, so the corrector's Newton iterations stay quadratic along the path
+(docs/indirect-fuel.md has the comparison, measured by ``benchmarks/fuel_speed.py``).
+
+The chain (`solve`):
+
+1. a start: the costates of an ``init`` solution (the MLM's discrete adjoint in the longitude
+   form, converted to time, `lowthrust.solution.build.costates_in_time_form`), shot at the first
+   smoothing of 1e-3, 1e-2, 1e-1, ``smoothing_start`` that converges (a direct solution is nearly
+   bang-bang); else a vectorised multi-start of random costates at ``smoothing_start`` (all
+   flown at once, the best solved by Newton);
+2. the homotopy down to ``eps_end <= 1e-6`` in ``ln eps`` (`FuelTransfer.homotopy`: a tangent
+   predictor, a Newton corrector, steps that grow when the corrector is quick and shrink when it
+   is not);
+3. the bang-bang solve: the switching structure read off the last smoothed extremal (the
+   zero-crossings of ``rho``, located by bisection on dense samples), then the exact problem with
+   ``eta`` in ``{0, 1}`` flown arc by arc, the switch times unknowns with ``rho(t_j) = 0`` as their
+   equations (so they are located to the integrator's tolerance), and a check that ``rho`` has no
+   other sign change and the right sign on every arc.
+
+Variables are canonical: length ``Lu`` (the target ``p``, else the initial one), time
+``Tu = sqrt(Lu^3/mu)``, mass ``m0``, through `pmp.scaled_model` (the equations stay the model's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._jax import jacfwd_chunked
+from ..flight import target_residuals
+from ..problem import Problem
+from ..solution import Solution, Status, verify_solution
+from ..solution.build import free_parameters, problem_record, targets_of
+from .options import make_integrator, read_options
+from .pmp import BoundaryProblem, scaled_model
+from .shooting import ShootingResult, newton_gd
+
+
+@dataclasses.dataclass
+class Homotopy:
+    """Where the smoothing homotopy got: the extremal ``z`` at ``eps``, the accepted steps."""
+
+    z: np.ndarray
+    eps: float
+    aux: dict
+    path: list = dataclasses.field(default_factory=list)
+    steps: int = 0
+    refused: int = 0
+    reached: bool = False
+    message: str = ""
+
+
+BARRIERS = ("log", "quadratic")
+
+
+def smoothed_cost(eps, barrier="log"):
+    """``L(t, x, u, k) = (T/c) (|u| - eps psi(|u|))`` (physical units, kg/s) with
+    ``psi = ln(eta (1 - eta))`` (``log``) or ``eta (1 - eta)`` (``quadratic``); for ``eps = 0`` (a
+    number) the propellant flow ``(T/c) |u|`` itself (the barrier is not finite on a bang-bang arc)."""
+    if isinstance(eps, (int, float)) and eps == 0:
+        def L0(t, x, u, k):
+            return k[1] / k[2] * jnp.sqrt(jnp.sum(u * u) + 1e-300)
+
+        return L0
+
+    def L(t, x, u, k):
+        eta = jnp.sqrt(jnp.sum(u * u) + 1e-300)
+        psi = jnp.log(eta * (1.0 - eta)) if barrier == "log" else eta * (1.0 - eta)
+        return k[1] / k[2] * (eta - eps * psi)
+
+    return L
+
+
+def primer(model, s, x, lam, k):
+    """``(a, beta, h0)``: ``lam·f(u) = h0 + a·u + beta |u|`` for a model affine in ``u`` but for
+    ``|u|`` (module docstring), by AD of the model's rhs."""
+    def h(u):
+        return jnp.dot(lam, model.rhs(s, x, u, k))
+
+    zero = jnp.zeros(model.n_control)
+    h0 = h(zero)
+    a = jax.grad(h)(zero)
+    na = jnp.sqrt(jnp.sum(a * a) + 1e-300)
+    beta = h(a / na) - h0 - na
+    return a, beta, h0
+
+
+def switching_function(model, kappa):
+    """``rho(s, x, lam, k) = 1 - (|a| + beta) / kappa``: thrust where it is negative."""
+    def rho(s, x, lam, k):
+        a, beta, _ = primer(model, s, x, lam, k)
+        return 1.0 - (jnp.sqrt(jnp.sum(a * a)) + beta) / kappa
+
+    return rho
+
+
+def smoothed_law(model, kappa, eps, barrier="log"):
+    """The maximiser of the smoothed Hamiltonian (module docstring): ``log``
+    ``eta = 2 eps / (rho + 2 eps + sqrt(rho^2 + 4 eps^2))``; ``quadratic``
+    ``eta = clip((eps - rho) / (2 eps), 0, 1)``."""
+    def law(s, x, lam, k):
+        a, beta, _ = primer(model, s, x, lam, k)
+        na = jnp.sqrt(jnp.sum(a * a) + 1e-300)
+        rho = 1.0 - (na + beta) / kappa
+        if barrier == "log":
+            eta = 2.0 * eps / (rho + 2.0 * eps + jnp.sqrt(rho * rho + 4.0 * eps * eps))
+        else:
+            eta = jnp.clip((eps - rho) / (2.0 * eps), 0.0, 1.0)
+        return eta * a / na
+
+    return law
+
+
+def bang_law(model, throttle):
+    """Thrust ``throttle`` (0 or 1) along the primer vector: the exact law on one arc."""
+    def law(s, x, lam, k):
+        a, _, _ = primer(model, s, x, lam, k)
+        return throttle * a / jnp.sqrt(jnp.sum(a * a) + 1e-300)
+
+    return law
+
+
+class FuelTransfer:
+    """The smoothed minimum-fuel BVPs of one ``mee`` problem file as jitted functions of
+    ``(z, p)``, ``z = lam(t0)`` (canonical units), ``p = (eps, tau)``: the smoothing and the
+    Newton-homotopy parameter (the residual is ``r(z) - (1 - tau) roff``)."""
+
+    def __init__(self, problem: Problem, opts):
+        self.problem, self.opts = problem, opts
+        self.barrier = opts["smoothing_barrier"]
+        k = np.asarray(problem.k, float)
+        mu, thrust, ve = k[0], k[1], k[2]
+        Lu = float(problem.targets.get("p", problem.x0[0]))
+        Tu = math.sqrt(Lu**3 / mu)
+        Mu = float(problem.x0[6])
+        self.Lu, self.Tu, self.Mu = Lu, Tu, Mu
+        self.D = np.array([Lu, 1, 1, 1, 1, 1, Mu])
+        self.S = Tu
+        self.k = jnp.asarray(k)
+        self.kappa = Tu * thrust / ve / Mu  # d(cost)/d(throttle), canonical
+        self.x0 = jnp.asarray(problem.x0 / self.D)
+        self.s0 = float(problem.s0 / Tu)
+        self.end = float(problem.final.value / Tu)
+        self.m = len(problem.conditions)
+        D = jnp.asarray(self.D)
+        self._g = lambda s, x: target_residuals(problem, D * x, self.k)
+        self.integrator = make_integrator(opts)
+        self.coarse_integrator = make_integrator({**opts, "rtol": opts["continuation_rtol"],
+                                                  "atol": opts["continuation_rtol"]})
+        self._jit = {}
+
+    def smodel(self, eps):
+        base = dataclasses.replace(self.problem.model, running_cost=smoothed_cost(eps, self.barrier))
+        return scaled_model(base, self.D, self.S, cost_scale=self.Mu)
+
+    def bp(self, eps, coarse=False) -> BoundaryProblem:
+        model = self.smodel(eps)
+        return BoundaryProblem(model=model, k=self.k, s0=self.s0, x0=self.x0,
+                               control_law=smoothed_law(model, self.kappa, eps, self.barrier), terminal=self._g,
+                               m=self.m,
+                               end=self.end, running_cost=True, transversality=self.opts["transversality"],
+                               integrator=self.coarse_integrator if coarse else self.integrator)
+
+    def functions(self, coarse=False):
+        """``(res, rjp)``: ``res(z, p, roff) -> (r, aux)``, ``rjp(z, p, roff) -> (r, Jz, Jp, aux)``."""
+        if coarse in self._jit:
+            return self._jit[coarse]
+        n = 7
+
+        def full(zp, roff):
+            z, p = zp[:n], zp[n:]
+            r, aux = self.bp(p[0], coarse).residual_aux(z)
+            r = r - (1.0 - p[1]) * roff
+            return r, (r, aux)
+
+        jfull = jacfwd_chunked(full, has_aux=True)
+
+        def rjp(z, p, roff):
+            J, (r, aux) = jfull(jnp.concatenate([z, p]), roff)
+            return r, J[:, :n], J[:, n:], aux
+
+        def res(z, p, roff):
+            r, aux = self.bp(p[0], coarse).residual_aux(z)
+            return r - (1.0 - p[1]) * roff, aux
+
+        out = (jax.jit(res), jax.jit(rjp))
+        self._jit[coarse] = out
+        return out
+
+    def shoot(self, z0, eps, tol=None, max_iter=None, coarse=False) -> ShootingResult:
+        res, rjp = self.functions(coarse)
+        p = jnp.array([eps, 1.0])
+        zero = jnp.zeros(7)
+
+        def rj(z):
+            r, Jz, _, aux = rjp(jnp.asarray(z), p, zero)
+            return r, Jz, aux
+
+        return newton_gd(rj, z0, residual=lambda z: res(jnp.asarray(z), p, zero),
+                         tol=tol or self.opts["tolerance"], max_iter=max_iter or self.opts["max_iterations"])
+
+    def multistart(self, eps, count, seed, polish=8, progress=None):
+        """Random costates (standard normal in canonical units) at ``eps``: all ``count`` flown at
+        once (one ``vmap`` of the shot), the ``polish`` with the smallest residuals then solved by
+        Newton one by one (a batched Newton would compile the Jacobian of a vmapped adaptive
+        flight inside a loop: minutes, for seconds of work). Returns the converged results."""
+        rng = np.random.default_rng(seed)
+        Z0 = rng.standard_normal((count, 7))
+        res, _ = self.functions(coarse=True)
+        p, zero = jnp.array([eps, 1.0]), jnp.zeros(7)
+        screen = jax.jit(jax.vmap(lambda z: res(z, p, zero)[0]))
+        R = np.asarray(screen(jnp.asarray(Z0)))
+        norms = np.where(np.all(np.isfinite(R), axis=1), np.max(np.abs(R), axis=1), np.inf)
+        found = []
+        for i in np.argsort(norms)[:polish]:
+            if not np.isfinite(norms[i]):
+                continue
+            r = self.shoot(Z0[i], eps, tol=self.opts["continuation_corrector_tolerance"], coarse=True)
+            if progress:
+                progress(f"  multi-start {i}: {r.status}, |r| = {r.residual_norm:.1e} (from {norms[i]:.1e})")
+            if r.converged:
+                found.append(r)
+        return found, norms
+
+    def homotopy(self, z0, eps0, eps_end, progress=None):
+        """Follow the smoothed extremal from ``eps0`` down to ``eps_end`` in ``ln eps``: a predictor
+        along the path's tangent, ``dz/d ln eps = -J_z^-1 ∂r/∂ ln eps`` (the implicit-function
+        theorem, from the Jacobian the corrector has anyway), then Newton at the new ``eps``; the step
+        grows by 1.5 when the corrector needs at most 3 iterations, shrinks by 0.7 beyond 5, and is
+        halved when it fails (the smoothing has no folds: the path is a graph over ``eps``). At the
+        full integration tolerance: at small ``eps`` the throttle turns sharply and a coarse flight
+        makes the residual noisy. Returns a `Homotopy`."""
+        res, rjp = self.functions(coarse=False)
+        zero = jnp.zeros(7)
+        say = progress or (lambda *a: None)
+        tol = self.opts["continuation_corrector_tolerance"]
+        z, eps = np.asarray(z0, float), float(eps0)
+        r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, 1.0]), zero)
+        h = -abs(self.opts["smoothing_step"]) * math.log(eps0 / eps_end)
+        h_min = 1e-4 * abs(h)
+        out = Homotopy(z=z, eps=eps, aux=aux)
+        while eps > eps_end * (1 + 1e-12):
+            new = max(eps_end, eps * math.exp(h))
+            tz = -np.linalg.lstsq(np.asarray(Jz), np.asarray(Jp)[:, 0], rcond=None)[0]  # dz/d eps
+            guess = z + tz * (new - eps)
+            t0 = time.perf_counter()
+            rr = self.shoot(guess, new, tol=tol, max_iter=8)
+            dt = time.perf_counter() - t0
+            if rr.converged:
+                out.path.append({"eps": new, "objective": float(rr.aux["objective"]), "corrector": rr.iterations,
+                                 "seconds": dt, "seconds_per_iteration": dt / max(rr.iterations, 1)})
+                z, eps = np.asarray(rr.z), new
+                r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, 1.0]), zero)
+                out.steps += 1
+                if rr.iterations <= 3:
+                    h *= 1.5
+                elif rr.iterations > 5:
+                    h *= 0.7
+                say(f"  smoothing: eps = {eps:.3e}, |r| = {rr.residual_norm:.1e} in {rr.iterations} corrector "
+                    f"iterations ({dt:.2f} s)")
+            else:
+                out.refused += 1
+                h *= 0.5
+                if abs(h) < h_min:
+                    out.message = (f"smoothing homotopy: the step fell below {h_min:.1e} in ln eps at eps = {eps:.3e} "
+                                   f"({rr.status} at {new:.3e})")
+                    break
+        out.z, out.eps, out.aux = z, eps, aux
+        out.reached = eps <= eps_end * (1 + 1e-12)
+        if out.reached:
+            out.message = f"smoothing homotopy: reached eps = {eps:.1e} in {out.steps} steps ({out.refused} refused)"
+        return out
+
+    # -- the switching structure and the exact bang-bang problem
+    def sample(self, z, eps, n=4001):
+        """Dense ``(t, x, lam, u, rho)`` along the smoothed extremal (canonical units)."""
+        bp = self.bp(eps)
+        nodes = jnp.linspace(self.s0, self.end, n)
+        out, status = jax.jit(bp.sample)(jnp.asarray(z), nodes)
+        rho = jax.vmap(lambda s, x, lm: switching_function(bp.model, self.kappa)(s, x, lm, self.k))(
+            nodes, out["x"], out["lam"])
+        return {k: np.asarray(v) for k, v in out.items()} | {"rho": np.asarray(rho)}, int(status)
+
+    def structure(self, t, rho):
+        """``(switch times, throttle of the first arc)`` from the sign changes of ``rho`` on a dense
+        grid (thrust where ``rho < 0``)."""
+        neg = rho < 0
+        idx = np.flatnonzero(neg[1:] != neg[:-1])
+        times = []
+        for i in idx:  # linear interpolation between the samples bracketing the change
+            t0, t1, r0, r1 = t[i], t[i + 1], rho[i], rho[i + 1]
+            times.append(float(t0 - r0 * (t1 - t0) / (r1 - r0)))
+        return np.asarray(times), float(neg[0])
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class BangBang:
+    """The exact (``eps = 0``) minimum-fuel problem with a given switching structure: arcs of
+    throttle 1 and 0 alternating from ``first``, switching at unknown times. Unknowns
+    ``z = (lam(t0) (7), t_1, ..., t_K)``; residuals ``(terminal conditions and transversality of
+    the flight arc by arc, rho(t_j) for each switch)``."""
+
+    tr: FuelTransfer
+    first: float
+    count: int
+
+    def residual_aux(self, z):
+        tr = self.tr
+        n = 7
+        model = tr.smodel(0.0)
+        times = z[n:]
+        lam = z[:n]
+        bp_on = BoundaryProblem(model=model, k=tr.k, s0=tr.s0, x0=tr.x0, control_law=bang_law(model, 1.0),
+                                terminal=tr._g, m=tr.m, end=tr.end, running_cost=True,
+                                transversality=tr.opts["transversality"], integrator=tr.integrator)
+        bp_off = dataclasses.replace(bp_on, control_law=bang_law(model, 0.0))
+        rho = switching_function(model, tr.kappa)
+        y = bp_on.initial(lam)
+        edges = jnp.concatenate([jnp.array([tr.s0]), times, jnp.array([tr.end])])
+        status = jnp.zeros((), jnp.int32)
+        rhos = []
+        for j in range(self.count + 1):
+            on = (self.first > 0.5) == (j % 2 == 0)
+            bp = bp_on if on else bp_off
+            y, st = bp.integrator(bp.flow(-1.0), y, edges[j], edges[j + 1])
+            status = jnp.maximum(status, st)
+            if j < self.count:
+                rhos.append(rho(edges[j + 1], y[:n], y[n:2 * n], tr.k))
+        # the generic end conditions (terminal + transversality), from the final point
+        r_end, aux = _end_residual(bp_on, y, lam)
+        r = jnp.concatenate([r_end, jnp.asarray(rhos)]) if rhos else r_end
+        r = jnp.where(status == 0, r, jnp.nan)
+        return r, {**aux, "status": status, "zf": y}
+
+
+def _end_residual(bp: BoundaryProblem, zf, lam):
+    """Terminal conditions and projected transversality at the final point ``zf`` (as
+    `BoundaryProblem.residual_aux` does; fixed end, ``lam0 = -1``)."""
+    n = bp.n
+    xf, lamf = zf[:n], zf[n:2 * n]
+    g = bp.terminal(bp.end, xf)
+    G = jax.jacfwd(bp.terminal, argnums=1)(bp.end, xf)
+    from .pmp import _null_basis
+
+    N = _null_basis(G, n)
+    nu = jnp.linalg.solve(G @ G.T, G @ lamf)
+    return jnp.concatenate([g, N.T @ (lamf - G.T @ nu)]), {"objective": zf[2 * n]}
+
+
+def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Solution:
+    """Minimum fuel on ``mee`` at a fixed time by the chain of the module docstring."""
+    t0 = time.perf_counter()
+    say = progress or (lambda *a: None)
+    opts = read_options(problem, overrides)
+    tr = FuelTransfer(problem, opts)
+    eps0, eps_end = opts["smoothing_start"], opts["smoothing_end"]
+    say(f"indirect/fuel: canonical units Lu = {tr.Lu:.6g} m, Tu = {tr.Tu:.6g} s, Mu = {tr.Mu:g} kg; "
+        f"smoothing {eps0:g} -> {eps_end:g}")
+    timing = {}
+    t = time.perf_counter()
+    start = None
+    if init is not None and "costate_estimate" in init.extra:
+        z = costates_from_estimate(tr, init.extra["costate_estimate"])
+        # the direct solution is (nearly) bang-bang: its costates are nearest the small smoothings
+        for eps in sorted({min(eps0, e) for e in (1e-3, 1e-2, 1e-1, eps0)}):
+            r = tr.shoot(z, eps, tol=opts["continuation_corrector_tolerance"], coarse=True)
+            say(f"indirect/fuel: from the init's costates at eps = {eps:g}: {r.status}, |r| = {r.residual_norm:.1e}")
+            if r.converged:
+                start, eps0 = r, eps
+                break
+    if start is None:
+        found, _ = tr.multistart(eps0, opts["multistart"], opts["seed"], progress=say)
+        say(f"indirect/fuel: multi-start at eps = {eps0:g}: {len(found)} of {opts['multistart']} starts converged")
+        start = min(found, key=lambda f: float(f.aux["objective"])) if found else None
+    timing["start"] = time.perf_counter() - t
+    if start is None:
+        return _failure(problem, tr, "no extremal of the smoothed problem found at the start: more multi-start "
+                                     "points ([solver.indirect] multistart), another seed, or --init with a direct "
+                                     "solution", t0)
+    t = time.perf_counter()
+    hom = tr.homotopy(np.asarray(start.z), eps0, eps_end, progress=say)
+    timing["homotopy"] = time.perf_counter() - t
+    say(f"indirect/fuel: {hom.message} ({timing['homotopy']:.1f} s)")
+    if hom.eps > 1e-3:
+        return _failure(problem, tr, f"the smoothing homotopy did not get below eps = 1e-3: {hom.message}", t0)
+    smooth = tr.shoot(hom.z, hom.eps)
+    say(f"indirect/fuel: eps = {hom.eps:.3g}: {smooth.status}, |r| = {smooth.residual_norm:.1e}, propellant "
+        f"{float(smooth.aux['objective']) * tr.Mu:.9g} kg")
+    t = time.perf_counter()
+    dense, _ = tr.sample(smooth.z, hom.eps, n=opts["structure_samples"])
+    times, first = tr.structure(dense["s"], dense["rho"])
+    bb = BangBang(tr, first, len(times))
+    rj = _jacobian(bb)
+    exact = newton_gd(rj, np.concatenate([np.asarray(smooth.z), times]), tol=opts["tolerance"],
+                      max_iter=opts["max_iterations"])
+    timing["bang_bang"] = time.perf_counter() - t
+    say(f"indirect/fuel: bang-bang solve with {len(times)} switches: {exact.status}, |r| = {exact.residual_norm:.1e}")
+    return _solution(problem, tr, bb, exact, smooth, hom, timing, t0, say)
+
+
+def _jacobian(bb: BangBang):
+    def fun(z):
+        r, aux = bb.residual_aux(z)
+        return r, (r, aux)
+
+    jac = jacfwd_chunked(fun, has_aux=True)
+
+    @jax.jit
+    def rj(z):
+        J, (r, aux) = jac(z)
+        return r, J, aux
+
+    return rj
+
+
+def costates_from_estimate(tr: FuelTransfer, estimate: dict) -> np.ndarray:
+    """Canonical ``lam(t0)`` from a costate estimate at the start (SI, ``lam0 = -1`` on the file's
+    objective in kg, the fuel as the terminal ``m(t0) - m(tf)``): ``lam_c = lam D / Mu`` (the cost
+    is scaled by ``Mu``), and the mass costate shifted by -1: with the fuel as the running cost
+    ``-dm/dt`` here, ``H = lam_el·f_el + (lam_m + 1) dm/dt`` must equal the terminal form's, whose
+    ``lam_m(tf) = 1`` where this one's is 0."""
+    lam = np.asarray(estimate["values"][0], float) * tr.D / tr.Mu
+    lam[6] -= 1.0
+    return lam
+
+
+def _failure(problem, tr, message, t0):
+    from ..solvers import fly_problem
+
+    sol = fly_problem(problem)
+    return sol.with_(status=Status.NOT_CONVERGED, method="indirect", message=message,
+                     wall_time=time.perf_counter() - t0)
+
+
+def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, smooth, hom, timing, t0, say):
+    """The Solution of the bang-bang extremal: control samples with a repeated node at every switch
+    (a jump), the arcs, the switching function along the flight."""
+    n = 7
+    z = np.asarray(exact.z)
+    times = z[n:]
+    edges = np.concatenate([[tr.s0], times, [tr.end]])
+    model = tr.smodel(0.0)
+    rho_fn = switching_function(model, tr.kappa)
+    S, D = tr.S, tr.D
+    nodes_all, us, xs, lams, rhos = [], [], [], [], []
+    y = None
+    arcs = []
+    for j in range(len(edges) - 1):
+        on = (bb.first > 0.5) == (j % 2 == 0)
+        bp = BoundaryProblem(model=model, k=tr.k, s0=float(edges[j]), x0=tr.x0, control_law=bang_law(model, float(on)),
+                             terminal=tr._g, m=tr.m, end=float(edges[j + 1]), running_cost=True,
+                             integrator=tr.integrator)
+        m_pts = max(16, int(tr.opts["structure_samples"] * (edges[j + 1] - edges[j]) / (tr.end - tr.s0)) + 16)
+        nodes = jnp.linspace(float(edges[j]), float(edges[j + 1]), m_pts)
+        y0 = bp.initial(jnp.asarray(z[:n])) if y is None else y
+        F = bp.flow(-1.0)
+        ys, status = bp.integrator.nodes(F, jnp.asarray(y0), nodes)
+        ys = np.asarray(ys)
+        y = jnp.asarray(ys[-1])
+        law = bp.control_law
+        u = np.asarray(jax.vmap(lambda s, x, lm, law=law: law(s, x, lm, tr.k))(nodes, ys[:, :n], ys[:, n:2 * n]))
+        rh = np.asarray(jax.vmap(lambda s, x, lm: rho_fn(s, x, lm, tr.k))(nodes, ys[:, :n], ys[:, n:2 * n]))
+        nodes_all.append(np.asarray(nodes))
+        us.append(u)
+        xs.append(ys[:, :n] * D)
+        lams.append(ys[:, n:2 * n])
+        rhos.append(rh)
+        arcs.append({"kind": "burn" if on else "coast", "start": float(edges[j]) * S, "end": float(edges[j + 1]) * S})
+    t_all = np.concatenate(nodes_all) * S
+    U = np.concatenate(us)
+    X = np.concatenate(xs)
+    R = np.concatenate(rhos)
+    xf = X[-1]
+    res = np.asarray(target_residuals(problem, jnp.asarray(xf), tr.k))
+    # consistency of the structure: rho < 0 on burns, > 0 on coasts (within its tolerance)
+    wrong = 0
+    for arc, rh in zip(arcs, rhos):
+        inner = rh[2:-2]
+        wrong += int(np.sum(inner > 1e-9) if arc["kind"] == "burn" else np.sum(inner < -1e-9))
+    status = Status.CONVERGED if exact.converged and wrong == 0 and hom.reached else Status.NOT_CONVERGED
+    propellant = float(problem.x0[6] - xf[6])
+    message = (f"bang-bang extremal: {len(times)} switches, {sum(a['kind'] == 'burn' for a in arcs)} burn arcs; "
+               f"shooting |r| = {exact.residual_norm:.1e}; {hom.message}")
+    if wrong:
+        message += f"; the switching function has the wrong sign at {wrong} samples inside arcs (structure incomplete)"
+    targets, derived = targets_of(problem)
+    sol = Solution(
+        model=problem.model.name, constants=dict(problem.constants),
+        independent={"name": "t", "start": float(problem.s0), "end": float(problem.final.value)},
+        state_names=list(problem.model.state_names), control_names=list(problem.model.control_names),
+        initial_state=np.asarray(problem.x0).tolist(), final_state=xf.tolist(),
+        control={"kind": "samples", "interpolation": "cubic", "nodes": t_all.tolist(), "values": U.tolist()},
+        objective={"name": "fuel", "value": propellant}, targets=targets, derived_targets=derived,
+        status=status, message=message, method="indirect", problem=problem_record(problem),
+        iterations=int(exact.iterations), wall_time=time.perf_counter() - t0,
+        free_parameters=free_parameters(problem, float(problem.final.value), xf),
+        residuals=dict(zip([c.quantity for c in problem.conditions], np.abs(res).tolist())),
+        trajectory={"s": t_all.tolist(), "states": X.tolist(), "switching_function": R.tolist(),
+                    "costates": np.concatenate(lams).tolist()},
+        extra={"structure": {"arcs": arcs, "switches": len(times), "switch_times": (times * S).tolist(),
+                             "first_arc": "burn" if bb.first > 0.5 else "coast"},
+               "smoothing": {"barrier": "logarithmic", "eps_reached": hom.eps, "steps": hom.steps,
+                             "refused": hom.refused, "path": hom.path,
+                             "propellant_at_eps_end": float(smooth.aux["objective"]) * tr.Mu},
+               "costates0": z[:n].tolist(), "costates_units": "canonical (Lu, Tu, Mu), lam0 = -1 on fuel / Mu",
+               "canonical_units": {"Lu": tr.Lu, "Tu": tr.Tu, "Mu": tr.Mu},
+               "shooting_residual_norm": float(exact.residual_norm), "timing": timing},
+        warnings=list(problem.warnings),
+    )
+    say(f"indirect/fuel: propellant {propellant:.9g} kg ({len(times)} switches), {sol.wall_time:.1f} s")
+    return sol.with_(verification=verify_solution(sol))
+
+
+def supports(problem: Problem) -> bool:
+    return problem.model.name == "mee" and problem.objective.name == "fuel" and not problem.final.free
+
+
+__all__ = ["BangBang", "FuelTransfer", "smoothed_law", "solve", "supports", "switching_function"]
