@@ -526,7 +526,7 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
                     "costates": np.concatenate(lams).tolist()},
         extra={"structure": {"arcs": arcs, "switches": len(times), "switch_times": (times * S).tolist(),
                              "first_arc": "burn" if bb.first > 0.5 else "coast"},
-               "smoothing": {"barrier": "logarithmic", "eps_reached": hom.eps, "steps": hom.steps,
+               "smoothing": {"barrier": tr.barrier, "eps_reached": hom.eps, "steps": hom.steps,
                              "refused": hom.refused, "path": hom.path,
                              "propellant_at_eps_end": float(smooth.aux["objective"]) * tr.Mu},
                "costates0": z[:n].tolist(), "costates_units": "canonical (Lu, Tu, Mu), lam0 = -1 on fuel / Mu",
