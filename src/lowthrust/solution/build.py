@@ -53,7 +53,8 @@ def solution_from_flight(problem, disc, U, end, status, *, method, message="", i
     k = int(n_act) if n_act is not None else disc.flown(end)
     # one flight, dense: node states, the final state, objective and residuals all come from it
     dense = np.asarray(disc.dense(U, end, k))[:k]  # (k, substeps + 1, n + 1); zero-length segments dropped
-    nodes = np.asarray(disc.nodes(end, k))[: k + 1]
+    nodes = np.array(disc.nodes(end, k))[: k + 1]
+    nodes[0], nodes[-1] = float(problem.s0), end  # exact ends (XLA's arithmetic may miss them by an ulp)
     states = np.concatenate([dense[:, 0, :], dense[-1:, -1, :]])
     ok = np.asarray(disc.valid_nodes(np.concatenate([states, np.repeat(states[-1:], disc.n - k, 0)]), end, k))[: k + 1]
     if not (np.all(np.isfinite(dense)) and ok.all()):
