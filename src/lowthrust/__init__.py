@@ -2,7 +2,9 @@
 
 Public API::
 
-    from lowthrust import load_problem, fly_problem, solve, load_solution, verify_solution
+    from lowthrust import load_problem, problem_from_dict, fly_problem, solve, load_solution, verify_solution
+
+(a worked example from Python, building a problem without a file: ``docs/python.md``).
 
 Importing it has no process-wide effect beyond the XLA small-loop flag (``lowthrust._env``) and,
 when lowthrust first needs JAX, the compile cache (``lowthrust._jax``): float64 is switched on
@@ -22,13 +24,13 @@ __version__ = "0.1.0"
 _LAZY = {
     "float64": "._jax",
     "MODELS": ".models", "get_model": ".models",
-    "Problem": ".problem", "ProblemError": ".problem", "load_problem": ".problem",
+    "Problem": ".problem", "ProblemError": ".problem", "load_problem": ".problem", "problem_from_dict": ".problem",
     "Solution": ".solution", "load_solution": ".solution", "verify_solution": ".solution",
     "SOLVERS": ".solvers", "fly_problem": ".solvers", "solve": ".solvers",
 }
 
 __all__ = ["MODELS", "SOLVERS", "Problem", "ProblemError", "Solution", "float64", "fly_problem", "get_model",
-           "load_problem", "load_solution", "solve", "verify_solution"]
+           "load_problem", "load_solution", "problem_from_dict", "solve", "verify_solution"]
 
 
 def __getattr__(name):

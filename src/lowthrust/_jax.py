@@ -56,8 +56,9 @@ def _warn_setup():
 def float64(fn=None):
     """float64 for lowthrust's computations, nowhere else.
 
-    As a decorator (``@float64``) the function runs inside ``jax.enable_x64(True)``; called with
-    no argument (``with lowthrust.float64():``) it is that context manager. JAX's setting is
+    ``float64(fn)``, i.e. as a decorator (``@float64``): ``fn`` runs inside
+    ``jax.enable_x64(True)``; called with no argument (``with lowthrust.float64():``) it is that
+    context manager. JAX's setting is
     thread-local and restored on exit, so the caller's own JAX code is untouched."""
     if fn is None:
         _warn_setup()

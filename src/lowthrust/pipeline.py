@@ -51,7 +51,7 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
                       "objective": init.objective["value"]})
         say(f"stage: MLM {init.status}, {init.objective['name']} = {init.objective['value']:.10g}, "
             f"{time.perf_counter() - t1:.1f} s; now the indirect method from its costates")
-    if needs_guidance(problem, method, init):
+    if needs_guidance(problem, method, init, options):
         init, stage = guidance_start(problem, say, call, progress)
         chain.append(stage)
     elif init is None and method == "mlm" and not problem.control_guess_given:
@@ -103,15 +103,16 @@ def needs_direct_start(problem: Problem) -> bool:
     return problem.model.control_map is not None and problem.objective.name == "fuel"
 
 
-def needs_guidance(problem: Problem, method: str, init: Solution | None) -> bool:
+def needs_guidance(problem: Problem, method: str, init: Solution | None, options: dict | None = None) -> bool:
     """Whether ``method`` should start from a guidance flight (module docstring). Not for a
     rendezvous: the law steers the orbit, not the phase (a target on ``l``, or in the longitude
-    form a fixed end)."""
+    form a fixed end). ``options``: the MLM's keyword options (``guidance = "none"`` there wins
+    over the file's)."""
     if init is not None or method != "mlm" or problem.control_guess_given:
         return False
     if "l" in problem.targets or (problem.model.independent == "l" and not problem.final.free):
         return False
-    if problem.options("mlm")["guidance"] == "none":
+    if problem.options("mlm", options)["guidance"] == "none":
         return False
     from . import solvers
 

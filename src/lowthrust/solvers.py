@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -21,8 +22,18 @@ from .solution.build import truncate_invalid
 
 @float64
 def fly_problem(problem: Problem, control: Solution | None = None, progress=None, verify: bool = True) -> Solution:
-    """Fly the initial-guess control (or the control of ``control``, regridded) and verify it
-    (``verify=False``: the caller verifies later, as the command line does after its summary).
+    """Fly a control on ``problem``'s grid without optimising anything; returns a `Solution` of
+    status ``flown``.
+
+    Parameters
+    ----------
+    problem : a `Problem` (`lowthrust.load_problem`, `lowthrust.problem_from_dict`).
+    control : a `Solution` whose control is flown (regridded onto the problem's grid; for a free
+        end, to that solution's end); None (default): the problem's initial guess
+        (``[control] guess``).
+    progress : accepted for the same call as `solve`; a flight prints nothing.
+    verify : re-fly it with SciPy's DOP853 (`verify_solution`, in ``solution.verification``);
+        False: the caller verifies later, as the command line does after its summary.
 
     A flight that leaves the model's valid states (the mass used up, the orbit opened) stops at the
     last valid node and is written up to there, status ``mass_depleted`` or ``escaped``."""
@@ -89,23 +100,44 @@ def available(problem: Problem, method: str) -> bool:
 
 @float64
 def solve(problem: Problem, method: str | None = None, *, init: Solution | None = None,
-          progress: Callable[[str], object] | None = print, verify: bool = True, **options) -> Solution:
-    """Solve ``problem`` by ``method`` (default: the file's ``method``).
+          progress: Callable[[str], object] | None = print, verify: bool = True, **options: Any) -> Solution:
+    """Solve ``problem`` by ``method`` (default: the problem's ``method``, ``"mlm"`` unless the
+    file says otherwise) and return a `Solution`; raises only for bad input (`ProblemError`,
+    `NotImplementedError` for a method the model has not).
 
     Parameters
     ----------
-    problem : a `Problem` (`lowthrust.load_problem` or `lowthrust.parse_problem`).
-    method : ``"mlm"``, ``"indirect"``, ``"qlaw"`` or ``"fly"`` (`lowthrust.problem.METHODS`).
-    init : a previous `Solution` to start from (regridded; its costates seed the indirect method).
-    progress : a callable taking one line of text per step (``print`` by default), or None for
+    problem : Problem
+        From `lowthrust.load_problem` (a file) or `lowthrust.problem_from_dict` (a dictionary).
+    method : str or None
+        ``"mlm"`` (direct), ``"indirect"``, ``"qlaw"`` (guidance, MEE models; never an optimum) or
+        ``"fly"`` (`fly_problem`): `lowthrust.problem.METHODS`.
+    init : Solution or None
+        A previous solution to start from (``lowthrust.load_solution(path)`` or the return value
+        of an earlier `solve`), regridded onto this problem's grid; for the indirect method its
+        costates seed the shooting. None (default): the method's own start (for an MEE orbit
+        target without a ``[control] guess``, a Q-law flight first; see ``[solver.mlm] guidance``).
+    progress : callable(str) or None
+        Called with one line of text per stage and iteration (``print``, the default, prints them;
+        any function of one string works, e.g. ``lines.append`` or a logger's ``info``); None:
         silence.
-    verify : re-fly the answer with SciPy's DOP853 (`verify_solution`) before returning it; False
-        leaves that to the caller (the command line prints the answer first, then verifies).
-    **options : the method's options (``[solver.METHOD]`` keys), over the file's.
+    verify : bool
+        Re-fly the answer with SciPy's DOP853 at rtol 1e-12 (`verify_solution`) before returning
+        it (default True); False leaves that to the caller (the command line prints the answer
+        first, then verifies).
+    **options
+        The method's options as keywords, over the problem's ``[solver.METHOD]`` table, with the
+        same names, types and defaults (``docs/problem-files.md``), e.g. ``max_iterations=500``,
+        ``epsilon=1e-7``, ``guidance="none"`` for ``"mlm"``; ``tolerance=1e-11`` for
+        ``"indirect"``. An unknown name or a bad value raises `ProblemError` naming
+        ``solver.METHOD.KEY``.
 
-    Returns a `Solution`, verified (``solution.verification``) unless ``verify=False``;
-    ``solution.status`` says whether it converged and, if not, what to try
-    (``solution.status.advice``).
+    Returns
+    -------
+    Solution
+        ``solution.status`` says whether it converged (``solution.converged``) and, if not, what
+        to try (``solution.status.advice``); ``solution.verification`` holds the re-flight unless
+        ``verify=False``. A method that does not converge still returns what it has, marked.
     """
     from . import pipeline
 

@@ -23,7 +23,11 @@ FORMATS = {"oem": ".oem", "csv": ".csv", "parquet": ".parquet"}
 
 @float64
 def export_solution(sol, fmt: str, path, step: float | None = None, source: str = "") -> Path:
-    """Write ``sol`` in format ``fmt`` (a key of `FORMATS`) to ``path``; returns the path.
+    """Write ``sol`` (a `Solution`) in format ``fmt`` (a key of `FORMATS`: ``"oem"``, ``"csv"``,
+    ``"parquet"``) to ``path``; returns the path. Samples at ``0, step, 2 step, ...`` and the end
+    of the flight (`sample_times`; ``step`` in seconds for the SI models, default `default_step`);
+    ``source`` (optional) names where the solution came from in the OEM comments and the Parquet
+    metadata.
 
     Raises `ExportError` for what the format cannot hold (an OEM of a dimensionless model) and
     `SeriesError` for a solution that cannot be sampled (no dense trajectory, a step <= 0)."""

@@ -55,7 +55,9 @@ def check_oem(sol):
 
 def _object_name(sol):
     path = (sol.problem or {}).get("path") or ""
-    stem = Path(path).stem if path else (sol.problem or {}).get("name") or "lowthrust"
+    # a problem built in code has no file: its path is "<name>" (`problem_from_dict`), use the name
+    file = path and not path.startswith("<")
+    stem = Path(path).stem if file else (sol.problem or {}).get("name") or "lowthrust"
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in stem)[:60] or "lowthrust"
 
 

@@ -13,6 +13,8 @@ FILE_MODELS = tuple(name for name, m in MODELS.items() if not m.internal)
 
 
 def get_model(name: str) -> Model:
+    """The `Model` registered as ``name`` (a key of `MODELS`: ``"mee"``, ``"polar_power"``, ...);
+    raises `KeyError` listing the known names."""
     try:
         return MODELS[name]
     except KeyError:

@@ -700,8 +700,10 @@ def add_throttle(sol, ax):
 
 @float64
 def plot_solution(sol, out, prefix="solution") -> list[Path]:
-    """Write trajectory (XY, XZ; a 3-D view for the non-planar models), controls (with the
-    throttle where there is one), elements (and convergence if there is a history) PNGs."""
+    """Write the PNGs of ``sol`` (a `Solution`) into the directory ``out`` (made if missing), named
+    ``{prefix}_trajectory.png`` and so on: trajectory (XY, XZ; a 3-D view for the non-planar
+    models), controls (with the throttle where there is one), elements (and convergence if there
+    is a history). Returns the paths written."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     title = sol.problem.get("name", sol.model)

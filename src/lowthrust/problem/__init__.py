@@ -4,8 +4,8 @@ terminal conditions as components; the option schema of every method; units and 
 from .bodies import BODIES, Body
 from .objectives import OBJECTIVES, Objective
 from .options import Option, Options
-from .spec import METHODS, FinalSpec, Problem, ProblemError, load_problem, parse_problem
+from .spec import METHODS, FinalSpec, Problem, ProblemError, load_problem, parse_problem, problem_from_dict
 from .terminal import CONDITIONS, Target
 
 __all__ = ["BODIES", "CONDITIONS", "METHODS", "OBJECTIVES", "Body", "FinalSpec", "Objective", "Option", "Options",
-           "Problem", "ProblemError", "Target", "load_problem", "parse_problem"]
+           "Problem", "ProblemError", "Target", "load_problem", "parse_problem", "problem_from_dict"]

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -249,7 +250,9 @@ def _positive(reader: _Reader, name: str, value: float):
 
 
 def load_problem(path) -> Problem:
-    """Read and validate a problem file; raises `ProblemError` on any fault."""
+    """Read and validate the problem file at ``path`` (a str or `pathlib.Path` to a TOML file,
+    ``docs/problem-files.md``); raises `ProblemError` on any fault. Without a file:
+    `problem_from_dict`."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")  # TOML is UTF-8 by definition
@@ -262,6 +265,55 @@ def load_problem(path) -> Problem:
     except tomllib.TOMLDecodeError as exc:
         raise ProblemError(path, "TOML", str(exc)) from None
     return parse_problem(data, path, text)
+
+
+def problem_from_dict(data: Mapping, name: str | None = None, *, source: str | None = None) -> Problem:
+    """Build a `Problem` in code, from the tables a problem file would hold, without a file.
+
+    Parameters
+    ----------
+    data : the problem as a dictionary of tables, exactly as `tomllib.load` reads a problem file
+        (``{"model": "mee", "constants": {...}, "initial": {...}, "target": {...}, ...}``; every
+        key, unit suffix and default of ``docs/problem-files.md`` applies). ``schema`` may be left
+        out (it is ``"lowthrust.problem/1"``); NumPy numbers and arrays and tuples are accepted
+        where the file has numbers and lists.
+    name : the problem's name (shown in summaries and plot titles); overrides ``data["name"]``;
+        default ``data["name"]``, else ``"problem"``.
+    source : where the numbers come from (a file's required ``source``); default
+        ``data["source"]``, else ``"Python (lowthrust.problem_from_dict)"``.
+
+    The same validation as `load_problem` (`parse_problem` is the one parser): a bad key or value
+    raises `ProblemError`, whose message names the key, with ``<NAME>`` in place of a file name.
+    The problem's TOML text (what a solution records of its problem) is written from ``data``.
+    ``data`` itself is not changed.
+    """
+    given = _plain_table(data)
+    table = {"schema": given.pop("schema", SCHEMA),
+             "name": name if name is not None else given.pop("name", "problem"),
+             "source": source if source is not None else given.pop("source", "Python (lowthrust.problem_from_dict)")}
+    given.pop("name", None)
+    given.pop("source", None)
+    table.update(given)
+    from ..sweep.spec import dump_toml  # the writer the sweep records its cases with
+
+    try:
+        text = dump_toml(table)
+    except (TypeError, AssertionError):  # a value TOML cannot hold: the parser names it below
+        text = ""
+    return parse_problem(table, f"<{table['name']}>", text)
+
+
+def _plain_table(v):
+    """A copy of ``v`` with mappings as dicts, tuples and arrays as lists, NumPy scalars as Python's."""
+    if isinstance(v, Mapping):
+        return {str(k): _plain_table(x) for k, x in v.items()}
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [_plain_table(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
 
 
 def _expand_mission(data, path):
@@ -283,7 +335,9 @@ def _expand_mission(data, path):
 
 @float64_when_needed
 def parse_problem(data: dict, path="<problem>", text="") -> Problem:
-    """Validate a problem given as a TOML table (what `load_problem` reads); raises `ProblemError`."""
+    """Validate a problem given as a TOML table ``data`` (what `load_problem` reads from a file);
+    ``path`` names it in messages, ``text`` is its TOML text (kept in solutions). Raises
+    `ProblemError`. From code, `problem_from_dict` fills in ``schema``, ``source`` and ``text``."""
     top = _Reader(path, data, "", known=TOP_KEYS)
     if "model" not in data:
         top.fail("model", "missing (required key)")
@@ -504,7 +558,7 @@ def _check_unit(path, key, q):
 
 
 __all__ = ["DEFAULT_EPOCH", "FinalSpec", "METHODS", "Problem", "ProblemError", "SCHEMA", "Target", "load_problem",
-           "parse_problem"]
+           "parse_problem", "problem_from_dict"]
 
 
 # --------------------------------------------------------------------------------------------

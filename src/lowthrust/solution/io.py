@@ -17,7 +17,9 @@ class SolutionError(ValueError):
 
 
 def load_solution(path) -> Solution:
-    """Read a solution file; raises `SolutionError` (one line) if it cannot be read or checked."""
+    """Read the solution file at ``path`` (a ``solution.json`` written by ``lowthrust solve`` or
+    `Solution.save`) into a `Solution`; raises `SolutionError` (one line) if it cannot be read or
+    checked."""
     path = Path(path)
     try:
         d = json.loads(path.read_text())

@@ -62,8 +62,14 @@ def _piece_rhs(f, pn, pv, interp):
 
 @float64
 def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
-    """Defects of ``sol``: objective recomputed, final-state difference, target residuals (derived
-    targets included), the control's bound."""
+    """Re-fly the control of ``sol`` (a `Solution`) with SciPy's adaptive DOP853 at relative
+    tolerance ``rtol`` (absolute: ``rtol`` times each state's size, at least 1) and return its
+    defects as a dict: ``ok`` (the re-flight ran), ``objective_claimed``, ``objective_recomputed``,
+    ``objective_rel_diff``, ``final_state_recomputed``, ``final_state_max_rel_diff`` (against
+    ``sol.final_state``, relative to ``max(|x|, 1)``), ``target_residuals`` (each terminal
+    condition, derived targets included, scaled as the solvers measure them),
+    ``max_target_residual``, ``max_control_norm``, ``control_bound_ok`` (``|u| <= 1`` for model
+    ``mee``) and ``seconds``; on a failed re-flight only ``ok = False`` and ``message``."""
     t0 = time.perf_counter()
     model = get_model(sol.model)
     k = jnp.asarray(model.constant_vector(sol.constants))
