@@ -154,6 +154,23 @@ def test_plot_solution_writes_readable_pngs(solutions, model, tmp_path):
         assert shape[0] > 400 and shape[1] > 600, f"{p.name}: {shape[:2]} pixels is too small to read"
 
 
+def test_plotting_leaves_pyplot_as_the_user_had_it(solutions, tmp_path):
+    """A notebook's backend and figures are its own: lowthrust draws outside pyplot (no backend
+    switch, no figure registered), as README's "changes nothing else in a notebook" promises."""
+    before = matplotlib.get_backend()
+    plt.close("all")
+    user_fig = plt.figure()
+    paths = plot_solution(solutions["mee_longitude"], tmp_path, prefix="nb")
+    assert paths and all(p.stat().st_size > 10_000 for p in paths)
+    assert matplotlib.get_backend() == before
+    assert plt.get_fignums() == [user_fig.number], "lowthrust left figures registered with pyplot"
+    plt.close(user_fig)
+    src = (PROBLEMS_DIR.parent / "src" / "lowthrust").rglob("*.py")
+    offenders = [p.name for p in src
+                 if any(bad in p.read_text() for bad in ("matplotlib.use(", "import matplotlib.pyplot"))]
+    assert offenders == [], f"pyplot or a backend switch in the package: {offenders}"
+
+
 def test_convergence_png_and_default_names(solutions, tmp_path):
     """With a history there is a fourth PNG; the CLI and reproduce call ``plot_solution(sol, out)``
     (default prefix) and use the returned paths."""

@@ -38,16 +38,12 @@ def add_global_search(ax, sol):
 
 
 def plot_global_search(sol, path) -> Path:
-    import matplotlib
+    from ..plotting import canvas
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = canvas.subplots(figsize=(8, 4.5))
     add_global_search(ax, sol)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

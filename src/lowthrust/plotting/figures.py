@@ -16,16 +16,14 @@ import tomllib
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.patches import Circle
+from matplotlib.ticker import MaxNLocator
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
-
-from .._jax import float64  # noqa: E402
-from ..models.conversions import mee_to_cartesian, quat_to_matrix, quaternion_state_to_cartesian  # noqa: E402
-from ..solution.describe import AU_M, DAY_S, DAYS_FROM, TU_DAYS, central_body  # noqa: E402
+from .._jax import float64
+from ..models.conversions import mee_to_cartesian, quat_to_matrix, quaternion_state_to_cartesian
+from ..solution.describe import AU_M, DAY_S, DAYS_FROM, TU_DAYS, central_body
+from . import canvas
 
 PLANAR = ("polar_power", "solar_sail")
 MEE = ("mee_time", "mee_longitude", "mee")
@@ -333,7 +331,7 @@ def add_controls(sol, ax, which=None):
         shown[:, 0] = -((-shown[:, 0] + 180.0) % 360.0 - 180.0)
     labels = _CONTROL_LABELS.get(sol.model, tuple(sol.control_names))
     pwc = sol.control["kind"] == "piecewise_constant"
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for j in which:
         label = labels[j] if j < len(labels) else sol.control_names[j]
         style = dict(lw=1.1, label=label, color=colors[j % len(colors)])
@@ -711,7 +709,7 @@ def plot_solution(sol, out, prefix="solution") -> list[Path]:
     written = []
 
     three_d = sol.model not in PLANAR
-    fig, axs = plt.subplots(1, 2 if three_d else 1, figsize=(13 if three_d else 7.5, 7.5), squeeze=False,
+    fig, axs = canvas.subplots(1, 2 if three_d else 1, figsize=(13 if three_d else 7.5, 7.5), squeeze=False,
                             layout="constrained")
     add_trajectory_xy(sol, axs[0, 0])
     if three_d:
@@ -720,14 +718,14 @@ def plot_solution(sol, out, prefix="solution") -> list[Path]:
     written.append(_save(fig, out / f"{prefix}_trajectory.png"))
 
     if three_d:
-        fig = plt.figure(figsize=(9, 8.5), layout="constrained")
+        fig = canvas.figure(figsize=(9, 8.5), layout="constrained")
         add_trajectory_3d(sol, fig.add_subplot(projection="3d"))
         fig.suptitle(f"{title}\n({sub})")
         written.append(_save(fig, out / f"{prefix}_trajectory_3d.png"))
 
     throttle = has_throttle(sol)
     rows = (2 if sol.model in (*PLANAR, *ANGLE_MEE) else 1) + throttle
-    fig, axs = plt.subplots(rows, 1, figsize=(11, 4.2 * rows), squeeze=False, layout="constrained")
+    fig, axs = canvas.subplots(rows, 1, figsize=(11, 4.2 * rows), squeeze=False, layout="constrained")
     if sol.model in ANGLE_MEE:  # as paper 001's Figures 11-14: theta(t) and psi(t) apart
         add_controls(sol, axs[0, 0], which=[0])
         add_controls(sol, axs[1, 0], which=[1])
@@ -743,13 +741,13 @@ def plot_solution(sol, out, prefix="solution") -> list[Path]:
     n = element_panel_count(sol)
     cols = 2 if n == 4 else 3
     nrows = (n + cols - 1) // cols
-    fig, axs = plt.subplots(nrows, cols, figsize=(5 * cols, 3.2 * nrows), squeeze=False, layout="constrained")
+    fig, axs = canvas.subplots(nrows, cols, figsize=(5 * cols, 3.2 * nrows), squeeze=False, layout="constrained")
     add_elements(sol, axs)
     fig.suptitle(title + ": state along the trajectory")
     written.append(_save(fig, out / f"{prefix}_elements.png"))
 
     if sol.history:
-        fig, axs = plt.subplots(2, 1, figsize=(10, 7), layout="constrained")
+        fig, axs = canvas.subplots(2, 1, figsize=(10, 7), layout="constrained")
         add_objective_history(sol, axs[0])
         add_convergence(sol, axs[1])
         fig.suptitle(title)
@@ -759,5 +757,4 @@ def plot_solution(sol, out, prefix="solution") -> list[Path]:
 
 def _save(fig, path):
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

@@ -10,13 +10,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .._jax import float64  # noqa: E402
+from .._jax import float64
+from . import canvas
 
 
 def _tlabel(sol):
@@ -113,7 +110,7 @@ def plot_quaternion(sol, out, prefix="solution") -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    fig, ax = plt.subplots(3, 2, figsize=(10, 10))
+    fig, ax = canvas.subplots(3, 2, figsize=(10, 10))
     add_orbit_shape(sol, [ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1]])
     add_quaternion(sol, ax[2, 0])
     add_thrust(sol, ax[2, 1])
@@ -125,12 +122,12 @@ def plot_quaternion(sol, out, prefix="solution") -> list[Path]:
     fig.tight_layout()
     paths.append(_save(fig, out / f"{prefix}_figure.png"))
     if sol.trajectory.get("hamiltonian"):
-        fig, ax = plt.subplots(figsize=(7, 4))
+        fig, ax = canvas.subplots(figsize=(7, 4))
         add_hamiltonian(sol, ax)
         fig.tight_layout()
         paths.append(_save(fig, out / f"{prefix}_hamiltonian.png"))
     if sol.extra.get("duration_scan"):
-        fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+        fig, ax = canvas.subplots(1, 2, figsize=(11, 4.5))
         add_duration_scan(sol, ax)
         fig.tight_layout()
         paths.append(_save(fig, out / f"{prefix}_scan.png"))
@@ -139,7 +136,6 @@ def plot_quaternion(sol, out, prefix="solution") -> list[Path]:
 
 def _save(fig, path):
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 

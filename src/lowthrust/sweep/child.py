@@ -77,9 +77,6 @@ def _warm():
 
     solvers._load_builtin()
     try:
-        import matplotlib
-
-        matplotlib.use("Agg")
         import lowthrust.plotting  # noqa: F401
     except ImportError:
         pass

@@ -168,10 +168,7 @@ def pareto_front(points: list[tuple[float, float]]) -> list[int]:
 def write_plots(rows: list[dict], keys: list[str], values: list[list], base: dict, out: Path) -> list[Path]:
     """The sweep's plots in ``out``; returns their paths (none if matplotlib is absent)."""
     try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from ..plotting import canvas
     except ImportError:
         return []
     out = Path(out)
@@ -186,14 +183,13 @@ def write_plots(rows: list[dict], keys: list[str], values: list[list], base: dic
         path = out / name
         tmp = path.with_name(f".{name}.tmp-{os.getpid()}.png")
         fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        plt.close(fig)
         os.replace(tmp, path)
         paths.append(path)
 
     for ki, key in enumerate(keys):
         xs_all = values[ki]
         numeric = _numeric(xs_all)
-        fig, ax = plt.subplots(figsize=(7, 4.5))
+        fig, ax = canvas.subplots(figsize=(7, 4.5))
         others = [k for k in keys if k != key]
         for si, st in enumerate(statuses):
             pts = [r for r in solved if r["status"] == st]
@@ -223,7 +219,7 @@ def write_plots(rows: list[dict], keys: list[str], values: list[list], base: dic
     if len(keys) >= 2 and _numeric(values[0]) and _numeric(values[1]):
         conv = [r for r in solved if r["status"] == "converged"]
         if len(conv) >= 3:
-            fig, ax = plt.subplots(figsize=(7, 5))
+            fig, ax = canvas.subplots(figsize=(7, 5))
             x = [r[keys[0]] for r in conv]
             y = [r[keys[1]] for r in conv]
             z = [r["objective"] * scale for r in conv]
@@ -252,7 +248,7 @@ def write_plots(rows: list[dict], keys: list[str], values: list[list], base: dic
         tscale, tunit = (1 / 3600, "h") if _seconds(base) else (1.0, "")
         pts = [(r["time_of_flight"] * tscale, r["fuel"]) for r in fuel]
         front = pareto_front(pts)
-        fig, ax = plt.subplots(figsize=(7, 4.5))
+        fig, ax = canvas.subplots(figsize=(7, 4.5))
         ax.plot([p[0] for p in pts], [p[1] for p in pts], "o", color="0.6", label="converged cases")
         ax.plot([pts[i][0] for i in front], [pts[i][1] for i in front], "o-", color="tab:red",
                 label="Pareto front (no case beats these in both)")
