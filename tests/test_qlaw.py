@@ -201,7 +201,7 @@ def test_budget_exhausted_is_said(tmp_path, capsys):
 @pytest.mark.parametrize("key,value,fault", [("w_px", 1.0, "unknown option (did you mean 'w_p'?)"),
                                              ("w_p", "big", "expected a number"),
                                              ("longitude_samples", 2.5, "expected an integer"),
-                                             ("tolerance", 0.0, "expected > 0.0"),
+                                             ("tolerance", 0.0, "expected > 0, got 0.0"),
                                              ("w_penalty", 1.0, "needs rp_min > 0"),
                                              ("normalisation", "sideways", "expected one of 'auto'"),
                                              ("normalisation", 1.0, "expected one of 'auto'")])

@@ -80,7 +80,8 @@ def _check(key: str, o: Option, v):
             raise OptionError(key, f"expected true or false, got {v!r}")
     elif kind is str:
         if not isinstance(v, str):
-            raise OptionError(key, f"expected a string, got {v!r}")
+            what = f"one of {', '.join(map(repr, o.choices))}" if o.choices is not None else "a string"
+            raise OptionError(key, f"expected {what}, got {v!r}")
     elif kind is list:
         if not isinstance(v, list) or any(isinstance(e, bool) or not isinstance(e, int) for e in v):
             raise OptionError(key, f"expected a list of integers, got {v!r}")
