@@ -125,3 +125,19 @@ def pytest_terminal_summary(terminalreporter):
     for (test, label), (value, tol, n) in worst.items():
         flag = "ok " if value <= tol else "BAD"
         terminalreporter.write_line(f"{flag} {value:10.3e} <= {tol:8.1e}  {label}  [{test}, {n} case{'s' * (n > 1)}]")
+
+
+def pytest_addoption(parser):
+    parser.addoption("--full", action="store_true", default=False,
+                     help="also run the tests marked slow (long reproductions: minutes each)")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``slow`` (whole chains over many revolutions, minutes each) run with ``--full``
+    or ``LOWTHRUST_FULL_TESTS=1``; the default run (CI's) skips them, saying so."""
+    if config.getoption("--full") or os.environ.get("LOWTHRUST_FULL_TESTS") == "1":
+        return
+    skip = pytest.mark.skip(reason="slow: a long reproduction, run with python -m pytest --full")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
