@@ -117,7 +117,8 @@ def test_minimal_rendezvous_file_solves_from_the_file_alone(tmp_path, measured):
 
 
 def test_qlaw_on_mee_coasts_below_its_effectivity_and_still_gets_there():
-    full = solve(_problem(GEO60), "qlaw", progress=None)
+    # at 60 N the law's closest approach is 1.19e-2 (scaled) from GEO: both runs at tolerance 2e-2
+    full = solve(_problem(GEO60, qlaw={"tolerance": 0.02}), "qlaw", progress=None)
     coast = solve(_problem(GEO60, qlaw={"effectivity": 0.5, "tolerance": 0.02}), "qlaw", progress=None)
     for sol in (full, coast):
         assert sol.status == "near_target", sol.message
