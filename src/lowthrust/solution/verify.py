@@ -47,8 +47,9 @@ def _pieces(ctl):
 
 def _piece_rhs(f, pn, pv, interp):
     """The rhs for SciPy on one piece: a constant control, or the piece's interpolant (clamped to it)."""
+    # NumPy arguments straight into the jitted rhs: a jnp.asarray per call cost half the re-flight
     if interp is None:
-        u = jnp.asarray(pv)
+        u = np.asarray(pv, float)
 
         def fun(s, y):
             return np.asarray(f(s, y, u))
@@ -56,7 +57,7 @@ def _piece_rhs(f, pn, pv, interp):
         lo, hi = pn[0], pn[-1]
 
         def fun(s, y):
-            return np.asarray(f(s, y, jnp.asarray(interp(min(max(s, lo), hi)))))
+            return np.asarray(f(s, y, np.asarray(interp(min(max(s, lo), hi)), float)))
     return fun
 
 
