@@ -79,7 +79,6 @@ def test_the_law_tends_to_bang_bang_where_the_switching_function_says(transfer):
     assert seen == {True, False}  # both arcs sampled
 
 
-@pytest.mark.slow
 def test_minimal_rendezvous_minimum_fuel_is_bang_bang_and_below_the_direct_optimum(tmp_path, measured):
     """The issue-10 minimal rendezvous file, --method indirect from the file alone: the chain
     (MLM -> costates -> smoothing down to 1e-6 -> exact bang-bang) converges; the control is
