@@ -22,31 +22,9 @@ for files written before they existed (from the model, the problem text and ``mu
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass
 
 from ..epochs import DEFAULT_EPOCH, EpochError, normalise_epoch
-
-
-@dataclass(frozen=True)
-class Body:
-    name: str  # lower case, as problem files name it
-    ccsds: str  # CCSDS OEM CENTER_NAME
-    mu: float  # m^3/s^2
-    radius: float  # equatorial radius, m
-    color: str  # for plots
-
-
-# IAU 2015 / IERS 2010 values (mu: DE430-era constants), equatorial radii
-BODIES = {b.name: b for b in (
-    Body("earth", "EARTH", 3.986004418e14, 6378137.0, "tab:blue"),
-    Body("sun", "SUN", 1.32712440018e20, 6.957e8, "gold"),
-    Body("moon", "MOON", 4.9028e12, 1737400.0, "0.6"),
-    Body("mercury", "MERCURY", 2.2032e13, 2439700.0, "0.5"),
-    Body("venus", "VENUS", 3.24859e14, 6051800.0, "goldenrod"),
-    Body("mars", "MARS", 4.282837e13, 3396190.0, "tab:red"),
-    Body("jupiter", "JUPITER", 1.26686534e17, 71492000.0, "tan"),
-    Body("saturn", "SATURN", 3.7931187e16, 60268000.0, "khaki"),
-)}
+from ..problem.bodies import BODIES, Body  # noqa: F401  (the one table of bodies)
 
 AU_M = 149_597_870_700.0  # m (IAU 2012)
 DAY_S = 86_400.0
