@@ -239,8 +239,11 @@ def test_sweep_interrupted_then_resumed(tmp_path):
     """Warm-started sweep on the embedded cluster, interrupted after its first case, run again:
     the finished case is skipped (not re-solved), the others start from it; all verified."""
     out = tmp_path / "sweep"
+    # one worker, one chain: the cases run one after another, so the interrupt sent when the first
+    # is written finds the second running (with two workers and compiled code on disk both others
+    # finished within the interrupt's latency)
     cmd = [sys.executable, "-m", "lowthrust.cli", "sweep", str(POWER), "--vary", RADII, "--chains", "1",
-           "--out", str(out)]
+           "--workers", "1", "--out", str(out)]
     proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seed = out / "target.r=1.5" / "solution.json"
     try:
