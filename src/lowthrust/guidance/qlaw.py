@@ -364,7 +364,8 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
     U = np.asarray(U)[:n]
     end = float(problem.s0 + (j + f) * problem.step)
     s0 = float(problem.s0)
-    lam = np.asarray(law.costate(s0, jnp.asarray(problem.x0)))
+    # jitted: evaluated eagerly, op by op, its gradient compiled ~300 small programs (24 s on GEO 3 N)
+    lam = np.asarray(jax.jit(law.costate)(jnp.asarray(s0), jnp.asarray(problem.x0)))
     extra = {"qlaw": {"options": dict(opts), "normalisation": law.normalisation, "segments": n,
                       "segments_flown": n_flown},
              "costate_estimate": {"s": [s0], "values": [lam.tolist()], "objective_multiplier": -1.0,
