@@ -248,7 +248,7 @@ def test_sweep_interrupted_then_resumed(tmp_path):
     seed = out / "target.r=1.5" / "solution.json"
     try:
         _wait_for(seed.exists, 240, "the first case finished", proc)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal.SIGINT)  # one Ctrl-C (it once got absorbed inside Dask's waits)
         stdout, stderr = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:

@@ -189,7 +189,8 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
     cluster = None
     client = None
     rows: dict[str, dict] = {}
-    old_term = _term_as_interrupt()
+    stop = threading.Event()
+    old_handlers = _interrupts_as_flag(stop)
     records: dict[str, dict] = {}
     try:
         if scheduler:
@@ -253,6 +254,8 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
         last_tick = 0.0
         changed = False
         while not planner.done():
+            if stop.is_set():  # Ctrl-C or SIGTERM, raised here: between Dask calls, never inside one
+                raise KeyboardInterrupt
             free = slots() - len(inflight)
             for name, source in planner.next_work(free):
                 case = cases[name]
@@ -314,11 +317,13 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 changed = True
         if changed:
             progress.show(planner.counts())
+        if stop.is_set():  # interrupted as the last case came in: still an interrupt
+            raise KeyboardInterrupt
         for name in planner.unfinished():
             rows.setdefault(name, {**_values(sw, cases[name]), "case": name, "status": "not_run"})
     finally:
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
+        for signum, handler in old_handlers.items():
+            signal.signal(signum, handler)
         progress.close()
         try:
             if client is not None:
@@ -348,16 +353,19 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
     return 0 if not bad else 1
 
 
-def _term_as_interrupt():
-    """SIGTERM (a batch system stopping the job, ``kill``) stops the sweep as Ctrl-C does: the
-    cluster is closed and what finished is in the table. Returns the previous handler."""
+def _interrupts_as_flag(stop: threading.Event) -> dict:
+    """Ctrl-C (SIGINT) and SIGTERM (a batch system stopping the job, ``kill``) set ``stop``; the
+    main loop raises KeyboardInterrupt at its next turn (within a second), so the cluster is closed
+    and what finished is in the table. A KeyboardInterrupt raised by the signal itself could land
+    inside the Dask client's waits, which absorbed it (the sweep then ran on to the end). Returns
+    the previous handlers (none outside the main thread, where signals cannot be handled)."""
     if threading.current_thread() is not threading.main_thread():
-        return None
+        return {}
 
     def handler(signum, frame):
-        raise KeyboardInterrupt
+        stop.set()
 
-    return signal.signal(signal.SIGTERM, handler)
+    return {signum: signal.signal(signum, handler) for signum in (signal.SIGINT, signal.SIGTERM)}
 
 
 def _values(sw: Sweep, case) -> dict:
