@@ -47,14 +47,7 @@ def slsqp(problem, maxiter):
     bounds = [(None if not np.isfinite(a) else a, None if not np.isfinite(b) else b) for a, b in zip(lower, upper)]
     v0, _ = nlp.value_and_jac(z0, n_act)  # compile outside the timing
     sJ = abs(v0[0]) if v0[0] != 0 else 1.0
-    cache = {}
-
-    def both(z):
-        key = z.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = nlp.value_and_jac(z, n_act)
-        return cache[key]
+    both = nlp.memoised_value_and_jac(n_act)
 
     t0 = time.perf_counter()
     with single_thread_blas():  # as the MLM runs (lowthrust._blas): OpenBLAS's threads contend with XLA's

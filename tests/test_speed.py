@@ -163,14 +163,7 @@ def _slsqp_optimum(problem):
     n_act = disc.flown(end)
     z0 = initial_controls(problem, disc.n).ravel()
     sJ = abs(float(problem.objective.scale(problem) or 1.0))
-    cache = {}
-
-    def both(z):
-        key = z.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = nlp.value_and_jac(z, n_act)
-        return cache[key]
+    both = nlp.memoised_value_and_jac(n_act)
 
     with single_thread_blas():  # SLSQP's dense algebra is small too (lowthrust._blas)
         res = minimize(lambda z: both(z)[0][0] / sJ, z0, jac=lambda z: both(z)[1][0] / sJ, method="SLSQP",

@@ -118,6 +118,20 @@ class _Problem:
         self.node_adjoints = Ls
         return np.asarray(v), np.asarray(j)
 
+    def memoised_value_and_jac(self, n_act):
+        """``z -> value_and_jac(z, n_act)`` remembering its last point: a SciPy optimiser asks for
+        the value and the Jacobian at the same z in two calls (the SLSQP baselines)."""
+        last = {}
+
+        def both(z):
+            key = z.tobytes()
+            if key not in last:
+                last.clear()
+                last[key] = self.value_and_jac(z, n_act)
+            return last[key]
+
+        return both
+
     def value_and_jacrev(self, z, n_act):
         """The same by reverse-mode AD through the whole flight (the reference in tests)."""
         v, j = self._value_and_jacrev(self.disc.params, jnp.asarray(z), self._end_arg(), jnp.int32(n_act))
