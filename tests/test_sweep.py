@@ -373,3 +373,35 @@ def test_seeds_at_the_first_values_make_one_way_chains():
     log = _run(Planner(_cases(8), chains=2, seed_at="first"), lambda n, s: True)
     assert [(n, s) for n, s, _ in log if s == COLD] == [("c0", COLD), ("c4", COLD)]
     assert all(s == COLD or int(s[1:]) == int(n[1:]) - 1 for n, s, _ in log)  # every start from below
+
+
+def _simulate(planner, cost, slots=2):
+    """Run a planner as the engine does, each case taking ``cost(name)`` time units on one of
+    ``slots`` workers; returns the starts in order and the sweep's wall time."""
+    clock, running, log = 0.0, [], []
+    while not planner.done():
+        for name, src in planner.next_work(slots - len(running)):
+            log.append((name, src))
+            running.append((clock + cost(name), name))
+        assert running, "the planner stalled with cases unfinished"
+        running.sort()
+        clock, name = running.pop(0)
+        planner.finished(name, True)
+    return log, clock
+
+
+def test_an_idle_worker_splits_the_longest_chain_with_a_new_seed():
+    # a thrust sweep: the low end costs most. Two one-way chains c0..c3, c4..c7; c0 alone is as
+    # long as the whole second chain, so the second worker would idle while c1..c3 wait on c0
+    def cost(name):
+        return {"c0": 10.0, "c1": 5.0}.get(name, 2.0)
+
+    log, wall = _simulate(Planner(_cases(8), chains=2, seed_at="first"), cost)
+    colds = [n for n, s in log if s == COLD]
+    assert colds[:2] == ["c0", "c4"] and len(colds) == 3, log
+    assert all(s == COLD or int(s[1:]) == int(n[1:]) - 1 for n, s in log)  # still every start from below
+    # without the split the chain c0 -> c1 -> c2 -> c3 takes 10 + 5 + 2 + 2 = 19
+    assert wall < 19.0, wall
+    # a lone waiting case is not started cold: with equal costs the two chains never split
+    log, _ = _simulate(Planner(_cases(8), chains=2, seed_at="first"), lambda n: 1.0)
+    assert [n for n, s in log if s == COLD] == ["c0", "c4"]

@@ -76,6 +76,7 @@ class Planner:
         self.seed_at = seed_at
         shape = tuple(max(ix[k] for ix in self.by_index) + 1 for k in range(len(next(iter(self.by_index)))))
         path = [ix for ix in snake_order(shape) if ix in self.by_index]
+        self.path = [self.by_index[ix].name for ix in path]
         chains = max(1, min(int(chains), len(path)))
         self.blocks: list[list[str]] = []
         for b in range(chains):
@@ -175,6 +176,31 @@ class Planner:
             out.append(seed.name)
         return out
 
+    def _split_seed(self, taken) -> str | None:
+        """The case that splits the longest run (along the snake path) of cases not started, not
+        waiting for a retry and not about to start; None when no run has 2 cases or more (a lone
+        case waits for its neighbour instead: a warm start is worth more than an early cold one).
+        Where in the run: its middle; with one-way chains (seeds at the first values) the run's
+        lower part goes to the new chain, whose head starts now while the old chain's head below
+        it is still running (mirrored for the last values)."""
+        runs, cur = [], []
+        for name in self.path:
+            s = self.cases[name]
+            if s.state == "pending" and not s.tried and name not in self._queued and name not in taken:
+                cur.append(name)
+            elif cur:
+                runs.append(cur)
+                cur = []
+        if cur:
+            runs.append(cur)
+        runs = [r for r in runs if len(r) >= 2]
+        if not runs:
+            return None
+        run = max(runs, key=len)  # the first of the longest
+        k = {"middle": len(run) // 2, "first": (len(run) - 1) // 2,
+             "last": len(run) - 1 - (len(run) - 1) // 2}[self.seed_at]
+        return run[k]
+
     def next_work(self, free: int) -> list[tuple[str, str]]:
         """Up to ``free`` (case, source) pairs to start now; marks them running."""
         work: list[tuple[str, str]] = []
@@ -189,6 +215,14 @@ class Planner:
             if len(work) >= free:
                 break
             work.append(pair)
+        if len(work) < free and (work or self.running()):
+            # a slot would idle while the chains' heads run: split the longest run of untouched
+            # cases with a new seed, so that the costly end of a sweep is not one long chain
+            taken = {n for n, _ in work}
+            while len(work) < free and (name := self._split_seed(taken)):
+                self.cases[name].seed = True
+                work.append((name, self.seed_source))
+                taken.add(name)
         if not work and not self.running():
             # stalled: nothing runs and no case has a neighbour to start from; widen the search
             pending = [s for s in self.cases.values() if s.state == "pending"]
