@@ -8,7 +8,9 @@ subprocesses, each into its own folder:
   the speed-up is warm1 / warm2 wall time;
 - ``cold2``: ``--cold``, every case from the file's trivial guess, 2 workers: per case against warm.
 
-Each run has an empty JAX compilation cache of its own (``LOWTHRUST_CACHE``) unless ``--shared-cache``,
+Each run has an empty JAX compilation cache of its own (``LOWTHRUST_CACHE``) unless ``--shared-cache``
+(the usual cache) or ``--cache-from DIR`` (each run a fresh copy of DIR: e.g. the cache a run of the
+same sweep left, so that both runs find every program compiled and the ratio shows the engine's side),
 so that no run profits from another's compilations. Per case it reports the attempt's wall time
 in the solver process (solve, verification, plots), the solver's own wall time, iterations, the
 process's peak resident memory and the worker; per run the sweep's wall time. A JSON report and a
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -39,7 +42,8 @@ RUNS = {
 }
 
 
-def run(name: str, problem: Path, vary: str, out: Path, shared_cache: bool, timeout: float, extra: list) -> dict:
+def run(name: str, problem: Path, vary: str, out: Path, shared_cache: bool, timeout: float, extra: list,
+        cache_from: str | None = None) -> dict:
     spec = RUNS[name]
     folder = out / name
     env = dict(os.environ, PYTHONPATH=str(REPO / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""),
@@ -47,6 +51,8 @@ def run(name: str, problem: Path, vary: str, out: Path, shared_cache: bool, time
     cache = None
     if not shared_cache:
         cache = tempfile.mkdtemp(prefix=f"lowthrust-bench-cache-{name}-")
+        if cache_from:
+            shutil.copytree(cache_from, cache, dirs_exist_ok=True)
         env["LOWTHRUST_CACHE"] = cache
     cmd = [sys.executable, "-m", "lowthrust.cli", "sweep", str(problem), "--vary", vary, "--out", str(folder),
            "--workers", str(spec["workers"]), "--timeout", str(timeout), *spec["args"], *extra]
@@ -129,6 +135,7 @@ def main():
     ap.add_argument("--out", default="out/bench_sweep")
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per attempt of one case")
     ap.add_argument("--shared-cache", action="store_true", help="use the usual compile cache (warm after the first)")
+    ap.add_argument("--cache-from", metavar="DIR", help="each run starts from a copy of this compile cache")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed to lowthrust sweep")
     ap.add_argument("--seed-at", choices=["middle", "first", "last"], default=None,
@@ -146,7 +153,8 @@ def main():
 
             shutil.rmtree(out / name)
         seed = ["--seed-at", args.seed_at] if args.seed_at and name.startswith("warm") else []
-        results.append(run(name, Path(args.problem), args.vary, out, args.shared_cache, args.timeout, extra + seed))
+        results.append(run(name, Path(args.problem), args.vary, out, args.shared_cache, args.timeout, extra + seed,
+                           args.cache_from))
         old[name] = results[-1]
         report.write_text(json.dumps(list(old.values()), indent=1))
     text = table([old[n] for n in RUNS if n in old])
