@@ -27,6 +27,7 @@ def main(argv=None):
     ap.add_argument("--problem", default=str(ROOT / "problems" / "earth_venus_fuel_3rev.toml"))
     ap.add_argument("--init", help="a direct solution of the same problem (else the MLM runs first)")
     ap.add_argument("--barriers", nargs="*", default=["log", "quadratic"])
+    ap.add_argument("--save", metavar="DIR", help="write the MLM start and each indirect solution here")
     a = ap.parse_args(argv)
     problem = lt.load_problem(a.problem)
     if a.init:
@@ -35,11 +36,17 @@ def main(argv=None):
         t0 = time.perf_counter()
         init = lt.solve(problem, "mlm", progress=None)
         print(f"MLM first: {init.status}, fuel {init.objective['value']:.6f} kg, {time.perf_counter() - t0:.1f} s")
+        if a.save:
+            Path(a.save).mkdir(parents=True, exist_ok=True)
+            init.save(Path(a.save) / "mlm.json")
     for barrier in a.barriers:
         for run in ("first (compile included)", "second (compiled)"):
             t0 = time.perf_counter()
             sol = lt.solve(problem, "indirect", init=init, progress=None, smoothing_barrier=barrier)
             wall = time.perf_counter() - t0
+            if a.save:
+                Path(a.save).mkdir(parents=True, exist_ok=True)
+                sol.save(Path(a.save) / f"indirect_{barrier}.json")
             sm = sol.extra.get("smoothing", {})
             path = sm.get("path", [])
             its = sum(p["corrector"] for p in path)

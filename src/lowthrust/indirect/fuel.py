@@ -190,6 +190,14 @@ class FuelTransfer:
 
     def functions(self, coarse=False):
         """``(res, rjp)``: ``res(z, p, roff) -> (r, aux)``, ``rjp(z, p, roff) -> (r, Jz, Jp, aux)``."""
+        return self._functions(coarse)[:2]
+
+    def corrector_jacobian(self, coarse=False):
+        """``rj(z, p, roff) -> (r, Jz, aux)``: the Jacobian in ``z`` alone, for Newton's iterations
+        (7 tangents, two forward passes of 4, where ``rjp``'s 9 take three)."""
+        return self._functions(coarse)[2]
+
+    def _functions(self, coarse):
         if coarse in self._jit:
             return self._jit[coarse]
         n = 7
@@ -210,18 +218,28 @@ class FuelTransfer:
             r, aux = self.bp(p[0], coarse).residual_aux(z)
             return r - (1.0 - p[1]) * roff, aux
 
-        out = (jax.jit(res), jax.jit(rjp))
+        def res_aux(z, p, roff):
+            r, aux = res(z, p, roff)
+            return r, (r, aux)
+
+        jz = jacfwd_chunked(res_aux, has_aux=True)
+
+        def rj(z, p, roff):
+            J, (r, aux) = jz(z, p, roff)
+            return r, J, aux
+
+        out = (jax.jit(res), jax.jit(rjp), jax.jit(rj))
         self._jit[coarse] = out
         return out
 
     def shoot(self, z0, eps, tol=None, max_iter=None, coarse=False) -> ShootingResult:
-        res, rjp = self.functions(coarse)
+        res, _ = self.functions(coarse)
+        rj_z = self.corrector_jacobian(coarse)
         p = jnp.array([eps, 1.0])
         zero = jnp.zeros(7)
 
         def rj(z):
-            r, Jz, _, aux = rjp(jnp.asarray(z), p, zero)
-            return r, Jz, aux
+            return rj_z(jnp.asarray(z), p, zero)
 
         return newton_gd(rj, z0, residual=lambda z: res(jnp.asarray(z), p, zero),
                          tol=tol or self.opts["tolerance"], max_iter=max_iter or self.opts["max_iterations"])
@@ -470,29 +488,26 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     rho_fn = switching_function(model, tr.kappa)
     S, D = tr.S, tr.D
     nodes_all, us, xs, lams, rhos = [], [], [], [], []
-    y = None
+    t_dense = time.perf_counter()
+    counts = [max(16, int(tr.opts["structure_samples"] * (edges[j + 1] - edges[j]) / (tr.end - tr.s0)) + 16)
+              for j in range(len(edges) - 1)]
+    sample_arc = _arc_sampler(tr, model, rho_fn, max(counts))
+    y = BoundaryProblem(model=model, k=tr.k, s0=tr.s0, x0=tr.x0, control_law=bang_law(model, 1.0), terminal=tr._g,
+                        m=tr.m, end=tr.end).initial(jnp.asarray(z[:n]))
     arcs = []
-    for j in range(len(edges) - 1):
+    for j, m_pts in enumerate(counts):
         on = (bb.first > 0.5) == (j % 2 == 0)
-        bp = BoundaryProblem(model=model, k=tr.k, s0=float(edges[j]), x0=tr.x0, control_law=bang_law(model, float(on)),
-                             terminal=tr._g, m=tr.m, end=float(edges[j + 1]), running_cost=True,
-                             integrator=tr.integrator)
-        m_pts = max(16, int(tr.opts["structure_samples"] * (edges[j + 1] - edges[j]) / (tr.end - tr.s0)) + 16)
-        nodes = jnp.linspace(float(edges[j]), float(edges[j + 1]), m_pts)
-        y0 = bp.initial(jnp.asarray(z[:n])) if y is None else y
-        F = bp.flow(-1.0)
-        ys, status = bp.integrator.nodes(F, jnp.asarray(y0), nodes)
-        ys = np.asarray(ys)
+        nodes = np.linspace(float(edges[j]), float(edges[j + 1]), m_pts)
+        padded = np.concatenate([nodes, np.full(max(counts) - m_pts, nodes[-1])])  # zero-length tails: one shape
+        ys, u, rh = (np.asarray(a)[:m_pts] for a in sample_arc(jnp.asarray(y), jnp.asarray(padded), float(on)))
         y = jnp.asarray(ys[-1])
-        law = bp.control_law
-        u = np.asarray(jax.vmap(lambda s, x, lm, law=law: law(s, x, lm, tr.k))(nodes, ys[:, :n], ys[:, n:2 * n]))
-        rh = np.asarray(jax.vmap(lambda s, x, lm: rho_fn(s, x, lm, tr.k))(nodes, ys[:, :n], ys[:, n:2 * n]))
-        nodes_all.append(np.asarray(nodes))
+        nodes_all.append(nodes)
         us.append(u)
         xs.append(ys[:, :n] * D)
         lams.append(ys[:, n:2 * n])
         rhos.append(rh)
         arcs.append({"kind": "burn" if on else "coast", "start": float(edges[j]) * S, "end": float(edges[j + 1]) * S})
+    timing["dense_output"] = time.perf_counter() - t_dense
     t_all = np.concatenate(nodes_all) * S
     U = np.concatenate(us)
     X = np.concatenate(xs)
@@ -535,7 +550,31 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
         warnings=list(problem.warnings),
     )
     say(f"indirect/fuel: propellant {propellant:.9g} kg ({len(times)} switches), {sol.wall_time:.1f} s")
-    return sol.with_(verification=verify_solution(sol))
+    t_verify = time.perf_counter()
+    verification = verify_solution(sol)
+    timing["verification"] = time.perf_counter() - t_verify  # the same dict as the solution's extra.timing
+    return sol.with_(verification=verification)
+
+
+def _arc_sampler(tr: FuelTransfer, model, rho_fn, count):
+    """``(y0, nodes, throttle) -> (states+costates, control, switching function)`` at ``count``
+    nodes of one arc of constant throttle: one compiled program for every arc (the throttle is an
+    argument and shorter arcs repeat their last node: zero-length intervals cost nothing), instead
+    of a compilation of the adaptive flow per arc."""
+    n = 7
+
+    @jax.jit
+    def run(y0, nodes, throttle):
+        law = bang_law(model, throttle)
+        bp = BoundaryProblem(model=model, k=tr.k, s0=tr.s0, x0=tr.x0, control_law=law, terminal=tr._g, m=tr.m,
+                             end=tr.end, running_cost=True, integrator=tr.integrator)
+        ys, _ = bp.integrator.nodes(bp.flow(-1.0), y0, nodes)
+        x, lam = ys[:, :n], ys[:, n:2 * n]
+        u = jax.vmap(lambda s, xx, lm: law(s, xx, lm, tr.k))(nodes, x, lam)
+        rh = jax.vmap(lambda s, xx, lm: rho_fn(s, xx, lm, tr.k))(nodes, x, lam)
+        return ys, u, rh
+
+    return run
 
 
 def supports(problem: Problem) -> bool:

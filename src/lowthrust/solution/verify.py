@@ -7,8 +7,8 @@ the project's shared folder goes further and shares nothing.)
 
 Controls: ``piecewise_constant`` is flown segment by segment; ``samples`` are interpolated
 (cubic, or linear with ``"interpolation": "linear"``) piece by piece between jumps (a node
-repeated marks a jump: a bang-bang switch), and flown sample interval by sample interval, never
-across a kink or a jump.
+repeated marks a jump: a bang-bang switch): a cubic piece (twice continuously differentiable) is
+flown in one go, a linear one sample interval by sample interval, never across a kink or a jump.
 """
 
 from __future__ import annotations
@@ -78,7 +78,14 @@ def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     y = np.concatenate([np.asarray(sol.initial_state, float), [0.0]])
     for pn, pv, interp in _pieces(sol.control):
         fun = _piece_rhs(f, pn, pv, interp)
-        for a, b in zip(pn[:-1], pn[1:]):
+        # a cubic spline is twice continuously differentiable across its knots: the piece is flown
+        # in one go (DOP853's step control takes the knots in its stride). Interval by interval it
+        # cost a solve_ivp call per sample: 52 s for the 2-revolution Earth -> Venus fuel solution's
+        # 4063 samples (targets within 1.9e-12, final state 5.6e-14); in one go 0.9 s (7.0e-13,
+        # 1.8e-12: the spline's own error, far below what a verification asks).
+        # Linear interpolation has a kink at every sample: flown interval by interval.
+        spans = [(pn[0], pn[-1])] if isinstance(interp, CubicSpline) else zip(pn[:-1], pn[1:])
+        for a, b in spans:
             if b <= a:  # nothing to fly (a sample repeated at a piece's edge)
                 continue
             atol = rtol * np.maximum(np.abs(y), 1.0)
