@@ -358,22 +358,26 @@ class BangBang:
         bp_on = BoundaryProblem(model=model, k=tr.k, s0=tr.s0, x0=tr.x0, control_law=bang_law(model, 1.0),
                                 terminal=tr._g, m=tr.m, end=tr.end, running_cost=True,
                                 transversality=tr.opts["transversality"], integrator=tr.integrator)
-        bp_off = dataclasses.replace(bp_on, control_law=bang_law(model, 0.0))
         rho = switching_function(model, tr.kappa)
-        y = bp_on.initial(lam)
         edges = jnp.concatenate([jnp.array([tr.s0]), times, jnp.array([tr.end])])
-        status = jnp.zeros((), jnp.int32)
-        rhos = []
-        for j in range(self.count + 1):
-            on = (self.first > 0.5) == (j % 2 == 0)
-            bp = bp_on if on else bp_off
-            y, st = bp.integrator(bp.flow(-1.0), y, edges[j], edges[j + 1])
-            status = jnp.maximum(status, st)
-            if j < self.count:
-                rhos.append(rho(edges[j + 1], y[:n], y[n:2 * n], tr.k))
+        arc_index = jnp.arange(self.count + 1)
+        throttles = jnp.where((arc_index % 2 == 0) == (self.first > 0.5), 1.0, 0.0)
+
+        def arc(carry, ab):
+            # one arc of constant throttle; a scan over the arcs, so the program holds one flight
+            # whatever the number of switches (unrolled, its compilation took ~20 s at 4 switches)
+            y, status = carry
+            a, b, throttle = ab
+            bp = dataclasses.replace(bp_on, control_law=bang_law(model, throttle))
+            y, st = bp.integrator(bp.flow(-1.0), y, a, b)
+            return (y, jnp.maximum(status, st).astype(status.dtype)), rho(b, y[:n], y[n:2 * n], tr.k)
+
+        (y, status), rhos = jax.lax.scan(arc, (bp_on.initial(lam), jnp.zeros((), jnp.int32)),
+                                         (edges[:-1], edges[1:], throttles))
+        rhos = rhos[:-1]  # at the switches (the last arc ends at the final time)
         # the generic end conditions (terminal + transversality), from the final point
         r_end, aux = _end_residual(bp_on, y, lam)
-        r = jnp.concatenate([r_end, jnp.asarray(rhos)]) if rhos else r_end
+        r = jnp.concatenate([r_end, rhos])
         r = jnp.where(status == 0, r, jnp.nan)
         return r, {**aux, "status": status, "zf": y}
 
@@ -428,7 +432,10 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     say(f"indirect/fuel: {hom.message} ({timing['homotopy']:.1f} s)")
     if hom.eps > 1e-3:
         return _failure(problem, tr, f"the smoothing homotopy did not get below eps = 1e-3: {hom.message}", t0)
-    smooth = tr.shoot(hom.z, hom.eps)
+    # the last smoothed extremal at the full tolerance, a few iterations at most: it only gives the
+    # structure and the bang-bang solve's start (at eps = 1e-6 its residual's floor is about 1e-10,
+    # where 60 iterations at 1e-12 took 8 s and changed nothing)
+    smooth = tr.shoot(hom.z, hom.eps, max_iter=4)
     say(f"indirect/fuel: eps = {hom.eps:.3g}: {smooth.status}, |r| = {smooth.residual_norm:.1e}, propellant "
         f"{float(smooth.aux['objective']) * tr.Mu:.9g} kg")
     t = time.perf_counter()
