@@ -301,7 +301,8 @@ def build_parser():
     w.add_argument("--workers", type=int, default=2, help="workers of the embedded local cluster (default 2)")
     w.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster (tcp://host:port)")
     w.add_argument("--timeout", type=float, help="seconds per attempt of one case (default 3600)")
-    w.add_argument("--chains", type=int, help="independent warm-start chains (default: the cluster's threads)")
+    w.add_argument("--chains", type=int, help="warm-start chains at the start (default: the cluster's threads); "
+                   "a worker that would idle splits the longest chain left")
     w.add_argument("--attempts", type=int, help="attempts per case before it is recorded failed (default 3)")
     w.add_argument("--seed-at", choices=("middle", "first", "last"),
                    help="where each chain starts in its block of cases (default middle: both ways)")
