@@ -315,6 +315,8 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         return v[0] / sJ + M * np.sum(np.abs(v[1:]))
 
     history, prev_d, restarts = [], np.zeros_like(z), 0
+    early = {"attempts": [], "at_bound": None, "stable": 0, "next": 0}
+    newton = {}  # the Newton phase's record (early, or after the LP iteration)
     lp = _LPSolver()
     names = target_names(problem)
     status, message, it = "max_iterations", "", 0
@@ -417,6 +419,25 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
                 break
         else:
             box = box * opts.shrink_on_reject
+        if accepted and _early_newton_due(early, it, z, vals, lower, upper, n_act, m, free, opts):
+            t0 = time.perf_counter()
+            found = _early_newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M, box0, lp, merit)
+            times["newton_early"] = times.get("newton_early", 0.0) + time.perf_counter() - t0
+            early["attempts"].append({"iteration": it, "kept": found is not None,
+                                      "seconds": time.perf_counter() - t0})
+            say(f"it {it:4d}  early Newton phase: {'a KKT point, kept' if found else 'not kept'} "
+                f"({time.perf_counter() - t0:.2f} s)")
+            if found is not None:
+                z, vals, jac, newton = found
+                newton_early = newton
+                status = "converged"
+                message = (f"the Newton phase at LP iteration {it} reached a KKT point of the grid's problem "
+                           f"(residual {newton_early['kkt_after']:.1e}; the LP with the initial box predicts "
+                           f"{newton_early['stationarity']:.1e})")
+                pred_obj = newton_early["stationarity"]
+                history.append(_row(it, vals, float(np.max(np.abs(vals[1:]))), box, box0, True, lp_status,
+                                    pred_obj, 1.0, t_it))
+                break
         history.append(_row(it, vals, float(np.max(np.abs(vals[1:]))), box, box0, accepted, lp_status, pred_obj,
                             ratio, t_it))
         history[-1]["penalty"] = M
@@ -437,9 +458,10 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp)
     polish = {}
     stationary = abs(pred_obj) < opts.epsilon and stationarity <= opts.stationarity_tolerance
-    newton = {}
     near = status == "converged" or (status in ("box_collapsed", "max_iterations") and stationary)
-    if (near or status == "not_stationary") and opts.newton_steps and n_act * m <= opts.newton_max_variables:
+    if newton:  # the early Newton phase ended the LP iteration at a KKT point: nothing left to do
+        pass
+    elif (near or status == "not_stationary") and opts.newton_steps and n_act * m <= opts.newton_max_variables:
         t0 = time.perf_counter()
         z, vals, jac, newton = _newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M)
         times["newton"] = time.perf_counter() - t0
@@ -473,11 +495,54 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     return _finish(problem, disc, nlp, z, n_act, status, message, it, history, t_start, opts,
                    {"costate_estimate": costates,
                     "timing": {**times, "first_flight_with_compile": t_compile}, "polish": polish,
-                    "newton": newton,
+                    "newton": newton, "newton_early": early["attempts"],
                     "stopping": {"predicted_objective_change": abs(pred_obj),
                                  "stationarity_initial_box": stationarity, "box_resets": restarts,
                                  "epsilon": opts.epsilon,
                                  "constraint_tolerance": opts.constraint_tolerance}})
+
+
+def _at_bound(z, lower, upper):
+    width = np.where(np.isfinite(upper - lower), upper - lower, 1.0)
+    return (z - lower <= 1e-12 * width) | (upper - z <= 1e-12 * width)
+
+
+def _early_newton_due(early, it, z, vals, lower, upper, n_act, m, free, opts) -> bool:
+    """Whether to try the Newton phase now: the LP iteration approaches an interior optimum only
+    linearly (power T = 1.741: 25 iterations, the last 15 each halving the predicted change), while
+    Newton's method on the KKT conditions converges in 2 - 4 steps from there. So: no control at a
+    bound for 3 accepted iterations (an interior point; where controls sit on bounds the LP finds
+    them at its vertices), residuals below 1e-6, at most ``newton_early`` attempts, 5 iterations
+    apart, and a fixed end only (on the free-end solar sail an attempt at iteration 36 was not kept
+    and cost 0.9 s, more than the LP iterations left; not examined further)."""
+    if free or not opts.newton_early or not opts.newton_steps or n_act * m > opts.newton_max_variables:
+        return False
+    bound = _at_bound(z, lower, upper)
+    same = early["at_bound"] is not None and np.array_equal(bound, early["at_bound"])
+    early["stable"] = early["stable"] + 1 if same else 0
+    early["at_bound"] = bound
+    due = (len(early["attempts"]) < opts.newton_early and it >= early["next"] and early["stable"] >= 3
+           and not bound[: n_act * m].any() and float(np.max(np.abs(vals[1:]))) <= 1e-6)
+    if due:
+        early["next"] = it + 5
+    return due
+
+
+def _early_newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M, box0, lp, merit):
+    """The Newton phase from an LP iterate; its point is kept only if it is a KKT point (residual at
+    most the constraint tolerance) no worse in the merit, where the LP with the initial box predicts
+    no change (below 1e-9: at a KKT point with the wrong active set, a saddle or a worse local
+    point, it predicts a descent; the solar sail's attempt at iteration 26 found J = 6.97676 with a
+    predicted 2.4e-4, where the LP goes on to 6.97556). Else None, and the LP iteration goes on from
+    the point it had (its node adjoints restored)."""
+    n, m = nlp.n, nlp.m
+    z_n, vals_n, jac_n, out = _newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M)
+    if out["kkt_after"] <= max(opts.constraint_tolerance, 1e-12) and merit(vals_n) <= merit(vals) + 1e-12:
+        out["stationarity"] = _stationarity(jac_n, vals_n, sJ, z_n, box0, lower, upper, M, n_act, n, m, lp)
+        if out["stationarity"] <= 1e-9:
+            return z_n, vals_n, jac_n, out
+    nlp.value_and_jac(z, n_act)
+    return None
 
 
 def _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp=None) -> float:
