@@ -149,8 +149,8 @@ MLM = {
     "newton_steps": Option(6, int, "Newton steps on the grid problem's KKT conditions after the LP iteration has "
                            "converged (exact Hessian of the Lagrangian on the variables not at a bound), so that "
                            "the reported value is the grid's optimum; 0: none", 0),
-    "newton_early": Option(3, int, "attempts of the Newton phase during the LP iteration, once the residuals "
-                           "are below 1e-6, no control is at a bound and that has held for 3 accepted "
+    "newton_early": Option(3, int, "attempts of the Newton phase during the LP iteration (a fixed end only), once "
+                           "the residuals are below 1e-6 and no control has been at a bound for 3 accepted "
                            "iterations; kept only at a KKT point where the LP with the initial box predicts no "
                            "change (below 1e-9); 0: only after the LP iteration", 0),
     "newton_max_variables": Option(600, int, "the Newton phase runs only up to this many control variables (the "
