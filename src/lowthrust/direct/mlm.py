@@ -422,19 +422,17 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         if accepted and _early_newton_due(early, it, z, vals, lower, upper, n_act, m, free, opts):
             t0 = time.perf_counter()
             found = _early_newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M, box0, lp, merit)
-            times["newton_early"] = times.get("newton_early", 0.0) + time.perf_counter() - t0
-            early["attempts"].append({"iteration": it, "kept": found is not None,
-                                      "seconds": time.perf_counter() - t0})
-            say(f"it {it:4d}  early Newton phase: {'a KKT point, kept' if found else 'not kept'} "
-                f"({time.perf_counter() - t0:.2f} s)")
+            dt = time.perf_counter() - t0
+            times["newton_early"] = times.get("newton_early", 0.0) + dt
+            early["attempts"].append({"iteration": it, "kept": found is not None, "seconds": dt})
+            say(f"it {it:4d}  early Newton phase: {'a KKT point, kept' if found else 'not kept'} ({dt:.2f} s)")
             if found is not None:
                 z, vals, jac, newton = found
-                newton_early = newton
                 status = "converged"
                 message = (f"the Newton phase at LP iteration {it} reached a KKT point of the grid's problem "
-                           f"(residual {newton_early['kkt_after']:.1e}; the LP with the initial box predicts "
-                           f"{newton_early['stationarity']:.1e})")
-                pred_obj = newton_early["stationarity"]
+                           f"(residual {newton['kkt_after']:.1e}; the LP with the initial box predicts "
+                           f"{newton['stationarity']:.1e})")
+                pred_obj = newton["stationarity"]
                 history.append(_row(it, vals, float(np.max(np.abs(vals[1:]))), box, box0, True, lp_status,
                                     pred_obj, 1.0, t_it))
                 break
@@ -459,9 +457,9 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     polish = {}
     stationary = abs(pred_obj) < opts.epsilon and stationarity <= opts.stationarity_tolerance
     near = status == "converged" or (status in ("box_collapsed", "max_iterations") and stationary)
-    if newton:  # the early Newton phase ended the LP iteration at a KKT point: nothing left to do
-        pass
-    elif (near or status == "not_stationary") and opts.newton_steps and n_act * m <= opts.newton_max_variables:
+    # (a Newton record here: the early phase ended the LP iteration at a KKT point, nothing left to do)
+    if (not newton and (near or status == "not_stationary") and opts.newton_steps
+            and n_act * m <= opts.newton_max_variables):
         t0 = time.perf_counter()
         z, vals, jac, newton = _newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M)
         times["newton"] = time.perf_counter() - t0
@@ -587,8 +585,7 @@ def _newton(nlp: _Problem, z, vals, jac, sJ, lower, upper, n_act, opts, M):
     n, m, free = nlp.n, nlp.m, nlp.free
     idle = np.zeros(len(z), bool)
     idle[: n * m] = np.repeat(np.arange(n) >= n_act, m)
-    width = np.where(np.isfinite(upper - lower), upper - lower, 1.0)
-    fixed = idle | (z - lower <= 1e-12 * width) | (upper - z <= 1e-12 * width)
+    fixed = idle | _at_bound(z, lower, upper)
     nu, kkt0 = _kkt(jac, vals, sJ, ~fixed)
     out = {"objective_before": float(vals[0]), "kkt_before": kkt0, "steps": []}
     kkt = kkt0

@@ -188,6 +188,13 @@ class FuelTransfer:
                                end=self.end, running_cost=True, transversality=self.opts["transversality"],
                                integrator=self.coarse_integrator if coarse else self.integrator)
 
+    def bang_problem(self, throttle) -> BoundaryProblem:
+        """The exact (``eps = 0``) problem flown at a constant ``throttle`` (0 or 1; may be traced)."""
+        model = self.smodel(0.0)
+        return BoundaryProblem(model=model, k=self.k, s0=self.s0, x0=self.x0, control_law=bang_law(model, throttle),
+                               terminal=self._g, m=self.m, end=self.end, running_cost=True,
+                               transversality=self.opts["transversality"], integrator=self.integrator)
+
     def functions(self, coarse=False):
         """``(res, rjp)``: ``res(z, p, roff) -> (r, aux)``, ``rjp(z, p, roff) -> (r, Jz, Jp, aux)``."""
         return self._functions(coarse)[:2]
@@ -202,25 +209,22 @@ class FuelTransfer:
             return self._jit[coarse]
         n = 7
 
-        def full(zp, roff):
-            z, p = zp[:n], zp[n:]
+        def res(z, p, roff):
             r, aux = self.bp(p[0], coarse).residual_aux(z)
-            r = r - (1.0 - p[1]) * roff
+            return r - (1.0 - p[1]) * roff, aux
+
+        def res_aux(z, p, roff):  # the residual twice: once to differentiate, once as aux
+            r, aux = res(z, p, roff)
             return r, (r, aux)
+
+        def full(zp, roff):
+            return res_aux(zp[:n], zp[n:], roff)
 
         jfull = jacfwd_chunked(full, has_aux=True)
 
         def rjp(z, p, roff):
             J, (r, aux) = jfull(jnp.concatenate([z, p]), roff)
             return r, J[:, :n], J[:, n:], aux
-
-        def res(z, p, roff):
-            r, aux = self.bp(p[0], coarse).residual_aux(z)
-            return r - (1.0 - p[1]) * roff, aux
-
-        def res_aux(z, p, roff):
-            r, aux = res(z, p, roff)
-            return r, (r, aux)
 
         jz = jacfwd_chunked(res_aux, has_aux=True)
 
@@ -352,13 +356,10 @@ class BangBang:
     def residual_aux(self, z):
         tr = self.tr
         n = 7
-        model = tr.smodel(0.0)
         times = z[n:]
         lam = z[:n]
-        bp_on = BoundaryProblem(model=model, k=tr.k, s0=tr.s0, x0=tr.x0, control_law=bang_law(model, 1.0),
-                                terminal=tr._g, m=tr.m, end=tr.end, running_cost=True,
-                                transversality=tr.opts["transversality"], integrator=tr.integrator)
-        rho = switching_function(model, tr.kappa)
+        bp_on = tr.bang_problem(1.0)
+        rho = switching_function(bp_on.model, tr.kappa)
         edges = jnp.concatenate([jnp.array([tr.s0]), times, jnp.array([tr.end])])
         arc_index = jnp.arange(self.count + 1)
         throttles = jnp.where((arc_index % 2 == 0) == (self.first > 0.5), 1.0, 0.0)
@@ -368,7 +369,7 @@ class BangBang:
             # whatever the number of switches (unrolled, its compilation took ~20 s at 4 switches)
             y, status = carry
             a, b, throttle = ab
-            bp = dataclasses.replace(bp_on, control_law=bang_law(model, throttle))
+            bp = tr.bang_problem(throttle)
             y, st = bp.integrator(bp.flow(-1.0), y, a, b)
             return (y, jnp.maximum(status, st).astype(status.dtype)), rho(b, y[:n], y[n:2 * n], tr.k)
 
@@ -498,9 +499,8 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     t_dense = time.perf_counter()
     counts = [max(16, int(tr.opts["structure_samples"] * (edges[j + 1] - edges[j]) / (tr.end - tr.s0)) + 16)
               for j in range(len(edges) - 1)]
-    sample_arc = _arc_sampler(tr, model, rho_fn, max(counts))
-    y = BoundaryProblem(model=model, k=tr.k, s0=tr.s0, x0=tr.x0, control_law=bang_law(model, 1.0), terminal=tr._g,
-                        m=tr.m, end=tr.end).initial(jnp.asarray(z[:n]))
+    sample_arc = _arc_sampler(tr, rho_fn, max(counts))
+    y = tr.bang_problem(1.0).initial(jnp.asarray(z[:n]))
     arcs = []
     for j, m_pts in enumerate(counts):
         on = (bb.first > 0.5) == (j % 2 == 0)
@@ -563,7 +563,7 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     return sol.with_(verification=verification)
 
 
-def _arc_sampler(tr: FuelTransfer, model, rho_fn, count):
+def _arc_sampler(tr: FuelTransfer, rho_fn, count):
     """``(y0, nodes, throttle) -> (states+costates, control, switching function)`` at ``count``
     nodes of one arc of constant throttle: one compiled program for every arc (the throttle is an
     argument and shorter arcs repeat their last node: zero-length intervals cost nothing), instead
@@ -572,12 +572,10 @@ def _arc_sampler(tr: FuelTransfer, model, rho_fn, count):
 
     @jax.jit
     def run(y0, nodes, throttle):
-        law = bang_law(model, throttle)
-        bp = BoundaryProblem(model=model, k=tr.k, s0=tr.s0, x0=tr.x0, control_law=law, terminal=tr._g, m=tr.m,
-                             end=tr.end, running_cost=True, integrator=tr.integrator)
+        bp = tr.bang_problem(throttle)
         ys, _ = bp.integrator.nodes(bp.flow(-1.0), y0, nodes)
         x, lam = ys[:, :n], ys[:, n:2 * n]
-        u = jax.vmap(lambda s, xx, lm: law(s, xx, lm, tr.k))(nodes, x, lam)
+        u = jax.vmap(lambda s, xx, lm: bp.control_law(s, xx, lm, tr.k))(nodes, x, lam)
         rh = jax.vmap(lambda s, xx, lm: rho_fn(s, xx, lm, tr.k))(nodes, x, lam)
         return ys, u, rh
 
