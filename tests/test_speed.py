@@ -219,7 +219,10 @@ def test_the_newton_phase_can_be_switched_off():
 
 def test_the_lagrangian_hessian_is_that_of_the_flown_map(measured):
     """Columns of the Hessian (second-order adjoints, segment curvature by differences of exact
-    segment Jacobians) against central differences of the exact gradient; the sail's free end too."""
+    segment Jacobians) against central differences of the exact gradient (their own error ~1e-10);
+    the sail's free end too. Forward differences (the default, step 1e-8 ~ the square root of the
+    rounding unit): error O(sqrt(eps)) with the problem's scale, measured 8.8e-7, bound 3e-6; central
+    (step 1e-5): O(step^2), measured 3.3e-9, bound 3e-8."""
     problem = lt.load_problem(PROBLEMS_DIR / "sail.toml")
     end = end_guess(problem)
     disc = Discretisation(problem, n_segments=segment_capacity(problem, end))
@@ -230,17 +233,21 @@ def test_the_lagrangian_hessian_is_that_of_the_flown_map(measured):
     v, _ = nlp.value_and_jac(z, n_act)
     w = rng.standard_normal(len(v))
     U, e = nlp.split(z)
-    H = disc.lagrangian_hessian(np.asarray(U), e, n_act, w, nlp.node_adjoints)
-    worst = 0.0
+    hessians = {central: disc.lagrangian_hessian(np.asarray(U), e, n_act, w, nlp.node_adjoints, central=central)
+                for central in (False, True)}  # both before the differences below move the node adjoints
+    columns = []
     for i in [0, n_act // 2, n_act - 1, len(z) - 1]:
         h = 1e-5 * max(1.0, abs(z[i]))
         zp, zm = z.copy(), z.copy()
         zp[i] += h
         zm[i] -= h
-        col = (w @ nlp.value_and_jac(zp, n_act)[1] - w @ nlp.value_and_jac(zm, n_act)[1]) / (2 * h)
-        worst = max(worst, float(np.max(np.abs(col - H[:, i])) / np.max(np.abs(col))))
-    assert np.allclose(H, H.T)
-    assert worst < 1e-6, measured("sail: Hessian column vs differences of the gradient (relative)", worst, 1e-6)
+        columns.append((i, (w @ nlp.value_and_jac(zp, n_act)[1] - w @ nlp.value_and_jac(zm, n_act)[1]) / (2 * h)))
+    for central, tol in ((False, 3e-6), (True, 3e-8)):
+        H = hessians[central]
+        worst = max(float(np.max(np.abs(col - H[:, i])) / np.max(np.abs(col))) for i, col in columns)
+        assert np.allclose(H, H.T)
+        label = f"sail: Hessian column ({'central' if central else 'forward'} differences) vs the gradient's"
+        assert worst < tol, measured(label, worst, tol)
 
 
 def test_fly_prints_the_answer_first_and_no_plots_writes_none(tmp_path):

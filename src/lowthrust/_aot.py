@@ -99,11 +99,13 @@ class cached_jit:  # noqa: N801  (used like jax.jit)
         leaves, tree = jax.tree_util.tree_flatten(args)
         if any(isinstance(a, jax.core.Tracer) for a in leaves):
             return self.jitted(*args)  # called inside a transformation (grad, vmap, jit): the traced function
-        sig = (str(tree), tuple((tuple(jnp_shape(a)), str(jnp_dtype(a)), bool(getattr(a, "weak_type", False)))
-                                for a in leaves), bool(jax.config.jax_enable_x64))
-        f = self._calls.get(sig)
+        # the in-memory key: cheap to build (called every iteration); the on-disk name spells it out
+        key = (tree, tuple(_leaf_key(a) for a in leaves), bool(jax.config.jax_enable_x64))
+        f = self._calls.get(key)
         if f is None:
-            f = self._calls[sig] = self._load_or_export(args, sig)
+            sig = (str(tree), tuple((tuple(jnp_shape(a)), str(jnp_dtype(a)), bool(getattr(a, "weak_type", False)))
+                                    for a in leaves), bool(jax.config.jax_enable_x64))
+            f = self._calls[key] = self._load_or_export(args, sig)
         return f(*args)
 
     def _load_or_export(self, args, sig):
@@ -135,6 +137,13 @@ class cached_jit:  # noqa: N801  (used like jax.jit)
         except OSError:
             pass
         return jax.jit(exported.call)
+
+
+def _leaf_key(a):
+    dtype = getattr(a, "dtype", None)
+    if dtype is None:
+        return type(a)  # a Python scalar: its dtype follows from its type and the x64 flag
+    return a.shape, dtype, bool(getattr(a, "weak_type", False))
 
 
 def jnp_shape(a):

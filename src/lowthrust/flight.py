@@ -136,13 +136,16 @@ class Discretisation:
         self.model = problem.model
         self.n = n_segments or segment_capacity(problem, end_guess(problem))
         self.h = float(problem.step)
-        self.k = jnp.asarray(problem.k)
-        self.x0 = jnp.asarray(problem.x0)
+        # NumPy arrays, not jnp: a jitted function takes them as they are, while each jnp.asarray of
+        # a new shape is an eager program of its own (traced, lowered, looked up: ~20 ms each on a
+        # process's first solve; power T = 1.741 had 17 of them)
+        self.k = np.asarray(problem.k, float)
+        self.x0 = np.asarray(problem.x0, float)
         self.s0 = float(problem.s0)
         self.tab = TABLEAUS[problem.scheme]
         self.substeps = problem.substeps
-        self.params = (self.x0, self.k, jnp.asarray(self.s0), jnp.asarray(self.h),
-                       jnp.asarray(values_of(problem.conditions)))
+        self.params = (self.x0, self.k, np.asarray(self.s0, float), np.asarray(self.h, float),
+                       np.asarray(values_of(problem.conditions), float))
         self.key = structure_key(problem, self.n)
         self._compiled = compiled_functions(problem, self.n)
         self._segment = segment_jacobian_functions(problem)
@@ -152,15 +155,16 @@ class Discretisation:
         return min(self.n, segment_count(self.problem, float(end)))
 
     def nodes(self, end, n_act=None):
-        return _nodes(self.s0, self.n, end, self.flown(end) if n_act is None else n_act, self.problem.grid, self.h)
+        return _nodes(self.s0, self.n, float(end), self.flown(end) if n_act is None else n_act, self.problem.grid,
+                      self.h, xp=np)
 
     @property
     def max_end(self) -> float:
         return self.s0 + (self.n + 0.49) * self.h
 
     def _args(self, U, end, n_act):
-        return (self.params, jnp.asarray(U), jnp.asarray(end, float),
-                jnp.asarray(self.flown(end) if n_act is None else n_act, jnp.int32))
+        return (self.params, np.asarray(U, float), np.asarray(end, float),
+                np.asarray(self.flown(end) if n_act is None else n_act, np.int32))
 
     def fly(self, U, end, n_act=None):
         """States (with the running cost as last column) at every node, ``(N + 1, n + 1)``."""
@@ -173,8 +177,8 @@ class Discretisation:
         """Per node of the flight ``ys`` to ``end``: is the state one the equations make sense for
         (`Model.valid`: finite, a positive mass, an orbit with xi > 0)?"""
         k = self.flown(end) if n_act is None else n_act
-        return self._compiled["valid"](self.params, jnp.asarray(end, float), jnp.asarray(k, jnp.int32),
-                                       jnp.asarray(ys))
+        return self._compiled["valid"](self.params, np.asarray(end, float), np.asarray(k, np.int32),
+                                       np.asarray(ys, float))
 
     def functions(self):
         """The pair (objective(params, U, end, n_act), residuals(params, U, end, n_act)), pure JAX,
@@ -205,9 +209,9 @@ class Discretisation:
     def terminal_hessian(self, yf, end, w):
         """``d2(w . G)/d(y_N, end)^2`` (jitted): the outputs' curvature at the end of a flight."""
         ye = np.concatenate([np.asarray(yf, float), [float(end)]])
-        return self._compiled["terminal_hessian"](self.params, jnp.asarray(ye), jnp.asarray(w, float))
+        return self._compiled["terminal_hessian"](self.params, ye, np.asarray(w, float))
 
-    def lagrangian_hessian(self, U, end, n_act, w, node_adjoints, eps=1e-5):
+    def lagrangian_hessian(self, U, end, n_act, w, node_adjoints, central=False):
         r"""The Hessian of the Lagrangian ``L = w . G`` (``G = (J, residuals)``) of the flown map with
         respect to ``z = (U.ravel(), end)``, dense ``(N m + 1, N m + 1)``; ``node_adjoints`` are
         ``dG/dy_k`` at every node (what `outputs_and_jacobian` returns) for the same ``(U, end)``.
@@ -220,11 +224,16 @@ class Discretisation:
 
         with ``F_k`` the segment map, ``D_k = dx_k/dz`` from the forward recursion
         ``dy_{k+1}/dz = Phi_k dy_k/dz + B_k du_k/dz + Da_k da_k/dz + Db_k db_k/dz`` and ``T`` the
-        outputs' own curvature (`terminal_hessian`, exact). ``Q_k`` is the central difference of the
-        exact segment Jacobians (`segment_jacobians`) over each of the ``q`` inputs, step ``eps``
-        times the input's magnitude: ``2 q`` calls of a function compiled anyway, against a second
-        derivative of the Runge–Kutta map that XLA compiles in ~45 s (measured, RK8); its error is
-        ``O(eps^2)`` ~1e-9 relative, far below what a Newton step needs."""
+        outputs' own curvature (`terminal_hessian`, exact). ``Q_k`` is a difference of the exact
+        segment Jacobians (`segment_jacobians`, a function compiled anyway) over each of the ``q``
+        inputs, against a second derivative of the Runge–Kutta map that XLA compiles in ~45 s
+        (measured, RK8). Forward differences (the default; step 1e-8 times the input's magnitude,
+        about the square root of the rounding unit): ``q + 1`` Jacobians per segment, error ~1e-6
+        relative (sail: 8.8e-7 against differences of the exact gradient). ``central``: ``2 q + 1``
+        Jacobians, step 1e-5, error ``O(step^2)`` (3.3e-9), twice the time (power T = 1.741: 143
+        against 70 ms). The Newton phase, the only user, accepts a step by the KKT residual of the
+        exact gradients: the Hessian's error sets only the rate, and at 1e-6 it still takes the
+        residual from ~1e-4 to rounding in 2 - 3 steps (measured on the three planar problems)."""
         U = np.asarray(U, float)
         n, m = U.shape
         end = float(end)
@@ -234,15 +243,17 @@ class Discretisation:
         X = np.concatenate([ys[:-1], U, nodes[:-1, None], nodes[1:, None]], axis=1)
         q = X.shape[1]
         lam = np.einsum("g,kgy->ky", np.asarray(w, float), np.asarray(node_adjoints))  # (N + 1, ny)
-        h = eps * np.maximum(1.0, np.abs(X))  # (N, q)
-        shifts = np.concatenate([np.zeros((1, q)), np.eye(q), -np.eye(q)])  # the point, then +-h along each input
-        Xs = X[None, :, :] + shifts[:, None, :] * h[None, :, :]  # (2 q + 1, N, q): one call for all
-        Js = np.asarray(self.segment_jacobians(Xs.reshape(-1, q))).reshape(2 * q + 1, n, ny, q)
+        h = (1e-5 if central else 1e-8) * np.maximum(1.0, np.abs(X))  # (N, q)
+        steps = [np.eye(q), -np.eye(q)] if central else [np.eye(q)]
+        shifts = np.concatenate([np.zeros((1, q)), *steps])  # the point, then +h (and -h) along each input
+        Xs = X[None, :, :] + shifts[:, None, :] * h[None, :, :]  # one call for all
+        Js = np.asarray(self.segment_jacobians(Xs.reshape(-1, q))).reshape(len(shifts), n, ny, q)
         Jc = Js[0]  # (N, ny, q)
-        dJ = (Js[1:q + 1] - Js[q + 1:]) / (2 * np.transpose(h)[:, :, None, None])  # (q, N, ny, q)
+        lower = Js[q + 1:] if central else Jc[None]
+        dJ = (Js[1:q + 1] - lower) / ((1 + central) * np.transpose(h)[:, :, None, None])  # (q, N, ny, q)
         Q = np.einsum("ky,jkyp->kpj", lam[1:], dJ)
         Q = 0.5 * (Q + np.transpose(Q, (0, 2, 1)))
-        dnode = np.asarray(_node_derivative(n, n_act, self.problem.grid))
+        dnode = _node_derivative(n, n_act, self.problem.grid, xp=np)
         nz = n * m + 1
         D = np.zeros((n, q, nz))
         S = np.zeros((ny, nz))
@@ -264,11 +275,11 @@ class Discretisation:
 
     def finalize(self, yf, end):
         """Objective and residuals from a final augmented state (what ``evaluate`` returns)."""
-        return self._compiled["finalize"](self.params, jnp.asarray(yf), jnp.asarray(end, float))
+        return self._compiled["finalize"](self.params, np.asarray(yf, float), np.asarray(end, float))
 
     def to_model(self, U):
         """Rows of the direct variables -> the model's controls (NumPy)."""
-        return np.asarray(self._compiled["to_model"](jnp.asarray(U)))
+        return np.asarray(self._compiled["to_model"](np.asarray(U, float)))
 
 
 def augmented_rates(direct, running, k):
@@ -478,24 +489,25 @@ def _cached_for(cached, key, problem):
         _PROBLEMS.pop(key, None)
 
 
-def _nodes(s0, n, end, n_act, grid="scaled", step=None):
+def _nodes(s0, n, end, n_act, grid="scaled", step=None, xp=jnp):
     """``n_act`` segments from s0 to end, then ``n - n_act`` zero-length ones at the end.
 
     ``scaled``: equal segments of ``(end - s0) / n_act``. ``fixed``: nodes at ``s0 + k step`` and the
     last flown segment ends at ``end`` (between half and one and a half steps long, since
-    ``n_act = round((end - s0) / step)``)."""
-    k = jnp.arange(n + 1)
+    ``n_act = round((end - s0) / step)``). ``xp``: ``jnp`` inside traced functions, ``np`` outside
+    (eager jnp operations are programs of their own, compiled per process)."""
+    k = xp.arange(n + 1)
     if grid == "fixed":
-        return jnp.where(k < n_act, s0 + step * k, end)
-    return s0 + (end - s0) * jnp.minimum(k / n_act, 1.0)
+        return xp.where(k < n_act, s0 + step * k, end)
+    return s0 + (end - s0) * xp.minimum(k / n_act, 1.0)
 
 
-def _node_derivative(n, n_act, grid="scaled"):
+def _node_derivative(n, n_act, grid="scaled", xp=jnp):
     """d node_k / d end of ``_nodes``."""
-    k = jnp.arange(n + 1)
+    k = xp.arange(n + 1)
     if grid == "fixed":
-        return jnp.where(k < n_act, 0.0, 1.0)
-    return jnp.minimum(k / n_act, 1.0)
+        return xp.where(k < n_act, 0.0, 1.0)
+    return xp.minimum(k / n_act, 1.0)
 
 
 def initial_controls(problem: Problem, n: int) -> np.ndarray:

@@ -103,13 +103,13 @@ class _Problem:
         return U, end
 
     def _end_arg(self):
-        return jnp.asarray(0.0 if self.free else self.fixed_end)
+        return np.asarray(0.0 if self.free else self.fixed_end, float)
 
     def end(self, z) -> float:
         return float(z[-1]) if self.free else float(self.problem.final.value)
 
     def value(self, z, n_act):
-        return np.asarray(self._value(self.disc.params, jnp.asarray(z), self._end_arg(), jnp.int32(n_act)))
+        return np.asarray(self._value(self.disc.params, np.asarray(z, float), self._end_arg(), np.int32(n_act)))
 
     def value_and_jac(self, z, n_act):
         """Outputs and their Jacobian by per-segment transition matrices (the fast path); the
@@ -135,7 +135,7 @@ class _Problem:
 
     def value_and_jacrev(self, z, n_act):
         """The same by reverse-mode AD through the whole flight (the reference in tests)."""
-        v, j = self._value_and_jacrev(self.disc.params, jnp.asarray(z), self._end_arg(), jnp.int32(n_act))
+        v, j = self._value_and_jacrev(self.disc.params, np.asarray(z, float), self._end_arg(), np.int32(n_act))
         return np.asarray(v), np.asarray(j)
 
     def regrid(self, z, n_old, n_new, *per_variable):
@@ -595,9 +595,10 @@ def _newton(nlp: _Problem, z, vals, jac, sJ, lower, upper, n_act, opts, M):
 
     H, kkt_at_H = None, np.inf
     for _ in range(opts.newton_steps):
-        if H is None or kkt > 1e-2 * kkt_at_H:
-            # a new Hessian unless the last step with this one cut the residual a hundredfold (near
-            # the solution the Hessian hardly changes: the step is then one flight and one solve)
+        if H is None or (kkt > 1e-2 * kkt_at_H and kkt > 1e-11):
+            # a new Hessian unless the last step with this one cut the residual a hundredfold or the
+            # residual is down to rounding (near the solution the Hessian hardly changes: the step is
+            # then one flight and one solve; power T = 9.138 took a third Hessian at 3e-13)
             U, end = nlp.split(z)
             w = np.concatenate([[1.0 / sJ], nu])
             H = nlp.disc.lagrangian_hessian(np.asarray(U), end, n_act, w, nlp.node_adjoints)
@@ -680,7 +681,7 @@ def _row(it, vals, worst, box, box0, accepted, lp_status, pred, ratio, t_it):
 
 
 def _finish(problem, disc, nlp, z, n_act, status, message, iterations, history, t_start, opts, extra):
-    U, end = nlp.split(jnp.asarray(z))
+    U, end = nlp.split(np.asarray(z, float))
     end = float(end)
     names = target_names(problem)
     sol = solution_from_flight(problem, disc, np.asarray(U), end, status, method="mlm", message=message,
