@@ -274,3 +274,27 @@ def test_a_guess_that_escapes_pulls_the_free_end_back(tmp_path):
     start = float(line.split("end = ")[1].split(" ")[0])
     assert 87.0 < reach < 98.4 and abs(start - (np.pi + 0.9 * (reach - np.pi))) < 1e-4, line  # 6 digits printed
     assert np.isfinite(sol.objective["value"]) and sol.status == "max_iterations"
+
+
+def test_a_feasibility_stall_raises_the_penalty_and_a_falling_residual_does_not():
+    """`_unstall`: tenfold after `stall_iterations` accepted steps whose worst residual (above 1e-4)
+    has not fallen 1 %; never while it falls, never for a plateau below 1e-4 (the LP near the
+    tolerance working on the objective), never past 1e6 times the starting penalty."""
+    from lowthrust.direct.mlm import _unstall
+    from lowthrust.problem.options import MLM, read
+
+    opts = read(MLM, None)
+
+    def run(worsts, M=10.0):
+        stall = {"worst": [], "raised": []}
+        for it, w in enumerate(worsts, 1):
+            M = _unstall(stall, w, M, opts, it, lambda *a: None)
+        return M, [r["iteration"] for r in stall["raised"]]
+
+    window = opts.stall_iterations
+    assert run([3.4e-2] * window) == (10.0, [])  # the window is not full yet
+    assert run([3.4e-2] * (window + 1)) == (100.0, [window + 1])
+    assert run([3.4e-2] * (3 * window + 3)) == (1e4, [window + 1, 2 * window + 2, 3 * window + 3])
+    assert run([3.4e-2 * 0.995 ** i for i in range(200)])[1] == []  # falls 12 % per window: no stall
+    assert run([5e-5] * 200) == (10.0, [])  # below 1e-4
+    assert run([1.0] * 2000)[0] == 1e7  # the cap: 1e6 times the file's penalty

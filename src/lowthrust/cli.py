@@ -70,10 +70,13 @@ def _finish(sol, out: Path, plots=True):
     for line in summary_lines(sol):
         _say(line)
     t0 = time.perf_counter()
-    if not sol.verification:
+    by_solver = bool(sol.verification)  # the solver re-flew it already (the indirect fuel method does)
+    if not by_solver:
         sol = sol.with_(verification=verify_solution(sol))
     others = [o if o.verification else o.with_(verification=verify_solution(o)) for o in sol.others]
-    _say(verification_line(sol) + f" (verification {time.perf_counter() - t0:.2f} s)")
+    seconds = (sol.extra.get("timing") or {}).get("verification") if by_solver else time.perf_counter() - t0
+    timed = f"{seconds:.2f} s" if isinstance(seconds, (int, float)) else "time not recorded"
+    _say(verification_line(sol) + f" (verification{' in the solver' if by_solver else ''} {timed})")
     path = out / "solution.json"
     sol.save(path)
     _say(f"  wrote {path}")

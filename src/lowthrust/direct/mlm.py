@@ -316,6 +316,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
 
     history, prev_d, restarts = [], np.zeros_like(z), 0
     early = {"attempts": [], "at_bound": None, "stable": 0, "next": 0}
+    stall = {"worst": [], "raised": []}  # the worst residual after each accepted step; the penalty rises
     newton = {}  # the Newton phase's record (early, or after the LP iteration)
     lp = _LPSolver()
     names = target_names(problem)
@@ -419,6 +420,8 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
                 break
         else:
             box = box * opts.shrink_on_reject
+        if accepted and opts.stall_iterations:
+            M = _unstall(stall, float(np.max(np.abs(vals[1:]))), M, opts, it, say)
         if accepted and _early_newton_due(early, it, z, vals, lower, upper, n_act, m, free, opts):
             t0 = time.perf_counter()
             found = _early_newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M, box0, lp, merit)
@@ -493,11 +496,34 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     return _finish(problem, disc, nlp, z, n_act, status, message, it, history, t_start, opts,
                    {"costate_estimate": costates,
                     "timing": {**times, "first_flight_with_compile": t_compile}, "polish": polish,
-                    "newton": newton, "newton_early": early["attempts"],
+                    "newton": newton, "newton_early": early["attempts"], "penalty_raised": stall["raised"],
                     "stopping": {"predicted_objective_change": abs(pred_obj),
                                  "stationarity_initial_box": stationarity, "box_resets": restarts,
                                  "epsilon": opts.epsilon,
                                  "constraint_tolerance": opts.constraint_tolerance}})
+
+
+def _unstall(stall, worst, M, opts, it, say):
+    """The penalty after an accepted step: tenfold when the worst residual, still above 1e-4, has not
+    fallen by 1 % over the last ``stall_iterations`` accepted steps. The steering rule raises the
+    penalty only when the LP's own linearised violation falls short of what the box allows; where
+    the linearisation is poor that never happens, and the iteration trades the objective against a
+    residual that stays put (the 2-revolution Earth -> Venus minimum fuel: 500 iterations at worst
+    residual 3.4e-2 with M = 10, 694.55 kg, before its box collapsed; with the rule feasible after
+    314 iterations). Why not below 1e-4: a plateau near the tolerance is the LP working on the
+    objective (the reproduced GEO and Earth -> Mars runs have plateaus of 25 accepted iterations at
+    7e-8 - 3e-6, and their results must not move)."""
+    w = stall["worst"]
+    w.append(worst)
+    window = opts.stall_iterations
+    if (len(w) > window and worst > max(1e-4, opts.constraint_tolerance) and worst > 0.99 * w[-1 - window]
+            and M < opts.penalty * 1e6):
+        M *= 10.0
+        w.clear()
+        stall["raised"].append({"iteration": it, "penalty": M, "worst": worst})
+        say(f"it {it:4d}  feasibility stall: worst residual {worst:.2e} has not fallen 1 % in {window} accepted "
+            f"iterations; penalty raised to {M:g}")
+    return M
 
 
 def _at_bound(z, lower, upper):

@@ -142,6 +142,9 @@ MLM = {
     "grow_ratio": Option(0.25, float, "... provided the step's actual / predicted merit reduction exceeds this",
                          0.0, True),
     "shrink_on_reject": Option(0.3, float, "box factor after a rejected step", 0.0, True),
+    "stall_iterations": Option(25, int, "a feasibility stall: when the worst residual, above 1e-4, has not "
+                               "fallen by 1 % over this many accepted iterations, the penalty is raised tenfold "
+                               "(up to 1e6 times its start); 0: never", 0),
     "warm_start": Option("", str, "a problem file solved first, whose solution starts this one (two-stage "
                          "procedure; relative to this file)"),
     "polish_steps": Option(8, int, "Gauss-Newton feasibility steps at the end, to bring residuals below the "
