@@ -80,15 +80,16 @@ def test_the_law_tends_to_bang_bang_where_the_switching_function_says(transfer):
 
 
 def test_minimal_rendezvous_minimum_fuel_is_bang_bang_and_below_the_direct_optimum(tmp_path, measured):
-    """The issue-10 minimal rendezvous file, --method indirect from the file alone: the chain
-    (MLM -> costates -> smoothing down to 1e-6 -> exact bang-bang) converges; the control is
+    """The issue-10 minimal rendezvous file, --method indirect, both routes: with the multi-start
+    off, the chain (MLM -> costates -> smoothing down to 1e-6 -> exact bang-bang) converges; the control is
     bang-bang (every sample's throttle 0 or 1), written with a repeated node at every switch; the
     independent verifier accepts it; the fuel is at most the direct method's on its grid (a
-    piecewise-constant control is one of the controls the exact problem allows) and within 1 %."""
+    piecewise-constant control is one of the controls the exact problem allows) and within 1 %. Then
+    the default route (the multi-start of the energy problem) reaches the same extremal."""
     from lowthrust import solve
 
     p = parse_problem(__import__("tomllib").loads(MINIMAL), "minimal.toml", MINIMAL)
-    sol = solve(p, "indirect", progress=None)
+    sol = solve(p, "indirect", progress=None, multistart=0)
     assert sol.converged, sol.message
     direct = next(c for c in sol.extra["chain"] if c["stage"] == "mlm")
     fuel, fuel_mlm = sol.objective["value"], direct["objective"]
@@ -103,6 +104,15 @@ def test_minimal_rendezvous_minimum_fuel_is_bang_bang_and_below_the_direct_optim
     msg = measured("minimal rendezvous, indirect fuel: worst target residual (shared verifier)",
                    rep["max_target_residual"], 1e-8)
     assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, msg
+    # the default route of a rendezvous: the multi-start of the energy problem, no MLM; two starts,
+    # one bang-bang extremal (the switch times located to the integrator's tolerance)
+    ms = solve(p, "indirect", progress=None)
+    assert ms.converged and [c["stage"] for c in ms.extra["chain"]] == ["indirect from the multi-start"], \
+        ms.extra.get("chain")
+    assert ms.extra["structure"]["switches"] == st["switches"]
+    diff = abs(ms.objective["value"] - fuel) / fuel
+    assert diff < 1e-8, measured("minimal rendezvous: multi-start route vs MLM route, propellant (relative)", diff,
+                                 1e-8)
 
 
 @pytest.mark.slow
@@ -112,7 +122,8 @@ def test_earth_venus_family_is_bang_bang_and_not_worse_than_published(revolution
     --method indirect: converged, bang-bang with no smoothing left, accepted by the independent
     verifier, and a propellant not above the published indirect optimum of the same revolution count
     (ESA's TOPS database, the file's [published] objective_bound; measured 0.0077 kg below it for every
-    count, 400 - 600 s each)."""
+    count). The chain says which start found it: the multi-start of the energy problem (2, 4 and 5
+    revolutions, 64 - 74 s each) or, where it finds nothing (3 revolutions), the MLM."""
     import lowthrust as lt
 
     p = lt.load_problem(PROBLEMS_DIR / f"earth_venus_fuel_{revolutions}rev.toml")
@@ -124,5 +135,8 @@ def test_earth_venus_family_is_bang_bang_and_not_worse_than_published(revolution
     bound = float(p.published["objective_bound"])
     fuel = sol.objective["value"]
     assert fuel <= bound, measured(f"Earth -> Venus {revolutions} rev: propellant - published [kg]", fuel - bound, 0.0)
+    stages = [c["stage"] for c in sol.extra["chain"]]
+    assert stages[0] == "indirect from the multi-start" and (sol.extra["chain"][0]["status"] == "converged"
+                                                            or "mlm" in stages), stages
     rep = shared_verifier().check(json.loads(json.dumps(sol.to_dict())), 1e-12)
     assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, rep

@@ -7,9 +7,14 @@ when the problem is solved in another form. No solver calls another; the chains 
   of true longitude, phase-locked to the orbit) and written back in time
   (`lowthrust.solution.build.in_time_form`): exactly the trajectory flown. A start given in time
   is mapped to longitude first.
-- **Direct -> indirect.** The indirect method on a minimum-fuel problem of model ``mee`` with no
-  ``--init`` starts from the MLM's solution (its discrete-adjoint costates, converted to the time
-  form).
+- **Multi-start, then direct -> indirect.** The indirect method on a minimum-fuel problem of model
+  ``mee`` with no ``--init``: a rendezvous (a target on ``l``) first tries the vectorised
+  multi-start of the energy problem (``eps`` = ``smoothing_start``) and the homotopy from it; if
+  that finds no extremal, or for an orbit target, it starts from the MLM's solution (its
+  discrete-adjoint costates, converted to the time form). Measured on the 2-revolution
+  Earth -> Venus rendezvous: the multi-start route 63.5 s to 463.667542 kg, the MLM route 118.8 s
+  to the same; on 3 revolutions the multi-start finds nothing (none of 16 random starts converges
+  at eps = 1) and the MLM route follows.
 - **Guidance -> direct.** A problem with no ``--init`` and no ``[control] guess`` whose target is
   an orbit (``[solver.mlm] guidance = "auto"`` or ``"qlaw"``) is first flown by the Q-law; its
   flight (and, for a free end without a guess, its end) starts the MLM. For a fixed final time
@@ -43,6 +48,16 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
         return in_time_form(sol_l, problem).with_(others=others)
     t0 = time.perf_counter()
     chain = []
+    if method == "indirect" and init is None and needs_direct_start(problem) and multistart_first(problem, options):
+        say("stage: a rendezvous: the multi-start of the energy problem first (the MLM's costates if it finds no "
+            "extremal)")
+        t1 = time.perf_counter()
+        sol = call(problem, method, None, progress, **options)
+        chain.append({"stage": "indirect from the multi-start", "status": str(sol.status),
+                      "seconds": time.perf_counter() - t1})
+        if sol.converged:
+            return sol.with_extra(chain=chain).with_(wall_time=time.perf_counter() - t0)
+        say(f"stage: from the multi-start {sol.status} ({sol.message}); now the MLM first")
     if method == "indirect" and init is None and needs_direct_start(problem):
         say("stage: the direct method (MLM) first: its discrete adjoint starts the indirect method")
         t1 = time.perf_counter()
@@ -101,6 +116,12 @@ def needs_direct_start(problem: Problem) -> bool:
     for the thrust-vector model's minimum fuel (model mee), where random costates rarely reach a
     multi-revolution extremal."""
     return problem.model.control_map is not None and problem.objective.name == "fuel"
+
+
+def multistart_first(problem: Problem, options: dict | None = None) -> bool:
+    """Whether a minimum-fuel rendezvous (a target on ``l``) tries the multi-start before the MLM
+    (module docstring): yes unless ``[solver.indirect] multistart = 0``."""
+    return "l" in problem.targets and problem.options("indirect", options)["multistart"] > 0
 
 
 def needs_guidance(problem: Problem, method: str, init: Solution | None, options: dict | None = None) -> bool:

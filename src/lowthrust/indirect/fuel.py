@@ -248,11 +248,14 @@ class FuelTransfer:
         return newton_gd(rj, z0, residual=lambda z: res(jnp.asarray(z), p, zero),
                          tol=tol or self.opts["tolerance"], max_iter=max_iter or self.opts["max_iterations"])
 
-    def multistart(self, eps, count, seed, polish=8, progress=None):
+    def multistart(self, eps, count, seed, polish=8, progress=None, enough=3, max_iter=25):
         """Random costates (standard normal in canonical units) at ``eps``: all ``count`` flown at
         once (one ``vmap`` of the shot), the ``polish`` with the smallest residuals then solved by
         Newton one by one (a batched Newton would compile the Jacobian of a vmapped adaptive
-        flight inside a loop: minutes, for seconds of work). Returns the converged results."""
+        flight inside a loop: minutes, for seconds of work), at most ``max_iter`` iterations each
+        and until ``enough`` have converged. Returns the converged results. (On the 2-revolution
+        Earth -> Venus energy problem, eps = 1, the polished starts converged in 7 - 18 iterations,
+        every one to the same extremal; a start that fails takes the whole budget.)"""
         rng = np.random.default_rng(seed)
         Z0 = rng.standard_normal((count, 7))
         res, _ = self.functions(coarse=True)
@@ -264,11 +267,14 @@ class FuelTransfer:
         for i in np.argsort(norms)[:polish]:
             if not np.isfinite(norms[i]):
                 continue
-            r = self.shoot(Z0[i], eps, tol=self.opts["continuation_corrector_tolerance"], coarse=True)
+            r = self.shoot(Z0[i], eps, tol=self.opts["continuation_corrector_tolerance"], coarse=True,
+                           max_iter=max_iter)
             if progress:
                 progress(f"  multi-start {i}: {r.status}, |r| = {r.residual_norm:.1e} (from {norms[i]:.1e})")
             if r.converged:
                 found.append(r)
+                if len(found) >= enough:
+                    break
         return found, norms
 
     def homotopy(self, z0, eps0, eps_end, progress=None):
