@@ -104,8 +104,9 @@ def test_minimal_rendezvous_minimum_fuel_is_bang_bang_and_below_the_direct_optim
     msg = measured("minimal rendezvous, indirect fuel: worst target residual (shared verifier)",
                    rep["max_target_residual"], 1e-8)
     assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, msg
-    # the default route of a rendezvous: the multi-start of the energy problem, no MLM; two starts,
-    # one bang-bang extremal (the switch times located to the integrator's tolerance)
+    # the default route of a rendezvous: the multi-start of the energy problem, no MLM; two routes
+    # (two starts, two solves) to one bang-bang extremal (its switch times located to the
+    # integrator's tolerance)
     ms = solve(p, "indirect", progress=None)
     assert ms.converged and [c["stage"] for c in ms.extra["chain"]] == ["indirect from the multi-start"], \
         ms.extra.get("chain")
@@ -136,7 +137,10 @@ def test_earth_venus_family_is_bang_bang_and_not_worse_than_published(revolution
     fuel = sol.objective["value"]
     assert fuel <= bound, measured(f"Earth -> Venus {revolutions} rev: propellant - published [kg]", fuel - bound, 0.0)
     stages = [c["stage"] for c in sol.extra["chain"]]
-    assert stages[0] == "indirect from the multi-start" and (sol.extra["chain"][0]["status"] == "converged"
-                                                            or "mlm" in stages), stages
+    # the route measured (docs/indirect-fuel.md, Starts): the multi-start finds the 2, 4 and 5 revolution
+    # extremals; on 3 none of its starts converges and the MLM's costates follow
+    route = ["indirect from the multi-start"] if revolutions != 3 else ["indirect from the multi-start", "mlm",
+                                                                        "indirect"]
+    assert stages == route, sol.extra["chain"]
     rep = shared_verifier().check(json.loads(json.dumps(sol.to_dict())), 1e-12)
     assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, rep

@@ -70,13 +70,19 @@ def _finish(sol, out: Path, plots=True):
     for line in summary_lines(sol):
         _say(line)
     t0 = time.perf_counter()
-    by_solver = bool(sol.verification)  # the solver re-flew it already (the indirect fuel method does)
+    by_solver = bool(sol.verification)  # the solver re-flew it already (the indirect methods do)
     if not by_solver:
         sol = sol.with_(verification=verify_solution(sol))
     others = [o if o.verification else o.with_(verification=verify_solution(o)) for o in sol.others]
-    seconds = (sol.extra.get("timing") or {}).get("verification") if by_solver else time.perf_counter() - t0
-    timed = f"{seconds:.2f} s" if isinstance(seconds, (int, float)) else "time not recorded"
-    _say(verification_line(sol) + f" (verification{' in the solver' if by_solver else ''} {timed})")
+    here = time.perf_counter() - t0  # this re-flight (and the other extremals')
+    inside = (sol.extra.get("timing") or {}).get("verification") if by_solver else None
+    if not by_solver:
+        timed = f"verification {here:.2f} s"
+    elif isinstance(inside, (int, float)):
+        timed = f"verification in the solver {inside:.2f} s" + (f", here {here:.2f} s" if here >= 0.01 else "")
+    else:
+        timed = "verified in the solver" + (f"; verification here {here:.2f} s" if here >= 0.01 else "")
+    _say(verification_line(sol) + f" ({timed})")
     path = out / "solution.json"
     sol.save(path)
     _say(f"  wrote {path}")

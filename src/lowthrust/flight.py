@@ -233,7 +233,7 @@ class Discretisation:
         Jacobians, step 1e-5, error ``O(step^2)`` (3.3e-9), twice the time (power T = 1.741: 143
         against 70 ms). The Newton phase, the only user, accepts a step by the KKT residual of the
         exact gradients: the Hessian's error sets only the rate, and at 1e-6 it still takes the
-        residual from ~1e-4 to rounding in 2 - 3 steps (measured on the three planar problems)."""
+        residual from 1e-3 - 2e-5 to rounding in 3 - 5 steps (measured on the three planar problems)."""
         U = np.asarray(U, float)
         n, m = U.shape
         end = float(end)

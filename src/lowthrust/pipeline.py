@@ -54,10 +54,11 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
         t1 = time.perf_counter()
         sol = call(problem, method, None, progress, **options)
         chain.append({"stage": "indirect from the multi-start", "status": str(sol.status),
-                      "seconds": time.perf_counter() - t1})
+                      "seconds": time.perf_counter() - t1, "message": sol.message})
         if sol.converged:
             return sol.with_extra(chain=chain).with_(wall_time=time.perf_counter() - t0)
         say(f"stage: from the multi-start {sol.status} ({sol.message}); now the MLM first")
+        options = {**options, "multistart": 0}  # tried already, with the same seed: not again after the MLM
     if method == "indirect" and init is None and needs_direct_start(problem):
         say("stage: the direct method (MLM) first: its discrete adjoint starts the indirect method")
         t1 = time.perf_counter()

@@ -345,6 +345,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
             while (np.sum(np.abs(g)) - np.sum(s) < 0.1 * (np.sum(np.abs(g)) - best)
                    and M < opts.penalty * 1e6):
                 M *= 10.0
+                stall["worst"].clear()  # a new penalty: the stall rule's window starts again
                 d, s, lp_status, _ = _lp_step(jac[0] / sJ, jac[1:], g, lo, hi, M, lp)
                 if d is None:
                     break
@@ -509,8 +510,8 @@ def _unstall(stall, worst, M, opts, it, say):
     penalty only when the LP's own linearised violation falls short of what the box allows; where
     the linearisation is poor that never happens, and the iteration trades the objective against a
     residual that stays put (the 2-revolution Earth -> Venus minimum fuel: 500 iterations at worst
-    residual 3.4e-2 with M = 10, 694.55 kg, before its box collapsed; with the rule feasible after
-    314 iterations). Why not below 1e-4: a plateau near the tolerance is the LP working on the
+    residual 3.4e-2 with M = 10, 694.55 kg, before its box collapsed; with the rule its residuals
+    are below 1e-8 at iteration 320). Why not below 1e-4: a plateau near the tolerance is the LP working on the
     objective (the reproduced GEO and Earth -> Mars runs have plateaus of 25 accepted iterations at
     7e-8 - 3e-6, and their results must not move)."""
     w = stall["worst"]
@@ -605,8 +606,9 @@ def _newton(nlp: _Problem, z, vals, jac, sJ, lower, upper, n_act, opts, M):
     squares at the first). A variable that a step would take past its bound is put on the bound and
     the step solved again without it. A step is kept when the KKT residual (`_kkt`) falls, or the
     l1 merit ``J / sJ + M |g|_1`` falls with the residuals no worse than the tolerance, halved
-    up to three times otherwise; the phase stops when a step changes nothing. Quadratic
-    convergence: two or three steps take the residual from the LP's ~1e-6 to rounding.
+    up to three times otherwise; the phase stops when a step changes nothing. Nearly quadratic
+    convergence (the Hessian's forward differences err by ~1e-6): 3 - 5 steps take the KKT residual
+    from the LP's 1e-3 - 2e-5 to rounding on the three planar problems.
     """
     n, m, free = nlp.n, nlp.m, nlp.free
     idle = np.zeros(len(z), bool)

@@ -426,7 +426,8 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
                 break
     if start is None:
         found, _ = tr.multistart(eps0, opts["multistart"], opts["seed"], progress=say)
-        say(f"indirect/fuel: multi-start at eps = {eps0:g}: {len(found)} of {opts['multistart']} starts converged")
+        say(f"indirect/fuel: multi-start at eps = {eps0:g}: {len(found)} extremals from the best of "
+            f"{opts['multistart']} random starts (at most 8 polished, stopping at 3)")
         start = min(found, key=lambda f: float(f.aux["objective"])) if found else None
     timing["start"] = time.perf_counter() - t
     if start is None:
@@ -486,7 +487,7 @@ def costates_from_estimate(tr: FuelTransfer, estimate: dict) -> np.ndarray:
 def _failure(problem, tr, message, t0):
     from ..solvers import fly_problem
 
-    sol = fly_problem(problem)
+    sol = fly_problem(problem, verify=False)  # the caller re-flies what it keeps (the CLI does; a chain may drop it)
     return sol.with_(status=Status.NOT_CONVERGED, method="indirect", message=message,
                      wall_time=time.perf_counter() - t0)
 
