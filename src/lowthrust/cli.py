@@ -75,13 +75,11 @@ def _finish(sol, out: Path, plots=True):
         sol = sol.with_(verification=verify_solution(sol))
     others = [o if o.verification else o.with_(verification=verify_solution(o)) for o in sol.others]
     here = time.perf_counter() - t0  # this re-flight (and the other extremals')
-    inside = (sol.extra.get("timing") or {}).get("verification") if by_solver else None
-    if not by_solver:
-        timed = f"verification {here:.2f} s"
-    elif isinstance(inside, (int, float)):
-        timed = f"verification in the solver {inside:.2f} s" + (f", here {here:.2f} s" if here >= 0.01 else "")
-    else:
-        timed = "verified in the solver" + (f"; verification here {here:.2f} s" if here >= 0.01 else "")
+    timed = f"verification {here:.2f} s"
+    if by_solver:
+        inside = (sol.extra.get("timing") or {}).get("verification")
+        timed = ("verified in the solver" + (f" {inside:.2f} s" if isinstance(inside, (int, float)) else "")
+                 + (f"; {timed} here" if here >= 0.01 else ""))
     _say(verification_line(sol) + f" ({timed})")
     path = out / "solution.json"
     sol.save(path)

@@ -48,7 +48,8 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
         return in_time_form(sol_l, problem).with_(others=others)
     t0 = time.perf_counter()
     chain = []
-    if method == "indirect" and init is None and needs_direct_start(problem) and multistart_first(problem, options):
+    fuel_start = method == "indirect" and init is None and needs_direct_start(problem)
+    if fuel_start and multistart_first(problem, options):
         say("stage: a rendezvous: the multi-start of the energy problem first (the MLM's costates if it finds no "
             "extremal)")
         t1 = time.perf_counter()
@@ -59,7 +60,7 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
             return sol.with_extra(chain=chain).with_(wall_time=time.perf_counter() - t0)
         say(f"stage: from the multi-start {sol.status} ({sol.message}); now the MLM first")
         options = {**options, "multistart": 0}  # tried already, with the same seed: not again after the MLM
-    if method == "indirect" and init is None and needs_direct_start(problem):
+    if fuel_start:
         say("stage: the direct method (MLM) first: its discrete adjoint starts the indirect method")
         t1 = time.perf_counter()
         init = run(problem, "mlm", None, progress, call)

@@ -427,7 +427,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     if start is None:
         found, _ = tr.multistart(eps0, opts["multistart"], opts["seed"], progress=say)
         say(f"indirect/fuel: multi-start at eps = {eps0:g}: {len(found)} extremals from the best of "
-            f"{opts['multistart']} random starts (at most 8 polished, stopping at 3)")
+            f"{opts['multistart']} random starts")
         start = min(found, key=lambda f: float(f.aux["objective"])) if found else None
     timing["start"] = time.perf_counter() - t
     if start is None:
