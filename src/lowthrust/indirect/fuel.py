@@ -28,7 +28,10 @@ The chain (`solve`):
 1. a start: the costates of an ``init`` solution (the MLM's discrete adjoint in the longitude
    form, converted to time, `lowthrust.solution.build.costates_in_time_form`), shot at the first
    smoothing of 1e-3, 1e-2, 1e-1, ``smoothing_start`` that converges (a direct solution is nearly
-   bang-bang); else a vectorised multi-start of random costates at ``smoothing_start`` (all
+   bang-bang), each attempt from the best point of the ones before, on the coarse flight
+   (``continuation_rtol``) and finished on the full one when it ends at the coarse flight's noise
+   floor (below ``FLOOR_POLISH``; over many revolutions that floor is above the corrector's
+   tolerance); else a vectorised multi-start of random costates at ``smoothing_start`` (all
    flown at once, the best solved by Newton);
 2. the homotopy down to ``eps_end <= 1e-6`` in ``ln eps`` (`FuelTransfer.homotopy`: a tangent
    predictor, a Newton corrector, steps that grow when the corrector is quick and shrink when it
@@ -61,6 +64,15 @@ from ..solution.build import free_parameters, problem_record, targets_of
 from .options import make_integrator, read_options
 from .pmp import BoundaryProblem, scaled_model
 from .shooting import ShootingResult, newton_gd
+
+# tangents per forward pass of this flow's Jacobians: with the mass and its costate the extremal flow
+# has 15 components, and 4 tangents of it make the integrator's loop bodies too large for XLA's
+# small-loop path (`lowthrust._env`); 3 stay within it. Measured (corrector Jacobian, 7 tangents,
+# compiled, `continuation_rtol`): GTO -> GEO 1 N fuel, 1137 steps, 3.2 - 4.8 s at 4 -> 0.39 - 0.67 s
+# at 3; the 2-rev Earth -> Venus rendezvous (55 steps) 52 - 54 ms either way.
+CHUNK = 3
+# a coarse start attempt that ends below this residual is finished at the full tolerance (`solve`)
+FLOOR_POLISH = 1e-4
 
 
 @dataclasses.dataclass
@@ -220,13 +232,13 @@ class FuelTransfer:
         def full(zp, roff):
             return res_aux(zp[:n], zp[n:], roff)
 
-        jfull = jacfwd_chunked(full, has_aux=True)
+        jfull = jacfwd_chunked(full, chunk=CHUNK, has_aux=True)
 
         def rjp(z, p, roff):
             J, (r, aux) = jfull(jnp.concatenate([z, p]), roff)
             return r, J[:, :n], J[:, n:], aux
 
-        jz = jacfwd_chunked(res_aux, has_aux=True)
+        jz = jacfwd_chunked(res_aux, chunk=CHUNK, has_aux=True)
 
         def rj(z, p, roff):
             J, (r, aux) = jz(z, p, roff)
@@ -417,13 +429,21 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     start = None
     if init is not None and "costate_estimate" in init.extra:
         z = costates_from_estimate(tr, init.extra["costate_estimate"])
+        best = np.inf
         # the direct solution is (nearly) bang-bang: its costates are nearest the small smoothings
         for eps in sorted({min(eps0, e) for e in (1e-3, 1e-2, 1e-1, eps0)}):
             r = tr.shoot(z, eps, tol=opts["continuation_corrector_tolerance"], coarse=True)
             say(f"indirect/fuel: from the init's costates at eps = {eps:g}: {r.status}, |r| = {r.residual_norm:.1e}")
+            if not r.converged and r.residual_norm < FLOOR_POLISH:
+                # the coarse flight's own noise floor: over many revolutions (GTO -> GEO, 40) its
+                # 1e-9 tolerance leaves |r| ~ 1e-7 > the corrector's 1e-8; finish at full tolerance
+                r = tr.shoot(r.z, eps, tol=opts["continuation_corrector_tolerance"], max_iter=10)
+                say(f"indirect/fuel:   at the full integration tolerance: {r.status}, |r| = {r.residual_norm:.1e}")
             if r.converged:
                 start, eps0 = r, eps
                 break
+            if r.residual_norm < best:  # the next smoothing starts from the best point found so far
+                best, z = r.residual_norm, np.asarray(r.z)
     if start is None:
         found, _ = tr.multistart(eps0, opts["multistart"], opts["seed"], progress=say)
         say(f"indirect/fuel: multi-start at eps = {eps0:g}: {len(found)} extremals from the best of "
@@ -463,7 +483,7 @@ def _jacobian(bb: BangBang):
         r, aux = bb.residual_aux(z)
         return r, (r, aux)
 
-    jac = jacfwd_chunked(fun, has_aux=True)
+    jac = jacfwd_chunked(fun, chunk=CHUNK, has_aux=True)
 
     @jax.jit
     def rj(z):
