@@ -79,6 +79,51 @@ def test_the_law_tends_to_bang_bang_where_the_switching_function_says(transfer):
     assert seen == {True, False}  # both arcs sampled
 
 
+class _PathTransfer(FuelTransfer):
+    """A `FuelTransfer` whose smoothed extremal is ``z(eps) = (ln eps, 0, ...)``, exactly; its corrector
+    refuses every point below ``eps_fail`` (a path that cannot be followed further): the homotopy's
+    step rule alone decides where it stops."""
+
+    def __init__(self, eps_fail):
+        self.opts = {"smoothing_step": 0.05, "continuation_corrector_tolerance": 1e-8}
+        self.eps_fail = eps_fail
+
+    def functions(self, coarse=False):
+        def rjp(z, p, roff):
+            zs = np.zeros(7)
+            zs[0] = np.log(float(p[0]))
+            tz = np.zeros((7, 2))
+            tz[0, 0] = -1.0 / float(p[0])
+            return jnp.asarray(np.asarray(z) - zs), jnp.eye(7), jnp.asarray(tz), {"objective": 0.0}
+        return None, rjp
+
+    def shoot(self, z0, eps, tol=None, max_iter=None, coarse=False):
+        from lowthrust.indirect.shooting import ShootingResult
+
+        z = np.zeros(7)
+        z[0] = np.log(eps)
+        ok = eps >= self.eps_fail
+        return ShootingResult(z if ok else np.asarray(z0), np.zeros(7), 0.0 if ok else 1.0,
+                              "converged" if ok else "stalled", "", 2, 2, aux={"objective": 0.0})
+
+
+def test_the_smoothing_homotopy_hands_over_below_1e_3_and_fails_above():
+    from lowthrust.indirect.fuel import HANDOVER_EPS
+
+    # a path that ends at 8e-4 (as GTO -> GEO crawled at 8.1e-4): handed over to the bang-bang solve there
+    hom = _PathTransfer(8e-4).homotopy(np.zeros(7), 1e-2, 1e-6)
+    assert hom.handover and not hom.reached
+    assert 8e-4 <= hom.eps < 8e-4 * 1.05 and hom.eps <= HANDOVER_EPS
+    assert hom.z[0] == pytest.approx(np.log(hom.eps))
+    # ending above 1e-3, the throttle is not sharp: no handover, the step shrinks to its floor
+    hom = _PathTransfer(5e-3).homotopy(np.zeros(7), 1e-2, 1e-6)
+    assert not hom.handover and not hom.reached and hom.eps >= 5e-3
+    assert "fell below" in hom.message
+    # a path that can be followed: the end is reached, no handover
+    hom = _PathTransfer(0.0).homotopy(np.zeros(7), 1e-2, 1e-6)
+    assert hom.reached and not hom.handover and hom.eps == pytest.approx(1e-6)
+
+
 def test_minimal_rendezvous_minimum_fuel_is_bang_bang_and_below_the_direct_optimum(tmp_path, measured):
     """The issue-10 minimal rendezvous file, --method indirect, both routes: with the multi-start
     off, the chain (MLM -> costates -> smoothing down to 1e-6 -> exact bang-bang) converges; the control is

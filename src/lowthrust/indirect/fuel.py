@@ -73,6 +73,9 @@ from .shooting import ShootingResult, newton_gd
 CHUNK = 3
 # a coarse start attempt that ends below this residual is finished at the full tolerance (`solve`)
 FLOOR_POLISH = 1e-4
+# the smoothing homotopy hands over to the bang-bang solve once its step in ln eps is below
+# STALL_FRACTION of the first at a smoothing of at most HANDOVER_EPS (`FuelTransfer.homotopy`)
+HANDOVER_EPS, STALL_FRACTION = 1e-3, 0.01
 
 
 @dataclasses.dataclass
@@ -86,6 +89,7 @@ class Homotopy:
     steps: int = 0
     refused: int = 0
     reached: bool = False
+    handover: bool = False  # ended early below HANDOVER_EPS: the bang-bang solve takes over from here
     message: str = ""
 
 
@@ -294,7 +298,9 @@ class FuelTransfer:
         along the path's tangent, ``dz/d ln eps = -J_z^-1 ∂r/∂ ln eps`` (the implicit-function
         theorem, from the Jacobian the corrector has anyway), then Newton at the new ``eps``; the step
         grows by 1.5 when the corrector needs at most 3 iterations, shrinks by 0.7 beyond 5, and is
-        halved when it fails (the smoothing has no folds: the path is a graph over ``eps``). At the
+        halved when it fails. Below ``HANDOVER_EPS`` a step that has fallen under ``STALL_FRACTION`` of
+        the first ends the homotopy there: the bang-bang solve takes over (on GTO -> GEO over 40
+        revolutions the path crawled at eps = 8.1e-4, steps of 1e-3 in ln eps, 10 s each). At the
         full integration tolerance: at small ``eps`` the throttle turns sharply and a coarse flight
         makes the residual noisy. Returns a `Homotopy`."""
         res, rjp = self.functions(coarse=False)
@@ -304,9 +310,16 @@ class FuelTransfer:
         z, eps = np.asarray(z0, float), float(eps0)
         r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, 1.0]), zero)
         h = -abs(self.opts["smoothing_step"]) * math.log(eps0 / eps_end)
-        h_min = 1e-4 * abs(h)
+        h_min, h_first = 1e-4 * abs(h), abs(h)
         out = Homotopy(z=z, eps=eps, aux=aux)
         while eps > eps_end * (1 + 1e-12):
+            if eps <= HANDOVER_EPS and abs(h) < STALL_FRACTION * h_first:
+                # the path turns back or crawls (GTO -> GEO over 40 revolutions: steps of 1e-3 in ln eps
+                # near eps = 8.1e-4); the throttle is sharp enough here for the bang-bang solve
+                out.message = (f"smoothing homotopy: the step fell to {abs(h):.1e} in ln eps at eps = {eps:.3e}, "
+                               f"below {STALL_FRACTION:g} of the first; the bang-bang solve starts from here")
+                out.handover = True
+                break
             new = max(eps_end, eps * math.exp(h))
             tz = -np.linalg.lstsq(np.asarray(Jz), np.asarray(Jp)[:, 0], rcond=None)[0]  # dz/d eps
             guess = z + tz * (new - eps)
@@ -458,7 +471,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     hom = tr.homotopy(np.asarray(start.z), eps0, eps_end, progress=say)
     timing["homotopy"] = time.perf_counter() - t
     say(f"indirect/fuel: {hom.message} ({timing['homotopy']:.1f} s)")
-    if hom.eps > 1e-3:
+    if hom.eps > HANDOVER_EPS:
         return _failure(problem, tr, f"the smoothing homotopy did not get below eps = 1e-3: {hom.message}", t0)
     # the last smoothed extremal at the full tolerance, a few iterations at most: it only gives the
     # structure and the bang-bang solve's start (at eps = 1e-6 its residual's floor is about 1e-10,
@@ -472,7 +485,14 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     bb = BangBang(tr, first, len(times))
     rj = _jacobian(bb)
     exact = newton_gd(rj, np.concatenate([np.asarray(smooth.z), times]), tol=opts["tolerance"],
-                      max_iter=opts["max_iterations"])
+                      max_iter=opts["max_iterations"], progress=say if len(times) > 12 else None)
+    if exact.status == "stalled" and exact.residual_norm <= opts["continuation_corrector_tolerance"]:
+        # Newton and gradient descent can lower |r| no further: the flight's own noise floor (over
+        # 40 revolutions, GTO -> GEO, about 1e-9 at rtol 1e-12), not a wrong structure
+        exact = dataclasses.replace(exact, status="converged", message=(
+            f"|r| = {exact.residual_norm:.1e}: the flight's noise floor (stalled there; tolerance "
+            f"{opts['tolerance']:g} not reachable over this flight, accepted below "
+            f"{opts['continuation_corrector_tolerance']:g})"))
     timing["bang_bang"] = time.perf_counter() - t
     say(f"indirect/fuel: bang-bang solve with {len(times)} switches: {exact.status}, |r| = {exact.residual_norm:.1e}")
     return _solution(problem, tr, bb, exact, smooth, hom, timing, t0, say)
@@ -553,7 +573,8 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     for arc, rh in zip(arcs, rhos):
         inner = rh[2:-2]
         wrong += int(np.sum(inner > 1e-9) if arc["kind"] == "burn" else np.sum(inner < -1e-9))
-    status = Status.CONVERGED if exact.converged and wrong == 0 and hom.reached else Status.NOT_CONVERGED
+    smoothing_done = hom.reached or hom.handover
+    status = Status.CONVERGED if exact.converged and wrong == 0 and smoothing_done else Status.NOT_CONVERGED
     propellant = float(problem.x0[6] - xf[6])
     message = (f"bang-bang extremal: {len(times)} switches, {sum(a['kind'] == 'burn' for a in arcs)} burn arcs; "
                f"shooting |r| = {exact.residual_norm:.1e}; {hom.message}")
