@@ -299,7 +299,7 @@ class FuelTransfer:
         theorem, from the Jacobian the corrector has anyway), then Newton at the new ``eps``; the step
         grows by 1.5 when the corrector needs at most 3 iterations, shrinks by 0.7 beyond 5, and is
         halved when it fails. Below ``HANDOVER_EPS`` a step that has fallen under ``STALL_FRACTION`` of
-        the first ends the homotopy there: the bang-bang solve takes over (on GTO -> GEO over 40
+        the first ends the homotopy there: the bang-bang solve takes over (on GTO -> GEO over 44
         revolutions the path crawled at eps = 8.1e-4, steps of 1e-3 in ln eps, 10 s each). At the
         full integration tolerance: at small ``eps`` the throttle turns sharply and a coarse flight
         makes the residual noisy. Returns a `Homotopy`."""
@@ -314,7 +314,7 @@ class FuelTransfer:
         out = Homotopy(z=z, eps=eps, aux=aux)
         while eps > eps_end * (1 + 1e-12):
             if eps <= HANDOVER_EPS and abs(h) < STALL_FRACTION * h_first:
-                # the path turns back or crawls (GTO -> GEO over 40 revolutions: steps of 1e-3 in ln eps
+                # the path turns back or crawls (GTO -> GEO over 44 revolutions: steps of 1e-3 in ln eps
                 # near eps = 8.1e-4); the throttle is sharp enough here for the bang-bang solve
                 out.message = (f"smoothing homotopy: the step fell to {abs(h):.1e} in ln eps at eps = {eps:.3e}, "
                                f"below {STALL_FRACTION:g} of the first; the bang-bang solve starts from here")
@@ -448,7 +448,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
             r = tr.shoot(z, eps, tol=opts["continuation_corrector_tolerance"], coarse=True)
             say(f"indirect/fuel: from the init's costates at eps = {eps:g}: {r.status}, |r| = {r.residual_norm:.1e}")
             if not r.converged and r.residual_norm < FLOOR_POLISH:
-                # the coarse flight's own noise floor: over many revolutions (GTO -> GEO, 40) its
+                # the coarse flight's own noise floor: over many revolutions (GTO -> GEO, 44) its
                 # 1e-9 tolerance leaves |r| ~ 1e-7 > the corrector's 1e-8; finish at full tolerance
                 r = tr.shoot(r.z, eps, tol=opts["continuation_corrector_tolerance"], max_iter=10)
                 say(f"indirect/fuel:   at the full integration tolerance: {r.status}, |r| = {r.residual_norm:.1e}")
@@ -488,7 +488,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
                       max_iter=opts["max_iterations"], progress=say if len(times) > 12 else None)
     if exact.status == "stalled" and exact.residual_norm <= opts["continuation_corrector_tolerance"]:
         # Newton and gradient descent can lower |r| no further: the flight's own noise floor (over
-        # 40 revolutions, GTO -> GEO, about 1e-9 at rtol 1e-12), not a wrong structure
+        # 44 revolutions, GTO -> GEO, about 1e-9 at rtol 1e-12), not a wrong structure
         exact = dataclasses.replace(exact, status="converged", message=(
             f"|r| = {exact.residual_norm:.1e}: the flight's noise floor (stalled there; tolerance "
             f"{opts['tolerance']:g} not reachable over this flight, accepted below "
