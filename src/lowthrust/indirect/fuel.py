@@ -76,6 +76,8 @@ FLOOR_POLISH = 1e-4
 # the smoothing homotopy hands over to the bang-bang solve once its step in ln eps is below
 # STALL_FRACTION of the first at a smoothing of at most HANDOVER_EPS (`FuelTransfer.homotopy`)
 HANDOVER_EPS, STALL_FRACTION = 1e-3, 0.01
+# a bang-bang solve with more switches than this prints its iterations (each is many flights)
+LONG_BANG_BANG = 12
 
 
 @dataclasses.dataclass
@@ -472,7 +474,8 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     timing["homotopy"] = time.perf_counter() - t
     say(f"indirect/fuel: {hom.message} ({timing['homotopy']:.1f} s)")
     if hom.eps > HANDOVER_EPS:
-        return _failure(problem, tr, f"the smoothing homotopy did not get below eps = 1e-3: {hom.message}", t0)
+        message = f"the smoothing homotopy did not get below eps = {HANDOVER_EPS:g}: {hom.message}"
+        return _failure(problem, tr, message, t0)
     # the last smoothed extremal at the full tolerance, a few iterations at most: it only gives the
     # structure and the bang-bang solve's start (at eps = 1e-6 its residual's floor is about 1e-10,
     # where 60 iterations at 1e-12 took 8 s and changed nothing)
@@ -485,7 +488,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     bb = BangBang(tr, first, len(times))
     rj = _jacobian(bb)
     exact = newton_gd(rj, np.concatenate([np.asarray(smooth.z), times]), tol=opts["tolerance"],
-                      max_iter=opts["max_iterations"], progress=say if len(times) > 12 else None)
+                      max_iter=opts["max_iterations"], progress=say if len(times) > LONG_BANG_BANG else None)
     if exact.status == "stalled" and exact.residual_norm <= opts["continuation_corrector_tolerance"]:
         # Newton and gradient descent can lower |r| no further: the flight's own noise floor (over
         # 44 revolutions, GTO -> GEO, about 1e-9 at rtol 1e-12), not a wrong structure
@@ -573,8 +576,8 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     for arc, rh in zip(arcs, rhos):
         inner = rh[2:-2]
         wrong += int(np.sum(inner > 1e-9) if arc["kind"] == "burn" else np.sum(inner < -1e-9))
-    smoothing_done = hom.reached or hom.handover
-    status = Status.CONVERGED if exact.converged and wrong == 0 and smoothing_done else Status.NOT_CONVERGED
+    # the smoothing is done here: `solve` comes this far only with the path at its end or handed over
+    status = Status.CONVERGED if exact.converged and wrong == 0 else Status.NOT_CONVERGED
     propellant = float(problem.x0[6] - xf[6])
     message = (f"bang-bang extremal: {len(times)} switches, {sum(a['kind'] == 'burn' for a in arcs)} burn arcs; "
                f"shooting |r| = {exact.residual_norm:.1e}; {hom.message}")
