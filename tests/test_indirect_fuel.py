@@ -124,6 +124,30 @@ def test_the_smoothing_homotopy_hands_over_below_1e_3_and_fails_above():
     assert hom.reached and not hom.handover and hom.eps == pytest.approx(1e-6)
 
 
+@pytest.mark.parametrize("first", [1.0, 0.0])
+def test_bang_bang_jacobian_from_transition_matrices_equals_forward_mode(transfer, first, measured):
+    """The bang-bang solve's Jacobian assembled from each arc's transition matrix (5 passes of 3 tangents
+    whatever the switch count) against forward-mode AD of the whole arc-by-arc flight in its 7 + K
+    unknowns, at an arbitrary point (an identity of derivatives, not of solutions): three switches,
+    either first arc. The switch-time columns are the flow's derivative, the AD ones the discretised
+    integrator's: equal to the integration tolerance (rtol 1e-12), hence 1e-8 of the Jacobian's size."""
+    from lowthrust.indirect.fuel import BangBang
+
+    tr = transfer
+    span = tr.end - tr.s0
+    z = np.concatenate([[0.3, -0.2, 0.1, 0.05, -0.04, 0.02, -0.5],
+                        tr.s0 + span * np.array([0.2, 0.45, 0.8])])
+    bb = BangBang(tr, first, 3)
+    r, J, _ = bb.residual_and_jacobian()(jnp.asarray(z))
+    r_ad, _ = bb.residual_aux(jnp.asarray(z))
+    J_ad = jax.jacfwd(lambda v: bb.residual_aux(v)[0])(jnp.asarray(z))
+    assert np.all(np.isfinite(np.asarray(J))) and J.shape == (10, 10)
+    np.testing.assert_allclose(np.asarray(r), np.asarray(r_ad), rtol=0, atol=1e-13)
+    err = float(np.max(np.abs(np.asarray(J) - np.asarray(J_ad))) / np.max(np.abs(np.asarray(J_ad))))
+    msg = measured("bang-bang Jacobian, transition matrices vs forward mode (relative)", err, 1e-8)
+    assert err < 1e-8, msg
+
+
 def test_minimal_rendezvous_minimum_fuel_is_bang_bang_and_below_the_direct_optimum(tmp_path, measured):
     """The issue-10 minimal rendezvous file, --method indirect, both routes: with the multi-start
     off, the chain (MLM -> costates -> smoothing down to 1e-6 -> exact bang-bang) converges; the control is

@@ -415,6 +415,71 @@ class BangBang:
         r = jnp.where(status == 0, r, jnp.nan)
         return r, {**aux, "status": status, "zf": y}
 
+    def residual_and_jacobian(self):
+        """A jitted ``z -> (r, J, aux)`` whose ``J`` is assembled from each arc's transition matrix
+        ``M_j = ∂y(end)/∂y(start)`` (``y = (x, lam, J)``, 15 components: 5 forward passes of 3
+        tangents over the flight, whatever the number of switches) by the chain rule:
+
+            P_0 = ∂y(s0)/∂z,   P_{j+1} = M_j P_j - M_j F_j(y(t_j)) e_{t_j}^T + F_j(y(t_{j+1})) e_{t_{j+1}}^T
+
+        (``F_j`` the flow of arc ``j``, ``e_t`` the unknown switch time's column; a fixed end has
+        none), the switch rows ``∇rho · P_j + ∂rho/∂s e_{t_j}`` and the end rows ``∂r_end/∂y · P``.
+        The derivative in a switch time is the flow's (``M (F_before - F_after)`` in effect), not
+        the discretised integrator's: the same to the integration tolerance. Differentiating the
+        whole flight in ``z`` instead (`fuel._jacobian`) pushes ``7 + K`` tangents through it:
+        GTO -> GEO has K = 76, 28 passes."""
+        tr = self.tr
+        n, K = 7, self.count
+        N = 2 * n + 1
+        bp_on = tr.bang_problem(1.0)
+        rho = switching_function(bp_on.model, tr.kappa)
+
+        def rho_y(s, y):
+            return rho(s, y[:n], y[n:2 * n], tr.k)
+
+        drho = jax.grad(rho_y, argnums=(0, 1))
+
+        def arc_map(y, a, b, throttle):
+            bp = tr.bang_problem(throttle)
+            y1, st = bp.integrator(bp.flow(-1.0), y, a, b)
+            return y1, (y1, st)
+
+        transition = jacfwd_chunked(arc_map, chunk=CHUNK, has_aux=True)
+
+        def end_res(y):
+            return _end_residual(bp_on, y, None)
+
+        @jax.jit
+        def rj(z):
+            lam, times = z[:n], z[n:]
+            edges = jnp.concatenate([jnp.array([tr.s0]), times, jnp.array([tr.end])])
+            idx = jnp.arange(K + 1)
+            throttles = jnp.where((idx % 2 == 0) == (self.first > 0.5), 1.0, 0.0)
+            P0 = jnp.zeros((N, n + K)).at[n:2 * n, :n].set(jnp.eye(n))
+
+            def arc(carry, inp):
+                y, P, status = carry
+                j, a, b, throttle = inp
+                M, (y1, st) = transition(y, a, b, throttle)
+                F = tr.bang_problem(throttle).flow(-1.0)
+                e_start = jax.nn.one_hot(j - 1, K) * (j >= 1)  # a switch time's column (none at s0, tf)
+                e_end = jax.nn.one_hot(j, K) * (j < K)
+                P = M @ P
+                P = P.at[:, n:].add(jnp.outer(-M @ F(a, y), e_start) + jnp.outer(F(b, y1), e_end))
+                ds, dy = drho(b, y1)
+                row = dy @ P + ds * jnp.concatenate([jnp.zeros(n), e_end])
+                return (y1, P, jnp.maximum(status, st).astype(status.dtype)), (rho_y(b, y1), row)
+
+            (y, P, status), (rhos, rows) = jax.lax.scan(
+                arc, (bp_on.initial(lam), P0, jnp.zeros((), jnp.int32)), (idx, edges[:-1], edges[1:], throttles))
+            (r_end, aux), (J_end, _) = end_res(y), jax.jacfwd(end_res, has_aux=True)(y)
+            r = jnp.concatenate([r_end, rhos[:-1]])
+            J = jnp.concatenate([J_end @ P, rows[:-1]])
+            r = jnp.where(status == 0, r, jnp.nan)
+            return r, J, {**aux, "status": status, "zf": y}
+
+        return rj
+
 
 def _end_residual(bp: BoundaryProblem, zf, lam):
     """Terminal conditions and projected transversality at the final point ``zf`` (as
@@ -486,9 +551,10 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     dense, _ = tr.sample(smooth.z, hom.eps, n=opts["structure_samples"])
     times, first = tr.structure(dense["s"], dense["rho"])
     bb = BangBang(tr, first, len(times))
-    rj = _jacobian(bb)
-    exact = newton_gd(rj, np.concatenate([np.asarray(smooth.z), times]), tol=opts["tolerance"],
-                      max_iter=opts["max_iterations"], progress=say if len(times) > LONG_BANG_BANG else None)
+    # the line searches' trial points need the residual alone (one flight, not a Jacobian's passes)
+    exact = newton_gd(bb.residual_and_jacobian(), np.concatenate([np.asarray(smooth.z), times]),
+                      residual=jax.jit(bb.residual_aux), tol=opts["tolerance"], max_iter=opts["max_iterations"],
+                      progress=say if len(times) > LONG_BANG_BANG else None)
     if exact.status == "stalled" and exact.residual_norm <= opts["continuation_corrector_tolerance"]:
         # Newton and gradient descent can lower |r| no further: the flight's own noise floor (over
         # 44 revolutions, GTO -> GEO, about 1e-9 at rtol 1e-12), not a wrong structure
@@ -499,21 +565,6 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     timing["bang_bang"] = time.perf_counter() - t
     say(f"indirect/fuel: bang-bang solve with {len(times)} switches: {exact.status}, |r| = {exact.residual_norm:.1e}")
     return _solution(problem, tr, bb, exact, smooth, hom, timing, t0, say)
-
-
-def _jacobian(bb: BangBang):
-    def fun(z):
-        r, aux = bb.residual_aux(z)
-        return r, (r, aux)
-
-    jac = jacfwd_chunked(fun, chunk=CHUNK, has_aux=True)
-
-    @jax.jit
-    def rj(z):
-        J, (r, aux) = jac(z)
-        return r, J, aux
-
-    return rj
 
 
 def costates_from_estimate(tr: FuelTransfer, estimate: dict) -> np.ndarray:
