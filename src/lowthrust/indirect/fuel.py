@@ -37,7 +37,8 @@ The chain (`solve`):
    predictor, a Newton corrector, steps that grow when the corrector is quick and shrink when it
    is not);
 3. the bang-bang solve: the switching structure read off the last smoothed extremal (the
-   zero-crossings of ``rho``, located by bisection on dense samples), then the exact problem with
+   zero-crossings of ``rho`` on dense samples, each located again on finer grids inside its bracket:
+   `FuelTransfer.switch_structure`), then the exact problem with
    ``eta`` in ``{0, 1}`` flown arc by arc, the switch times unknowns with ``rho(t_j) = 0`` as their
    equations (so they are located to the integrator's tolerance), and a check that ``rho`` has no
    other sign change and the right sign on every arc.
@@ -78,6 +79,14 @@ FLOOR_POLISH = 1e-4
 HANDOVER_EPS, STALL_FRACTION = 1e-3, 0.01
 # a bang-bang solve with more switches than this prints its iterations (each is many flights)
 LONG_BANG_BANG = 12
+# a Newton that stops (stalled or out of iterations) below this residual without reaching its tolerance
+# has met the flight's own noise floor: the adaptive flight's residual is not smooth below it. GTO ->
+# GEO (44 revolutions, rtol 1e-12) at eps = 3.7e-4: 1e-5 -> 1.2e-8 in two Newton iterations, then
+# 1e-8 - 2e-7 for ten more. Accepted (and said) up to the shared verifier's target tolerance.
+NOISE_FLOOR_TOL = 1e-6
+# the bang-bang Newton stops when |r| has not halved in this many iterations (GTO -> GEO: 3.3e-2 ->
+# 3.5e-9 in three iterations, then 40 more between 5e-10 and 1e-8)
+BANG_BANG_PATIENCE = 6
 
 
 @dataclasses.dataclass
@@ -92,6 +101,7 @@ class Homotopy:
     refused: int = 0
     reached: bool = False
     handover: bool = False  # ended early below HANDOVER_EPS: the bang-bang solve takes over from here
+    noise_floor: float = 0.0  # the largest residual a corrector was accepted at for the flight's noise (0: none)
     message: str = ""
 
 
@@ -308,7 +318,7 @@ class FuelTransfer:
         res, rjp = self.functions(coarse=False)
         zero = jnp.zeros(7)
         say = progress or (lambda *a: None)
-        tol = self.opts["continuation_corrector_tolerance"]
+        tol = self.opts["continuation_corrector_tolerance"]  # raised to the noise floor where one is met
         z, eps = np.asarray(z0, float), float(eps0)
         r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, 1.0]), zero)
         h = -abs(self.opts["smoothing_step"]) * math.log(eps0 / eps_end)
@@ -328,6 +338,15 @@ class FuelTransfer:
             t0 = time.perf_counter()
             rr = self.shoot(guess, new, tol=tol, max_iter=8)
             dt = time.perf_counter() - t0
+            if not rr.converged and rr.residual_norm <= NOISE_FLOOR_TOL and rr.status != "integration_failed":
+                # the corrector got to the flight's noise floor and no lower: on the path to that
+                # accuracy; later correctors stop there (else every step takes 8 iterations of noise
+                # and the path crawls: GTO -> GEO, steps of 4e-3 in ln eps at eps = 7.4e-4)
+                tol = min(NOISE_FLOOR_TOL, max(tol, 2.0 * rr.residual_norm))
+                out.noise_floor = max(out.noise_floor, rr.residual_norm)
+                say(f"  smoothing: the corrector stopped at |r| = {rr.residual_norm:.1e} (the flight's noise floor); "
+                    f"the path's tolerance is now {tol:.1e}")
+                rr = dataclasses.replace(rr, status="converged")
             if rr.converged:
                 out.path.append({"eps": new, "objective": float(rr.aux["objective"]), "corrector": rr.iterations,
                                  "seconds": dt, "seconds_per_iteration": dt / max(rr.iterations, 1)})
@@ -351,13 +370,16 @@ class FuelTransfer:
         out.reached = eps <= eps_end * (1 + 1e-12)
         if out.reached:
             out.message = f"smoothing homotopy: reached eps = {eps:.1e} in {out.steps} steps ({out.refused} refused)"
+            if out.noise_floor:
+                out.message += f", correctors accepted at the flight's noise floor up to |r| = {out.noise_floor:.1e}"
         return out
 
     # -- the switching structure and the exact bang-bang problem
-    def sample(self, z, eps, n=4001):
-        """Dense ``(t, x, lam, u, rho)`` along the smoothed extremal (canonical units)."""
+    def sample(self, z, eps, n=4001, nodes=None):
+        """Dense ``(t, x, lam, u, rho)`` along the smoothed extremal (canonical units), at ``n``
+        uniform nodes or at the given sorted ``nodes`` (from ``s0``)."""
         bp = self.bp(eps)
-        nodes = jnp.linspace(self.s0, self.end, n)
+        nodes = jnp.linspace(self.s0, self.end, n) if nodes is None else jnp.asarray(nodes, float)
         out, status = jax.jit(bp.sample)(jnp.asarray(z), nodes)
         rho = jax.vmap(lambda s, x, lm: switching_function(bp.model, self.kappa)(s, x, lm, self.k))(
             nodes, out["x"], out["lam"])
@@ -365,14 +387,39 @@ class FuelTransfer:
 
     def structure(self, t, rho):
         """``(switch times, throttle of the first arc)`` from the sign changes of ``rho`` on a dense
-        grid (thrust where ``rho < 0``)."""
+        grid (thrust where ``rho < 0``), each by linear interpolation between its two samples."""
         neg = rho < 0
         idx = np.flatnonzero(neg[1:] != neg[:-1])
-        times = []
-        for i in idx:  # linear interpolation between the samples bracketing the change
-            t0, t1, r0, r1 = t[i], t[i + 1], rho[i], rho[i + 1]
-            times.append(float(t0 - r0 * (t1 - t0) / (r1 - r0)))
+        times = [float(t[i] - rho[i] * (t[i + 1] - t[i]) / (rho[i + 1] - rho[i])) for i in idx]
         return np.asarray(times), float(neg[0])
+
+    def switch_structure(self, z, eps, n, rounds=2):
+        """The structure of the smoothed extremal ``z`` at ``eps``: the sign changes of ``rho`` on
+        ``n`` uniform samples, then each located again on a finer grid inside its bracket (the ``n``
+        nodes shared among the brackets; ``rounds`` times). Why: the bang-bang solve is started at
+        these times, and over many revolutions its residual is very sensitive to them (GTO -> GEO, 154
+        switches, eps = 1e-6: |r| = 13 at times interpolated between samples 800 s apart)."""
+        dense, _ = self.sample(z, eps, n=n)
+        t, rho = dense["s"], dense["rho"]
+        times, first = self.structure(t, rho)
+        brackets = np.stack([t[:-1], t[1:]], axis=1)[np.flatnonzero((rho[1:] < 0) != (rho[:-1] < 0))]
+        for _ in range(rounds if len(times) else 0):
+            q = max(3, (n - 2) // len(times))
+            fine = np.concatenate([np.linspace(a, b, q) for a, b in brackets])
+            nodes = np.concatenate([[self.s0], fine, [self.end]])
+            nodes = np.concatenate([nodes, np.full(max(0, n - nodes.size), self.end)])  # one shape: n nodes
+            out, _ = self.sample(z, eps, nodes=nodes)
+            rf = out["rho"][1:1 + fine.size].reshape(len(times), q)
+            tf = fine.reshape(len(times), q)
+            for j in range(len(times)):
+                neg = rf[j] < 0
+                k = np.flatnonzero(neg[1:] != neg[:-1])
+                if k.size != 1:  # the crossing left its bracket or split (rho tangent to zero): keep the estimate
+                    continue
+                i = int(k[0])
+                times[j] = tf[j, i] - rf[j, i] * (tf[j, i + 1] - tf[j, i]) / (rf[j, i + 1] - rf[j, i])
+                brackets[j] = tf[j, i], tf[j, i + 1]
+        return np.asarray(times), first
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -548,20 +595,18 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     say(f"indirect/fuel: eps = {hom.eps:.3g}: {smooth.status}, |r| = {smooth.residual_norm:.1e}, propellant "
         f"{float(smooth.aux['objective']) * tr.Mu:.9g} kg")
     t = time.perf_counter()
-    dense, _ = tr.sample(smooth.z, hom.eps, n=opts["structure_samples"])
-    times, first = tr.structure(dense["s"], dense["rho"])
+    times, first = tr.switch_structure(smooth.z, hom.eps, opts["structure_samples"])
     bb = BangBang(tr, first, len(times))
     # the line searches' trial points need the residual alone (one flight, not a Jacobian's passes)
     exact = newton_gd(bb.residual_and_jacobian(), np.concatenate([np.asarray(smooth.z), times]),
                       residual=jax.jit(bb.residual_aux), tol=opts["tolerance"], max_iter=opts["max_iterations"],
-                      progress=say if len(times) > LONG_BANG_BANG else None)
-    if exact.status == "stalled" and exact.residual_norm <= opts["continuation_corrector_tolerance"]:
+                      progress=say if len(times) > LONG_BANG_BANG else None, patience=BANG_BANG_PATIENCE)
+    if exact.status == "stalled" and exact.residual_norm <= NOISE_FLOOR_TOL:
         # Newton and gradient descent can lower |r| no further: the flight's own noise floor (over
-        # 44 revolutions, GTO -> GEO, about 1e-9 at rtol 1e-12), not a wrong structure
+        # 44 revolutions, GTO -> GEO, 1e-8 - 2e-7 at rtol 1e-12), not a wrong structure
         exact = dataclasses.replace(exact, status="converged", message=(
             f"|r| = {exact.residual_norm:.1e}: the flight's noise floor (stalled there; tolerance "
-            f"{opts['tolerance']:g} not reachable over this flight, accepted below "
-            f"{opts['continuation_corrector_tolerance']:g})"))
+            f"{opts['tolerance']:g} not reachable over this flight, accepted below {NOISE_FLOOR_TOL:g})"))
     timing["bang_bang"] = time.perf_counter() - t
     say(f"indirect/fuel: bang-bang solve with {len(times)} switches: {exact.status}, |r| = {exact.residual_norm:.1e}")
     return _solution(problem, tr, bb, exact, smooth, hom, timing, t0, say)

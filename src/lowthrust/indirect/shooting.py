@@ -65,12 +65,14 @@ def _merit(r):
 
 
 def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6, gd_max_steps=30,
-              progress=None, max_step=None):
+              progress=None, max_step=None, patience=None):
     """Damped Newton + gradient descent on ``|r|^2/2`` (see the module docstring).
 
     ``rj(z) -> (r, J, aux)``; ``residual(z) -> (r, aux)`` (optional, cheaper: used for the trial
     points of the line searches). ``tol`` is on the max-norm of the residual. ``max_step``
     (optional) caps the max-norm of a Newton step (a trust region in its simplest form).
+    ``patience`` (optional): stop as ``stalled`` when the smallest ``|r|`` has not halved in that many
+    iterations (a residual at its noise floor, where more iterations only move in the noise).
     """
     if residual is None:
         def residual(z):
@@ -95,6 +97,10 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
         if rn <= tol:
             return ShootingResult(z, r, rn, "converged", f"|r| = {rn:.2e} <= {tol:g}", it - 1, evals, history,
                                   aux, "newton_gd")
+        if patience and it > patience and min(h["residual"] for h in history[-patience:]) > 0.5 * min(
+                h["residual"] for h in history[:-patience]):
+            return ShootingResult(z, r, rn, "stalled", f"|r| = {rn:.2e}: not halved in {patience} iterations "
+                                  f"(tolerance {tol:g})", it - 1, evals, history, aux, "newton_gd")
         if not np.all(np.isfinite(J)):
             return ShootingResult(z, r, rn, "stalled", "the Jacobian is not finite", it - 1, evals, history, aux,
                                   "newton_gd")
