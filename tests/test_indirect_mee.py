@@ -121,6 +121,27 @@ def test_pseudo_arclength_detects_a_fold():
     assert out.reached and abs(out.z[0] + 0.6) < 1e-10
 
 
+def test_pseudo_arclength_stops_where_the_caller_says():
+    # the circle of the fold test; stop(z, tau, aux) ends the path at an accepted point with its reason
+    def rjp(z, tau):
+        return np.array([z[0] ** 2 + tau**2 - 1]), np.array([[2 * z[0]]]), np.array([2 * tau]), {}
+
+    def record(z, tau, aux):
+        return float(tau)
+
+    out = pseudo_arclength(rjp, np.array([-1.0]), 0.0, 0.8, step=0.05, tol=1e-12, record=record,
+                           stop=lambda z, tau, aux: f"tau = {tau:.3f}" if tau > 0.3 else None)
+    assert out.stopped and not out.reached and out.message == f"tau = {out.tau:.3f}"
+    assert 0.3 < out.tau < 0.8 and abs(out.z[0] ** 2 + out.tau**2 - 1) < 1e-12
+    assert out.path and max(out.path) <= 0.3  # the stopping point is not recorded
+    # at the start, and at the landed end
+    out = pseudo_arclength(rjp, np.array([-1.0]), 0.0, 0.8, stop=lambda z, tau, aux: "at once")
+    assert out.stopped and out.message == "at once" and out.tau == 0.0 and out.steps == 0
+    out = pseudo_arclength(rjp, np.array([-1.0]), 0.0, 0.8, step=0.05, tol=1e-12,
+                           stop=lambda z, tau, aux: "landed" if tau == 0.8 else None)
+    assert out.stopped and out.message == "landed" and out.tau == 0.8 and abs(out.z[0] + 0.6) < 1e-10
+
+
 def test_options_are_checked(tmp_path):
     text = Path("problems/geo_60N.toml").read_text() + "\n[solver.indirect]\nsearch_revs = 3.0\n"
     p = tmp_path / "bad.toml"

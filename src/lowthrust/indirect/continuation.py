@@ -12,7 +12,9 @@ there (status "fold"), otherwise it follows the family around it.
 
 The last point is landed exactly on ``tau_end`` by a Newton solve at fixed ``tau``.
 ``rjp(z, tau) -> (r, Jz, Jtau, aux)`` (NumPy-compatible arrays); ``record(z, tau, aux)`` returns
-what to keep of each accepted point.
+what to keep of each accepted point; ``stop(z, tau, aux)`` ends the path at an accepted point by
+returning a reason (status "stopped"): the costates grew past a bound, or the caller found what
+it followed the path for.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import scipy.linalg
 
 @dataclass
 class ContinuationResult:
-    status: str  # "reached" | "fold" | "stalled" | "max_steps"
+    status: str  # "reached" | "fold" | "stalled" | "max_steps" | "stopped"
     message: str
     z: np.ndarray
     tau: float
@@ -39,6 +41,11 @@ class ContinuationResult:
     @property
     def reached(self) -> bool:
         return self.status == "reached"
+
+    @property
+    def stopped(self) -> bool:
+        """The caller's ``stop`` ended the path (its reason is the message)."""
+        return self.status == "stopped"
 
 
 def _tangent(Jz, Jt, prev=None, direction=1.0):
@@ -55,13 +62,18 @@ def _tangent(Jz, Jt, prev=None, direction=1.0):
 
 def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e-6, max_step=None, max_steps=400,
                      tol=1e-10, corrector_iterations=10, max_turn=0.5, stop_at_fold=False, record=None,
-                     progress=None, label="continuation"):
+                     stop=None, progress=None, label="continuation"):
     """Follow ``r(z, tau) = 0`` from ``(z0, tau0)`` (a solution) to ``tau = tau_end``.
 
     ``rjp(z, tau) -> (r, Jz, Jtau, aux)``; ``res(z, tau) -> (r, aux)`` (optional, cheaper): with it
     the corrector is a chord Newton (the augmented Jacobian of the last accepted point, factorised
     once per step), so each accepted step costs one Jacobian (for the new tangent) and a few
-    residuals; without it the corrector uses ``rjp`` (full Newton)."""
+    residuals; without it the corrector uses ``rjp`` (full Newton).
+
+    ``stop(z, tau, aux) -> str | None`` (optional): checked at every accepted point, the start and
+    the landed end included, before ``record``; a string ends the continuation at that point
+    (``z``, ``tau``, ``aux`` of the result) with status "stopped" and the string as the message,
+    and the point is not recorded."""
     max_step = max_step or 8 * step
     direction = np.sign(tau_end - tau0) or 1.0
     z, tau = np.asarray(z0, float), float(tau0)
@@ -74,6 +86,16 @@ def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e
     t = _tangent(Jz, Jt, direction=direction)
     h = step
     say = progress or (lambda *a: None)
+
+    def stopped_at(z, tau, aux):
+        """The caller's reason to stop at this accepted point, if any (sets the result)."""
+        reason = stop(z, tau, aux) if stop else None
+        if reason is not None:
+            res_out.status, res_out.message = "stopped", reason
+        return reason is not None
+
+    if stopped_at(z, tau, aux):
+        return res_out
     if record:
         res_out.path.append(record(z, tau, aux))
 
@@ -126,6 +148,8 @@ def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e
             zf, auxf, ok, rn = land(zp)
             if ok and np.max(np.abs(zf - zp)) < 10 * max(h, 1e-3) * (1 + np.max(np.abs(z))):
                 res_out.z, res_out.tau, res_out.aux, res_out.steps = zf, float(tau_end), auxf, it
+                if stopped_at(zf, tau_end, auxf):
+                    return res_out
                 res_out.status, res_out.message = "reached", f"{label}: reached tau = {tau_end:g} in {it} steps"
                 if record:
                     res_out.path.append(record(zf, tau_end, auxf))
@@ -159,6 +183,8 @@ def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e
         z, tau, aux, t, Jz, Jt = yc[:-1], float(yc[-1]), aux_, t_new, Jz_new, Jt_new
         res_out.z, res_out.tau, res_out.aux, res_out.steps = z, tau, aux, it + 1
         res_out.log.append({"step": it, "tau": tau, "h": h, "corrector_iterations": k, "turn": turn})
+        if stopped_at(z, tau, aux):
+            return res_out
         if record:
             res_out.path.append(record(z, tau, aux))
         if fold:

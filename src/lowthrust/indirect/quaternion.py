@@ -87,10 +87,6 @@ def switching_vector(model, k=None):
     return n
 
 
-class _Diverged(Exception):
-    pass
-
-
 def _safe_norm(v):
     return jnp.sqrt(jnp.dot(v, v) + 1e-300)
 
@@ -318,20 +314,14 @@ class Reorientation:
         def rjp(z, s):
             return self.rjp_homotopy(jnp.asarray(z), jnp.asarray(s, float), eq, p[1], p[2])
 
-        def record(z, s, aux):
-            if np.max(np.abs(z)) > max_norm:  # docs/indirect-requests.md #4: a stop callback would say this directly
-                raise _Diverged(f"{label}: costates above {max_norm:g} at s = {s:.5f} (target out of reach "
-                                "along this branch?)")
-            return float(s)
+        def diverged(z, s, aux):
+            if np.max(np.abs(z)) > max_norm:
+                return f"{label}: costates above {max_norm:g} at s = {s:.5f} (target out of reach along this branch?)"
+            return None
 
         z0 = np.zeros(self.n_reduced) if z0 is None else np.asarray(z0, float)
-        try:
-            res = pseudo_arclength(rjp, z0, 0.0, 1.0, step=0.1, max_step=1.0, max_steps=max_steps, tol=1e-11,
-                                   record=record, progress=progress, label=label)
-        except _Diverged as exc:
-            if progress:
-                progress(f"  {exc}")
-            return None, str(exc)
+        res = pseudo_arclength(rjp, z0, 0.0, 1.0, step=0.1, max_step=1.0, max_steps=max_steps, tol=1e-11,
+                               stop=diverged, progress=progress, label=label)
         if not res.reached:
             if progress:
                 progress(f"  {res.message}")

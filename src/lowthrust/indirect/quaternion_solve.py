@@ -115,10 +115,6 @@ def weighted_from_energy(problem, opts, ext: Extremal, w_target: float, progress
     return polish(wbvp, out, progress)
 
 
-class _Found(Exception):
-    pass
-
-
 def time_from_energy(problem, opts, ext: Extremal, progress=_quiet, max_steps=200, bvps=None):
     """Minimum-time extremals from the energy extremal ``ext``: pseudo-arclength continuation
     (`continuation.pseudo_arclength`, through folds) of the ``J + w T`` extremal in ``log w`` from
@@ -142,9 +138,11 @@ def time_from_energy(problem, opts, ext: Extremal, progress=_quiet, max_steps=20
     progress(f"indirect: minimum time by continuation in the price on time from w = H(T0) = {w0:.6g}")
 
     def attempt(z, lw, aux):
+        """At an accepted point of the price path: the minimum-time BVP from it; stops the path
+        with a reason when it found this family's minimum-time extremal."""
         w = float(np.exp(lw))
         if w < state["w_try"]:
-            return lw
+            return None
         state["w_try"] = w * opts["weight_factor"]
         lam8 = np.asarray(tbvp.embed(jnp.asarray(np.concatenate([z[:6], [z[6], -1.0]]))))[:8]
         scale = float(np.linalg.norm(lam8))
@@ -160,20 +158,18 @@ def time_from_energy(problem, opts, ext: Extremal, progress=_quiet, max_steps=20
                 out = Extremal(TIME, Params(target, T, w), rt, origin=origin)
                 found.append(polish(tbvp, out, progress))
             if same:
-                raise _Found
+                return f"minimum-time extremal of this family from w = {w:.6g}: T = {T:.12g}"
             state["w_try"] = 4.0 * w  # the same jump is likely from nearby prices
-        return lw
+        return None
 
     def rjp(z, lw):
         return wbvp.rjp_price(jnp.asarray(z), jnp.asarray(lw, float), tq, T0)
 
     z0 = np.concatenate([np.asarray(ext.paper.z), [T0]])
-    try:
-        res = pseudo_arclength(rjp, z0, float(np.log(w0)), float(np.log(w0) + np.log(1e6)), step=0.25, max_step=2.0,
-                               max_steps=max_steps, tol=1e-11, record=attempt, label="price")
+    res = pseudo_arclength(rjp, z0, float(np.log(w0)), float(np.log(w0) + np.log(1e6)), step=0.25, max_step=2.0,
+                           max_steps=max_steps, tol=1e-11, stop=attempt, label="price")
+    if not res.stopped:
         progress(f"  price continuation ended without a minimum-time extremal of this family: {res.message}")
-    except _Found:
-        pass
     return found
 
 
