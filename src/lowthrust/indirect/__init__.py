@@ -5,8 +5,9 @@
 family (`Model.family`) has its modules, which build their `BoundaryProblem`, starts and
 `Solution`: ``planar.py``; ``mee.py`` (the angle models, minimum time) and ``mee_general.py``
 (the thrust-vector model: ``fuel.py`` for minimum fuel, minimum time through its ``mee_time``
-twin); ``quaternion.py``. `solve_indirect` takes the first module of the problem's family whose
-``supports(problem)`` is true: no model names here.
+twin); ``quaternion_solve.py`` (the driver, on the BVPs of ``quaternion.py``). `solve_indirect`
+takes the first module of the problem's family whose ``supports(problem)`` is true: no model
+names here.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from ..problem import Problem
 FAMILIES = {
     "planar": (".planar",),
     "mee": (".mee", ".mee_general"),
-    "quaternion": (".quaternion",),
+    "quaternion": (".quaternion_solve",),
 }
 
 

@@ -524,17 +524,32 @@ def along(bvp: Reorientation, ext: Extremal, nodes):
             "lam0": float(lam0)}
 
 
+def end_hamiltonian(bvp: Reorientation, ext: Extremal) -> float:
+    """H at the end of an extremal, from the final point of its own flight."""
+    zf = np.asarray(ext.result.aux["zf"])
+    xf, lf = jnp.asarray(zf[:8]), jnp.asarray(zf[8:16])
+    lam0 = -1.0
+    if bvp.kind == TIME:
+        lam0 = float(ext.result.z[-1])
+    u = bvp.law(0.0, xf, lf, bvp.k)
+    L = None if bvp.kind == TIME else bvp.model.running_cost
+    return float(hamiltonian(bvp.model, bvp.k, lam0, L)(ext.end, xf, lf, u))
+
+
+def profile(bvp: Reorientation, ext: Extremal, n=4001) -> dict:
+    """Dense samples along an extremal with c, e, |p| and the quaternion components."""
+    nodes = np.linspace(float(bvp.problem.s0), ext.end, n)
+    a = along(bvp, ext, nodes)
+    x = a["x"]
+    e = np.sqrt(np.maximum(0.0, 1 + x[:, 2] ** 2 * (x[:, 1] ** 2 + x[:, 2] ** 2 / x[:, 0] ** 2 - 2 / x[:, 0])))
+    a.update(c=x[:, 2], e=e, pnorm=np.linalg.norm(a["p"], axis=1), L=x[:, 4:8])
+    return a
+
+
 def supports(problem: Problem) -> bool:
     return problem.model.name == "quaternion" and "orientation" in problem.targets
 
 
-def solve(problem: Problem, *, init=None, progress=print, **overrides):
-    """Solve a quaternion problem file by the indirect method; see `solve_quaternion`."""
-    from .quaternion_solve import solve_quaternion
-
-    return solve_quaternion(problem, init=init, progress=progress, **overrides)
-
-
-__all__ = ["Extremal", "Params", "Reorientation", "along", "conic_invariant",
-           "dedupe_and_rank", "embed_costates", "energy_law", "find_energy_extremals", "invariants", "polish",
-           "reduce_costates", "slerp", "solve", "supports", "switching_vector", "target_sign", "time_law"]
+__all__ = ["Extremal", "Params", "Reorientation", "along", "conic_invariant", "dedupe_and_rank", "embed_costates",
+           "end_hamiltonian", "energy_law", "find_energy_extremals", "invariants", "polish", "profile",
+           "reduce_costates", "slerp", "supports", "switching_vector", "target_sign", "time_law"]

@@ -20,8 +20,20 @@ import time
 import jax.numpy as jnp
 import numpy as np
 
+from ..solution import verify_solution
 from .continuation import pseudo_arclength
-from .quaternion import ENERGY, WEIGHTED, Extremal, Params, Reorientation, polish, target_sign
+from .quaternion import (
+    ENERGY,
+    WEIGHTED,
+    Extremal,
+    Params,
+    Reorientation,
+    end_hamiltonian,
+    polish,
+    profile,
+    target_sign,
+)
+from .quaternion_report import _failure, feature_rows, to_solution
 
 
 def follow_family(bvp: Reorientation, ext: Extremal, durations, progress=None, fd_step=1e-3):
@@ -31,8 +43,6 @@ def follow_family(bvp: Reorientation, ext: Extremal, durations, progress=None, f
     ``(points, note)``: points are ``(T, Extremal, H(T), dJ/dT)`` with
     ``dJ/dT`` by central differences of step ``fd_step`` on the family (error O(fd_step^2));
     ``note`` says why the continuation stopped early ("" if it did not)."""
-    from .quaternion_solve import end_hamiltonian
-
     out = []
     target = jnp.asarray(ext.params.target, float)
     T_prev, z_prev = ext.params.end, np.asarray(ext.paper.z, float)
@@ -72,9 +82,6 @@ def follow_family(bvp: Reorientation, ext: Extremal, durations, progress=None, f
 
 
 def scan_free_duration(problem, opts, energy: Reorientation, exts, progress=print, t_start=None):
-    from ..solution import verify_solution
-    from .quaternion_solve import end_hamiltonian, feature_rows, profile, to_solution
-
     t_start = time.perf_counter() if t_start is None else t_start
     T0 = exts[0].params.end if exts else float(problem.final.guess or 1.0)
     lo = problem.final.lower if np.isfinite(problem.final.lower) else 0.5 * T0
@@ -93,8 +100,6 @@ def scan_free_duration(problem, opts, energy: Reorientation, exts, progress=prin
         families.append(pts)
         notes.append("; ".join(n for n in (note_down, note_up) if n))
     if not families:
-        from .quaternion_solve import _failure
-
         return _failure(problem, "free-duration", t_start)
     scan = []
     stationary = []
