@@ -229,14 +229,13 @@ class MeeTransfer:
 
     # -- layout and units
     def unknowns_from_costates(self, estimate: dict, end: float) -> np.ndarray:
-        """Shooting unknowns ``(lam(s0), l_f, lam0)`` from a costate estimate (``extra["costate_estimate"]``
-        of a direct solution or a guidance law: SI, ``lam0 = -1`` for the final time in seconds). In
-        canonical units the objective is ``t_f / Tu`` and the state ``x / D``, so ``lam_c = lam D / Tu``;
-        then normalised to ``|lam_c(s0)| = 1``."""
-        lam = np.asarray(estimate["values"][0], float) * self.D / self.Tu
-        lam0 = float(estimate.get("objective_multiplier", -1.0))
-        c = 1.0 / np.linalg.norm(lam)
-        return np.concatenate([c * lam, [end / self.S], [c * lam0]])
+        """Shooting unknowns ``(lam(s0), l_f, lam0)`` of the free-end problem from a costate estimate
+        (``extra["costate_estimate"]`` of a direct solution or a guidance law: SI, ``lam0 = -1`` for
+        the final time in seconds). In canonical units the objective is ``t_f / Tu`` and the state
+        ``x / D``, so ``lam_c = lam D / Tu``; then normalised to ``|lam_c(s0)| = 1``
+        (`pmp.Layout.unknowns_from_costates`)."""
+        return self.bp(self.p(), True).layout.unknowns_from_costates(estimate, end, state_scale=self.D,
+                                                                     objective_scale=self.Tu, s_scale=self.S)
 
     @staticmethod
     def to_free(z_fixed, end):

@@ -110,7 +110,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
         found = [r] if r.converged else []
     estimate = init.extra.get("costate_estimate") if init is not None else None
     if not found and estimate and init.model == problem.model.name:
-        z0 = unknowns_from_costates(bp, estimate, float(init.independent["end"]))
+        z0 = bp.layout.unknowns_from_costates(estimate, float(init.independent["end"]))
         progress(f"indirect: starting from the costate estimate of the given solution ({estimate.get('source')}, "
                  f"stationarity residual {estimate.get('stationarity_residual', float('nan')):.1e})")
         r = newton_gd(rj, z0, residual=res_fn, tol=tol, max_iter=opts["max_iterations"])
@@ -145,21 +145,6 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
     best = sols[0].with_(others=tuple(o.with_(verification=verify_solution(o)) for o in sols[1:]))
     progress(f"indirect: {len(found)} extremal(s); best J = {best.objective['value']:.12g}")
     return best
-
-
-def unknowns_from_costates(bp: BoundaryProblem, estimate: dict, end: float) -> np.ndarray:
-    """Shooting unknowns from a costate estimate (``extra["costate_estimate"]``: ``lam(s0)`` with
-    ``lam0 = -1``, the constraint multipliers of ``J + nu . g``). The planar models are dimensionless,
-    so only the normalisation (``|lam(s0)| = 1`` for a homogeneous problem) and the multipliers' sign
-    (the maximum principle's ``lam(s_f) = lam0 dphi/dx + nu_pmp . dg/dx`` is ``-d(J + nu g)/dx``,
-    so ``nu_pmp = -nu``) change."""
-    lam = np.asarray(estimate["values"][0], float)
-    lam0 = float(estimate.get("objective_multiplier", -1.0))
-    nu = -np.asarray(estimate.get("constraint_multipliers", np.zeros(bp.layout.m)), float)
-    c = 1.0 / np.linalg.norm(lam) if bp.layout.normalise else 1.0
-    return np.asarray(bp.layout.pack(c * lam, end if bp.layout.free_end else None,
-                                     c * lam0 if bp.layout.normalise else None,
-                                     c * nu if bp.layout.multipliers else None))
 
 
 def _admissible(bp: BoundaryProblem, r) -> bool:

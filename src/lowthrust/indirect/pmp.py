@@ -273,6 +273,26 @@ class Layout:
             parts.append(jnp.zeros(self.m) if nu is None else jnp.asarray(nu, float))
         return jnp.concatenate(parts)
 
+    def unknowns_from_costates(self, estimate: dict, end: float, *, state_scale=1.0, objective_scale=1.0,
+                               s_scale=1.0) -> np.ndarray:
+        """Shooting unknowns from a costate estimate (``extra["costate_estimate"]`` of a direct
+        solution or a guidance law: ``lam(s0)`` in the file's units with ``lam0 = -1`` on the file's
+        objective, the multipliers ``nu`` of ``J + nu . g``) and the end ``end`` (file units).
+
+        For a problem shot in scaled variables (`scaled_model`: ``x_c = x / state_scale``,
+        ``s_c = s / s_scale``, objective ``J / objective_scale``, the terminal constraints ``g`` in
+        the file's units) ``lam_c = lam state_scale / objective_scale`` and ``nu_c = nu /
+        objective_scale``; the end becomes ``end / s_scale``. The maximum principle's multipliers
+        have the other sign (``lam(s_f) = lam0 dphi/dx + nu_pmp . dg/dx`` is ``-d(J + nu g)/dx``,
+        so ``nu_pmp = -nu``). With ``normalise``, ``(lam, lam0, nu)`` are rescaled to
+        ``|lam(s0)| = 1``. The scales' defaults (1) leave a dimensionless problem's numbers as they are."""
+        lam = np.asarray(estimate["values"][0], float) * state_scale / objective_scale
+        lam0 = float(estimate.get("objective_multiplier", -1.0))
+        nu = -np.asarray(estimate.get("constraint_multipliers", np.zeros(self.m)), float) / objective_scale
+        c = 1.0 / np.linalg.norm(lam) if self.normalise else 1.0
+        return np.array(self.pack(c * lam, end / s_scale if self.free_end else None,
+                                  c * lam0 if self.normalise else None, c * nu if self.multipliers else None))
+
     def names(self, state_names, target_names):
         out = [f"lam_{s}(0)" for s in state_names]
         if self.free_end:
