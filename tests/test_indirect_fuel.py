@@ -84,9 +84,10 @@ class _PathTransfer(FuelTransfer):
     refuses every point below ``eps_fail`` (a path that cannot be followed further): the homotopy's
     step rule alone decides where it stops."""
 
-    def __init__(self, eps_fail):
+    def __init__(self, eps_fail, noise=0.0):
         self.opts = {"smoothing_step": 0.05, "continuation_corrector_tolerance": 1e-8}
         self.eps_fail = eps_fail
+        self.noise = noise  # the corrector's residual cannot go below this (a flight's noise floor)
 
     def functions(self, coarse=False):
         def rjp(z, p, roff):
@@ -103,6 +104,10 @@ class _PathTransfer(FuelTransfer):
         z = np.zeros(7)
         z[0] = np.log(eps)
         ok = eps >= self.eps_fail
+        if ok and self.noise:  # on the path, to the noise: converged only when the tolerance allows it
+            done = tol >= self.noise
+            return ShootingResult(z, np.full(7, self.noise), self.noise, "converged" if done else "max_iterations",
+                                  "", 2 if done else 8, 2 if done else 8, aux={"objective": 0.0})
         return ShootingResult(z if ok else np.asarray(z0), np.zeros(7), 0.0 if ok else 1.0,
                               "converged" if ok else "stalled", "", 2, 2, aux={"objective": 0.0})
 
@@ -122,6 +127,19 @@ def test_the_smoothing_homotopy_hands_over_below_1e_3_and_fails_above():
     # a path that can be followed: the end is reached, no handover
     hom = _PathTransfer(0.0).homotopy(np.zeros(7), 1e-2, 1e-6)
     assert hom.reached and not hom.handover and hom.eps == pytest.approx(1e-6)
+
+
+def test_the_smoothing_homotopy_stops_its_correctors_at_the_noise_floor():
+    """Correctors that cannot get below 3e-7 (GTO -> GEO's flight over 44 revolutions: 1e-8 - 2e-7):
+    the first one that stops there raises the path's tolerance to it and the path goes on to the end,
+    saying so; a floor above NOISE_FLOOR_TOL is not a floor but a failure (no step accepted)."""
+    from lowthrust.indirect.fuel import NOISE_FLOOR_TOL
+
+    hom = _PathTransfer(0.0, noise=3e-7).homotopy(np.zeros(7), 1e-2, 1e-6)
+    assert hom.reached and hom.noise_floor == pytest.approx(3e-7) and hom.refused == 0
+    assert "noise floor" in hom.message
+    hom = _PathTransfer(0.0, noise=10 * NOISE_FLOOR_TOL).homotopy(np.zeros(7), 1e-2, 1e-6)
+    assert not hom.reached and hom.steps == 0 and hom.noise_floor == 0.0
 
 
 @pytest.mark.parametrize("first", [1.0, 0.0])

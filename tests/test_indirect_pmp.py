@@ -145,3 +145,34 @@ def test_chunked_forward_jacobian_equals_jacfwd(solved):
     r, J, _ = rj(z)
     Jref = jax.jacfwd(lambda z: bp.residual_aux(z)[0])(z)
     assert float(jnp.max(jnp.abs(J - Jref))) <= 1e-12 * max(1.0, float(jnp.max(jnp.abs(Jref))))
+
+
+def test_newton_patience_stops_at_a_noise_floor():
+    """A linear residual with a deterministic 1e-9 jitter that differs between the Jacobian's program
+    and the residual's (as an adaptive flight's does over many revolutions, where two compilations of
+    one flight round differently): Newton gets to the jitter in a few iterations, then wanders in it,
+    each line search finding some lower trial point. With ``patience`` it stops there as ``stalled``;
+    without, it spends its whole budget; with a tolerance above the jitter it converges as usual."""
+    from lowthrust.indirect.shooting import newton_gd
+
+    A = np.array([[3.0, 1.0, 0.0], [1.0, 4.0, 1.0], [0.0, 1.0, 5.0]])
+    b = np.array([1.0, -2.0, 0.5])
+
+    def jittered(z, program):
+        seed = int.from_bytes(np.asarray(z, float).tobytes()[:8], "little") ^ program
+        return A @ z - b + 1e-9 * np.random.default_rng(seed).standard_normal(3)
+
+    def residual(z):
+        return jittered(z, 1), {}
+
+    def rj(z):
+        return jittered(z, 2), A, {}
+
+    z0 = np.array([10.0, -7.0, 3.0])
+    out = newton_gd(rj, z0, residual=residual, tol=1e-14, max_iter=40, patience=4)
+    assert out.status == "stalled" and "not halved" in out.message, out.message
+    assert out.residual_norm < 1e-8 and out.iterations < 12, (out.residual_norm, out.iterations)
+    full = newton_gd(rj, z0, residual=residual, tol=1e-14, max_iter=40)
+    assert full.status == "max_iterations" and full.iterations == 40, (full.status, full.iterations)
+    easy = newton_gd(rj, z0, residual=residual, tol=1e-7, max_iter=40, patience=4)
+    assert easy.converged and easy.iterations <= 3

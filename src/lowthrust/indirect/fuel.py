@@ -338,7 +338,8 @@ class FuelTransfer:
             t0 = time.perf_counter()
             rr = self.shoot(guess, new, tol=tol, max_iter=8)
             dt = time.perf_counter() - t0
-            if not rr.converged and rr.residual_norm <= NOISE_FLOOR_TOL and rr.status != "integration_failed":
+            at_floor = not rr.converged and rr.residual_norm <= NOISE_FLOOR_TOL and rr.status != "integration_failed"
+            if at_floor:
                 # the corrector got to the flight's noise floor and no lower: on the path to that
                 # accuracy; later correctors stop there (else every step takes 8 iterations of noise
                 # and the path crawls: GTO -> GEO, steps of 4e-3 in ln eps at eps = 7.4e-4)
@@ -353,7 +354,9 @@ class FuelTransfer:
                 z, eps = np.asarray(rr.z), new
                 r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, 1.0]), zero)
                 out.steps += 1
-                if rr.iterations <= 3:
+                if at_floor:  # its iterations went into the noise: they say nothing of the step
+                    pass
+                elif rr.iterations <= 3:
                     h *= 1.5
                 elif rr.iterations > 5:
                     h *= 0.7
@@ -362,10 +365,10 @@ class FuelTransfer:
             else:
                 out.refused += 1
                 h *= 0.5
-                if abs(h) < h_min:
-                    out.message = (f"smoothing homotopy: the step fell below {h_min:.1e} in ln eps at eps = {eps:.3e} "
-                                   f"({rr.status} at {new:.3e})")
-                    break
+            if abs(h) < h_min:  # refused steps, or accepted ones that each took many iterations
+                out.message = (f"smoothing homotopy: the step fell below {h_min:.1e} in ln eps at eps = {eps:.3e} "
+                               f"({rr.status} at {new:.3e})")
+                break
         out.z, out.eps, out.aux = z, eps, aux
         out.reached = eps <= eps_end * (1 + 1e-12)
         if out.reached:
