@@ -87,6 +87,8 @@ NOISE_FLOOR_TOL = 1e-6
 # the bang-bang Newton stops when |r| has not halved in this many iterations (GTO -> GEO: 3.3e-2 ->
 # 3.5e-9 in three iterations, then 40 more between 5e-10 and 1e-8)
 BANG_BANG_PATIENCE = 6
+# the bang-bang control's samples per radian of true longitude at least, on every arc (`_solution`)
+SAMPLES_PER_RADIAN = 48
 
 
 @dataclasses.dataclass
@@ -644,25 +646,32 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     model = tr.smodel(0.0)
     rho_fn = switching_function(model, tr.kappa)
     S, D = tr.S, tr.D
-    nodes_all, us, xs, lams, rhos = [], [], [], [], []
     t_dense = time.perf_counter()
     counts = [max(16, int(tr.opts["structure_samples"] * (edges[j + 1] - edges[j]) / (tr.end - tr.s0)) + 16)
               for j in range(len(edges) - 1)]
-    sample_arc = _arc_sampler(tr, rho_fn, max(counts))
-    y = tr.bang_problem(1.0).initial(jnp.asarray(z[:n]))
-    arcs = []
-    for j, m_pts in enumerate(counts):
-        on = (bb.first > 0.5) == (j % 2 == 0)
-        nodes = np.linspace(float(edges[j]), float(edges[j + 1]), m_pts)
-        padded = np.concatenate([nodes, np.full(max(counts) - m_pts, nodes[-1])])  # zero-length tails: one shape
-        ys, u, rh = (np.asarray(a)[:m_pts] for a in sample_arc(jnp.asarray(y), jnp.asarray(padded), float(on)))
-        y = jnp.asarray(ys[-1])
-        nodes_all.append(nodes)
-        us.append(u)
-        xs.append(ys[:, :n] * D)
-        lams.append(ys[:, n:2 * n])
-        rhos.append(rh)
-        arcs.append({"kind": "burn" if on else "coast", "start": float(edges[j]) * S, "end": float(edges[j + 1]) * S})
+    y0 = tr.bang_problem(1.0).initial(jnp.asarray(z[:n]))
+    grids = [np.linspace(float(edges[j]), float(edges[j + 1]), m) for j, m in enumerate(counts)]
+    out = _sample_arcs(tr, rho_fn, bb.first, y0, grids)
+    # the control is re-flown from these samples (cubic within an arc): over many revolutions samples
+    # uniform in time are too sparse where the orbit is fast. GTO -> GEO (55.6 revolutions, 6402
+    # samples): the shared verifier's re-flight missed the target by 1.1e-5. Where an arc turns through
+    # more than its samples allow, it is sampled again uniformly in true longitude.
+    turns = [abs(float(ys[-1, 5] - ys[0, 5])) for ys in out[1]]
+    wanted = [max(m, int(math.ceil(SAMPLES_PER_RADIAN * dl)) + 16) for m, dl in zip(counts, turns)]
+    if wanted != counts:
+        grids = []
+        for (t_arc, ys), m in zip(zip(out[0], out[1]), wanted):
+            l_arc = ys[:, 5]
+            grid = np.interp(np.linspace(l_arc[0], l_arc[-1], m), l_arc, t_arc) if l_arc[-1] > l_arc[0] else \
+                np.linspace(t_arc[0], t_arc[-1], m)
+            grid[0], grid[-1] = t_arc[0], t_arc[-1]
+            grids.append(grid)
+        out = _sample_arcs(tr, rho_fn, bb.first, y0, grids)
+    nodes_all, ys_all, us, rhos = out
+    xs = [ys[:, :n] * D for ys in ys_all]
+    lams = [ys[:, n:2 * n] for ys in ys_all]
+    arcs = [{"kind": "burn" if (bb.first > 0.5) == (j % 2 == 0) else "coast", "start": float(edges[j]) * S,
+             "end": float(edges[j + 1]) * S} for j in range(len(edges) - 1)]
     timing["dense_output"] = time.perf_counter() - t_dense
     t_all = np.concatenate(nodes_all) * S
     U = np.concatenate(us)
@@ -710,7 +719,31 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     t_verify = time.perf_counter()
     verification = verify_solution(sol)
     timing["verification"] = time.perf_counter() - t_verify  # the same dict as the solution's extra.timing
+    missed = verification.get("max_target_residual")
+    if missed is not None and missed > NOISE_FLOOR_TOL:  # the extremal is fine, its written samples are not
+        sol = sol.with_(warnings=[*sol.warnings, f"the control's samples re-flown miss the target by {missed:.1e} "
+                                  f"(above {NOISE_FLOOR_TOL:g}): too few samples per arc for this flight"])
     return sol.with_(verification=verification)
+
+
+def _sample_arcs(tr: FuelTransfer, rho_fn, first, y0, grids):
+    """Fly the bang-bang extremal arc by arc from ``y0`` through each arc's node ``grids`` (canonical
+    time, from its start to its end): ``(nodes, states+costates, controls, switching function)``,
+    lists with one array per arc."""
+    width = max(g.size for g in grids)
+    sample_arc = _arc_sampler(tr, rho_fn, width)
+    y = y0
+    nodes_all, ys_all, us, rhos = [], [], [], []
+    for j, nodes in enumerate(grids):
+        on = (first > 0.5) == (j % 2 == 0)
+        padded = np.concatenate([nodes, np.full(width - nodes.size, nodes[-1])])  # zero-length tails: one shape
+        ys, u, rh = (np.asarray(a)[:nodes.size] for a in sample_arc(jnp.asarray(y), jnp.asarray(padded), float(on)))
+        y = jnp.asarray(ys[-1])
+        nodes_all.append(nodes)
+        ys_all.append(ys)
+        us.append(u)
+        rhos.append(rh)
+    return nodes_all, ys_all, us, rhos
 
 
 def _arc_sampler(tr: FuelTransfer, rho_fn, count):
