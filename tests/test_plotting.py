@@ -504,7 +504,8 @@ def test_throttle_and_switching_function_panel():
         np.testing.assert_array_equal(thr.get_ydata()[:-1], np.linalg.norm(sol.control["values"], axis=1))
         np.testing.assert_allclose(thr.get_xdata()[-1], 24.0)
         twin = [a for a in fig.axes if a is not ax]
-        assert len(twin) == 1 and twin[0].get_ylabel().startswith("switching function S [1]")
+        # the label states fuel.py's sign (burn where rho < 0), the one the solution file stores
+        assert len(twin) == 1 and twin[0].get_ylabel() == "switching function rho [1] (thrust on where rho < 0)"
         assert ax.get_legend() is not None
     finally:
         plt.close(fig)

@@ -665,7 +665,8 @@ def has_throttle(sol) -> bool:
 def add_throttle(sol, ax):
     """Throttle |u| (thrust as a fraction of the maximum) against time and, where the solution
     stores one (``trajectory.switching_function``, indirect fuel-optimal solutions), the
-    switching function on a second axis with its zero line: thrust is on where it is positive."""
+    switching function on a second axis with its zero line: thrust is on where it is negative
+    (``rho = 1 - (|a| + beta) / kappa``, docs/indirect-fuel.md)."""
     nodes, vals = _control_table(sol)
     t_nodes = _to_display_time(sol, nodes)
     thr = np.linalg.norm(vals, axis=1)
@@ -682,9 +683,9 @@ def add_throttle(sol, ax):
         s, _ = _dense(sol)
         tw = ax.twinx()
         tw.plot(_to_display_time(sol, s), np.asarray(sw, float), color="tab:purple", lw=1.0,
-                label="switching function S")
+                label="switching function rho")
         tw.axhline(0.0, color="tab:purple", ls=":", lw=0.8)
-        tw.set_ylabel("switching function S [1] (thrust on where S > 0)")
+        tw.set_ylabel("switching function rho [1] (thrust on where rho < 0)")
         title += " and switching function"
         lines = ax.get_lines() + tw.get_lines()[:1]
         ax.legend(lines, [line.get_label() for line in lines], loc="upper left", bbox_to_anchor=(1.08, 1.0),
