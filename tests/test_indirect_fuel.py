@@ -130,7 +130,7 @@ def test_the_smoothing_homotopy_hands_over_below_1e_3_and_fails_above():
 
 
 def test_the_smoothing_homotopy_stops_its_correctors_at_the_noise_floor():
-    """Correctors that cannot get below 3e-7 (GTO -> GEO's flight over 44 revolutions: 1e-8 - 2e-7):
+    """Correctors that cannot get below 3e-7 (GTO -> GEO's flight over 55.6 revolutions: 1e-8 - 2e-7):
     the first one that stops there raises the path's tolerance to it and the path goes on to the end,
     saying so; a floor above NOISE_FLOOR_TOL is not a floor but a failure (no step accepted)."""
     from lowthrust.indirect.fuel import NOISE_FLOOR_TOL

@@ -81,7 +81,7 @@ HANDOVER_EPS, STALL_FRACTION = 1e-3, 0.01
 LONG_BANG_BANG = 12
 # a Newton that stops (stalled or out of iterations) below this residual without reaching its tolerance
 # has met the flight's own noise floor: the adaptive flight's residual is not smooth below it. GTO ->
-# GEO (44 revolutions, rtol 1e-12) at eps = 3.7e-4: 1e-5 -> 1.2e-8 in two Newton iterations, then
+# GEO (55.6 revolutions, rtol 1e-12) at eps = 3.7e-4: 1e-5 -> 1.2e-8 in two Newton iterations, then
 # 1e-8 - 2e-7 for ten more. Accepted (and said) up to the shared verifier's target tolerance.
 NOISE_FLOOR_TOL = 1e-6
 # the bang-bang Newton stops when |r| has not halved in this many iterations (GTO -> GEO: 3.3e-2 ->
@@ -313,7 +313,7 @@ class FuelTransfer:
         theorem, from the Jacobian the corrector has anyway), then Newton at the new ``eps``; the step
         grows by 1.5 when the corrector needs at most 3 iterations, shrinks by 0.7 beyond 5, and is
         halved when it fails. Below ``HANDOVER_EPS`` a step that has fallen under ``STALL_FRACTION`` of
-        the first ends the homotopy there: the bang-bang solve takes over (on GTO -> GEO over 44
+        the first ends the homotopy there: the bang-bang solve takes over (on GTO -> GEO over 55.6
         revolutions the path crawled at eps = 8.1e-4, steps of 1e-3 in ln eps, 10 s each). At the
         full integration tolerance: at small ``eps`` the throttle turns sharply and a coarse flight
         makes the residual noisy. Returns a `Homotopy`."""
@@ -328,7 +328,7 @@ class FuelTransfer:
         out = Homotopy(z=z, eps=eps, aux=aux)
         while eps > eps_end * (1 + 1e-12):
             if eps <= HANDOVER_EPS and abs(h) < STALL_FRACTION * h_first:
-                # the path turns back or crawls (GTO -> GEO over 44 revolutions: steps of 1e-3 in ln eps
+                # the path turns back or crawls (GTO -> GEO over 55.6 revolutions: steps of 1e-3 in ln eps
                 # near eps = 8.1e-4); the throttle is sharp enough here for the bang-bang solve
                 out.message = (f"smoothing homotopy: the step fell to {abs(h):.1e} in ln eps at eps = {eps:.3e}, "
                                f"below {STALL_FRACTION:g} of the first; the bang-bang solve starts from here")
@@ -462,7 +462,7 @@ class BangBang:
                                          (edges[:-1], edges[1:], throttles))
         rhos = rhos[:-1]  # at the switches (the last arc ends at the final time)
         # the generic end conditions (terminal + transversality), from the final point
-        r_end, aux = _end_residual(bp_on, y, lam)
+        r_end, aux = _end_residual(bp_on, y)
         r = jnp.concatenate([r_end, rhos])
         r = jnp.where(status == 0, r, jnp.nan)
         return r, {**aux, "status": status, "zf": y}
@@ -478,8 +478,8 @@ class BangBang:
         none), the switch rows ``∇rho · P_j + ∂rho/∂s e_{t_j}`` and the end rows ``∂r_end/∂y · P``.
         The derivative in a switch time is the flow's (``M (F_before - F_after)`` in effect), not
         the discretised integrator's: the same to the integration tolerance. Differentiating the
-        whole flight in ``z`` instead (`fuel._jacobian`) pushes ``7 + K`` tangents through it:
-        GTO -> GEO has K = 76, 28 passes."""
+        whole flight in ``z`` instead pushes ``7 + K`` tangents through it: GTO -> GEO has K = 154,
+        54 passes."""
         tr = self.tr
         n, K = 7, self.count
         N = 2 * n + 1
@@ -499,7 +499,7 @@ class BangBang:
         transition = jacfwd_chunked(arc_map, chunk=CHUNK, has_aux=True)
 
         def end_res(y):
-            return _end_residual(bp_on, y, None)
+            return _end_residual(bp_on, y)
 
         @jax.jit
         def rj(z):
@@ -533,7 +533,7 @@ class BangBang:
         return rj
 
 
-def _end_residual(bp: BoundaryProblem, zf, lam):
+def _end_residual(bp: BoundaryProblem, zf):
     """Terminal conditions and projected transversality at the final point ``zf`` (as
     `BoundaryProblem.residual_aux` does; fixed end, ``lam0 = -1``)."""
     n = bp.n
@@ -608,7 +608,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
                       progress=say if len(times) > LONG_BANG_BANG else None, patience=BANG_BANG_PATIENCE)
     if exact.status == "stalled" and exact.residual_norm <= NOISE_FLOOR_TOL:
         # Newton and gradient descent can lower |r| no further: the flight's own noise floor (over
-        # 44 revolutions, GTO -> GEO, 1e-8 - 2e-7 at rtol 1e-12), not a wrong structure
+        # 55.6 revolutions, GTO -> GEO, 1e-8 - 2e-7 at rtol 1e-12), not a wrong structure
         exact = dataclasses.replace(exact, status="converged", message=(
             f"|r| = {exact.residual_norm:.1e}: the flight's noise floor (stalled there; tolerance "
             f"{opts['tolerance']:g} not reachable over this flight, accepted below {NOISE_FLOOR_TOL:g})"))
@@ -656,12 +656,13 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     # uniform in time are too sparse where the orbit is fast. GTO -> GEO (55.6 revolutions, 6402
     # samples): the shared verifier's re-flight missed the target by 1.1e-5. Where an arc turns through
     # more than its samples allow, it is sampled again uniformly in true longitude.
-    turns = [abs(float(ys[-1, 5] - ys[0, 5])) for ys in out[1]]
+    il = list(problem.model.state_names).index("l")
+    turns = [abs(float(ys[-1, il] - ys[0, il])) for ys in out[1]]
     wanted = [max(m, int(math.ceil(SAMPLES_PER_RADIAN * dl)) + 16) for m, dl in zip(counts, turns)]
     if wanted != counts:
         grids = []
         for (t_arc, ys), m in zip(zip(out[0], out[1]), wanted):
-            l_arc = ys[:, 5]
+            l_arc = ys[:, il]
             grid = np.interp(np.linspace(l_arc[0], l_arc[-1], m), l_arc, t_arc) if l_arc[-1] > l_arc[0] else \
                 np.linspace(t_arc[0], t_arc[-1], m)
             grid[0], grid[-1] = t_arc[0], t_arc[-1]
