@@ -231,3 +231,52 @@ def test_earth_venus_family_is_bang_bang_and_not_worse_than_published(revolution
     assert stages == route, sol.extra["chain"]
     rep = shared_verifier().check(json.loads(json.dumps(sol.to_dict())), 1e-12)
     assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, rep
+
+
+def test_the_chain_runner_tries_the_starts_in_order_and_says_which_stage_failed():
+    """`chain.run_chain` (the runner `fuel.solve` is configured on), with stub stages: the first start
+    that gives a result is used and recorded in ``extra["start"]``; no start gives the context's
+    ``no_start`` failure; a path that cannot hand over gives its own failure message, the start still
+    recorded; the runner times ``start`` and the path under its name."""
+    from lowthrust.indirect.chain import PathEnd, run_chain
+
+    class Ctx:
+        label, no_start = "family", "no start"
+
+        def __init__(self):
+            self.timing = {}
+            self.failure = lambda message: Answer(message)
+
+    class Stub:
+        def __init__(self, name, result):
+            self.name, self.result, self.calls = name, result, 0
+
+        def run(self, ctx, *args):
+            self.calls += 1
+            return self.result
+
+    class Answer:  # the few Solution methods the runner uses
+        def __init__(self, message, extra=None):
+            self.message, self.extra = message, extra or {}
+
+        def with_extra(self, **entries):
+            return Answer(self.message, {**self.extra, **entries})
+
+    class Finish:
+        def run(self, ctx, point):
+            return Answer(f"finished from {point}")
+
+    lines = []
+    none, first, second = Stub("none", None), Stub("first", "z1"), Stub("second", "z2")
+    path = Stub("homotopy", PathEnd("end", True, "path done"))
+    ctx = Ctx()
+    sol = run_chain([none, first, second], path, Finish(), ctx, lines.append)
+    assert sol.message == "finished from end" and sol.extra == {"start": "first"}
+    assert (none.calls, first.calls, second.calls) == (1, 1, 0)
+    assert set(ctx.timing) == {"start", "homotopy"} and lines == [f"family: path done ({ctx.timing['homotopy']:.1f} s)"]
+    sol = run_chain([none], path, Finish(), Ctx(), lines.append)
+    assert sol.message == "no start" and "start" not in sol.extra
+    stuck = Stub("homotopy", PathEnd("end", False, "path stuck", "the path did not get there: path stuck"))
+    sol = run_chain([first], stuck, Finish(), Ctx(), lines.append)
+    assert sol.message == "the path did not get there: path stuck" and sol.extra == {"start": "first"}
+
