@@ -280,3 +280,20 @@ def test_the_chain_runner_tries_the_starts_in_order_and_says_which_stage_failed(
     sol = run_chain([first], stuck, Finish(), Ctx(), lines.append)
     assert sol.message == "the path did not get there: path stuck" and sol.extra == {"start": "first"}
 
+
+def test_the_smoothing_path_hands_over_only_below_1e_3():
+    """fuel's path strategy on the homotopies of `_PathTransfer`: ended at 8e-4 the bang-bang finish
+    takes over; ended above HANDOVER_EPS the chain fails with a message saying the homotopy did not get
+    below it, and why."""
+    from types import SimpleNamespace
+
+    from lowthrust.indirect.fuel import SmoothingPath, _Extremal
+    from lowthrust.indirect.shooting import ShootingResult
+
+    start = _Extremal(ShootingResult(np.zeros(7), np.zeros(7), 0.0, "converged", "", 0, 0), 1e-2)
+    for eps_fail, ok in ((8e-4, True), (5e-3, False)):
+        ctx = SimpleNamespace(tr=_PathTransfer(eps_fail), opts={"smoothing_end": 1e-6}, say=None)
+        end = SmoothingPath().run(ctx, start)
+        assert end.ok is ok and end.message == end.point.message
+        if not ok:
+            assert end.failure == f"the smoothing homotopy did not get below eps = 0.001: {end.point.message}"

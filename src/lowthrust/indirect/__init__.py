@@ -1,7 +1,9 @@
 """The indirect method: Pontryagin's maximum principle and shooting.
 
 ``pmp.py`` holds the generic machinery (Hamiltonian, costates by AD, transversality, the BVP);
-``shooting.py`` the solvers; ``continuation.py`` the pseudo-arclength continuation. Each model
+``shooting.py`` the solvers; ``continuation.py`` the pseudo-arclength continuation; ``chain.py``
+the generic chain runner (starts, a path, a finish as strategy objects a family configures: so
+far ``fuel.py`` runs on it; issue 11). Each model
 family (`Model.family`) has its modules, which build their `BoundaryProblem`, starts and
 `Solution`: ``planar.py``; ``mee.py`` (the angle models, minimum time) and ``mee_general.py``
 (the thrust-vector model: ``fuel.py`` for minimum fuel, minimum time through its ``mee_time``

@@ -23,7 +23,8 @@ with corners) is the option ``smoothing_barrier = "quadratic"``; the default is 
 one, whose law is smooth, so the corrector's Newton iterations stay quadratic along the path
 (docs/indirect-fuel.md has the comparison, measured by ``benchmarks/fuel_speed.py``).
 
-The chain (`solve`):
+The chain (`solve`), run by the generic `chain.run_chain` on strategy objects configured here:
+the starts `InitCostates` then `MultiStart`, the path `SmoothingPath`, the finish `BangBangFinish`.
 
 1. a start: the costates of an ``init`` solution (the MLM's discrete adjoint in the longitude
    form, converted to time, `lowthrust.solution.build.costates_in_time_form`), shot at the first
@@ -62,6 +63,7 @@ from ..flight import target_residuals
 from ..problem import Problem
 from ..solution import Solution, Status, verify_solution
 from ..solution.build import free_parameters, problem_record, targets_of
+from .chain import PathEnd, run_chain
 from .options import make_integrator, read_options
 from .pmp import BoundaryProblem, scaled_model
 from .shooting import ShootingResult, newton_gd
@@ -547,20 +549,50 @@ def _end_residual(bp: BoundaryProblem, zf, lam):
     return jnp.concatenate([g, N.T @ (lamf - G.T @ nu)]), {"objective": zf[2 * n]}
 
 
-def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Solution:
-    """Minimum fuel on ``mee`` at a fixed time by the chain of the module docstring."""
-    t0 = time.perf_counter()
-    say = progress or (lambda *a: None)
-    opts = read_options(problem, overrides)
-    tr = FuelTransfer(problem, opts)
-    eps0, eps_end = opts["smoothing_start"], opts["smoothing_end"]
-    say(f"indirect/fuel: canonical units Lu = {tr.Lu:.6g} m, Tu = {tr.Tu:.6g} s, Mu = {tr.Mu:g} kg; "
-        f"smoothing {eps0:g} -> {eps_end:g}")
-    timing = {}
-    t = time.perf_counter()
-    start = None
-    if init is not None and "costate_estimate" in init.extra:
-        z = costates_from_estimate(tr, init.extra["costate_estimate"])
+@dataclasses.dataclass
+class _Run:
+    """One solve's context for the chain's strategies (`chain.run_chain`): the problem, its options
+    and scaled BVPs, the progress callback, the clock and the stages' times (the solution's
+    ``extra.timing``)."""
+
+    problem: Problem
+    tr: FuelTransfer
+    opts: dict
+    say: object
+    t0: float
+    timing: dict = dataclasses.field(default_factory=dict)
+    label: str = "indirect/fuel"
+    no_start: str = ("no extremal of the smoothed problem found at the start: more multi-start points "
+                     "([solver.indirect] multistart), another seed, or --init with a direct solution")
+
+    def failure(self, message):
+        return _failure(self.problem, self.tr, message, self.t0)
+
+
+@dataclasses.dataclass
+class _Extremal:
+    """A start's result: the converged shot and the smoothing it is an extremal of."""
+
+    shot: ShootingResult
+    eps: float
+
+
+@dataclasses.dataclass(frozen=True)
+class InitCostates:
+    """Start 1 (module docstring): the costates of ``init`` (a direct solution's estimate), shot at
+    the first smoothing of 1e-3, 1e-2, 1e-1, ``smoothing_start`` that converges, each attempt from
+    the best point of the ones before, on the coarse flight and finished on the full one below
+    ``FLOOR_POLISH``. Nothing when ``init`` carries no costate estimate."""
+
+    init: Solution | None
+    name: str = "init costates"
+
+    def run(self, ctx: _Run) -> _Extremal | None:
+        if self.init is None or "costate_estimate" not in self.init.extra:
+            return None
+        tr, opts, say = ctx.tr, ctx.opts, ctx.say
+        eps0 = opts["smoothing_start"]
+        z = costates_from_estimate(tr, self.init.extra["costate_estimate"])
         best = np.inf
         # the direct solution is (nearly) bang-bang: its costates are nearest the small smoothings
         for eps in sorted({min(eps0, e) for e in (1e-3, 1e-2, 1e-1, eps0)}):
@@ -572,49 +604,89 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
                 r = tr.shoot(r.z, eps, tol=opts["continuation_corrector_tolerance"], max_iter=10)
                 say(f"indirect/fuel:   at the full integration tolerance: {r.status}, |r| = {r.residual_norm:.1e}")
             if r.converged:
-                start, eps0 = r, eps
-                break
+                return _Extremal(r, eps)
             if r.residual_norm < best:  # the next smoothing starts from the best point found so far
                 best, z = r.residual_norm, np.asarray(r.z)
-    if start is None:
+        return None
+
+
+@dataclasses.dataclass(frozen=True)
+class MultiStart:
+    """Start 2 (module docstring): `FuelTransfer.multistart` at ``smoothing_start``; the extremal of
+    least cost of the ones it finds."""
+
+    name: str = "multi-start"
+
+    def run(self, ctx: _Run) -> _Extremal | None:
+        tr, opts, say = ctx.tr, ctx.opts, ctx.say
+        eps0 = opts["smoothing_start"]
         found, _ = tr.multistart(eps0, opts["multistart"], opts["seed"], progress=say)
         say(f"indirect/fuel: multi-start at eps = {eps0:g}: {len(found)} extremals from the best of "
             f"{opts['multistart']} random starts")
-        start = min(found, key=lambda f: float(f.aux["objective"])) if found else None
-    timing["start"] = time.perf_counter() - t
-    if start is None:
-        return _failure(problem, tr, "no extremal of the smoothed problem found at the start: more multi-start "
-                                     "points ([solver.indirect] multistart), another seed, or --init with a direct "
-                                     "solution", t0)
-    t = time.perf_counter()
-    hom = tr.homotopy(np.asarray(start.z), eps0, eps_end, progress=say)
-    timing["homotopy"] = time.perf_counter() - t
-    say(f"indirect/fuel: {hom.message} ({timing['homotopy']:.1f} s)")
-    if hom.eps > HANDOVER_EPS:
-        message = f"the smoothing homotopy did not get below eps = {HANDOVER_EPS:g}: {hom.message}"
-        return _failure(problem, tr, message, t0)
-    # the last smoothed extremal at the full tolerance, a few iterations at most: it only gives the
-    # structure and the bang-bang solve's start (at eps = 1e-6 its residual's floor is about 1e-10,
-    # where 60 iterations at 1e-12 took 8 s and changed nothing)
-    smooth = tr.shoot(hom.z, hom.eps, max_iter=4)
-    say(f"indirect/fuel: eps = {hom.eps:.3g}: {smooth.status}, |r| = {smooth.residual_norm:.1e}, propellant "
-        f"{float(smooth.aux['objective']) * tr.Mu:.9g} kg")
-    t = time.perf_counter()
-    times, first = tr.switch_structure(smooth.z, hom.eps, opts["structure_samples"])
-    bb = BangBang(tr, first, len(times))
-    # the line searches' trial points need the residual alone (one flight, not a Jacobian's passes)
-    exact = newton_gd(bb.residual_and_jacobian(), np.concatenate([np.asarray(smooth.z), times]),
-                      residual=jax.jit(bb.residual_aux), tol=opts["tolerance"], max_iter=opts["max_iterations"],
-                      progress=say if len(times) > LONG_BANG_BANG else None, patience=BANG_BANG_PATIENCE)
-    if exact.status == "stalled" and exact.residual_norm <= NOISE_FLOOR_TOL:
-        # Newton and gradient descent can lower |r| no further: the flight's own noise floor (over
-        # 44 revolutions, GTO -> GEO, 1e-8 - 2e-7 at rtol 1e-12), not a wrong structure
-        exact = dataclasses.replace(exact, status="converged", message=(
-            f"|r| = {exact.residual_norm:.1e}: the flight's noise floor (stalled there; tolerance "
-            f"{opts['tolerance']:g} not reachable over this flight, accepted below {NOISE_FLOOR_TOL:g})"))
-    timing["bang_bang"] = time.perf_counter() - t
-    say(f"indirect/fuel: bang-bang solve with {len(times)} switches: {exact.status}, |r| = {exact.residual_norm:.1e}")
-    return _solution(problem, tr, bb, exact, smooth, hom, timing, t0, say)
+        return _Extremal(min(found, key=lambda f: float(f.aux["objective"])), eps0) if found else None
+
+
+@dataclasses.dataclass(frozen=True)
+class SmoothingPath:
+    """The path (module docstring, 2): `FuelTransfer.homotopy` from the start's smoothing down to
+    ``smoothing_end``; the bang-bang solve takes over from any end at most ``HANDOVER_EPS``."""
+
+    name: str = "homotopy"
+
+    def run(self, ctx: _Run, start: _Extremal) -> PathEnd:
+        hom = ctx.tr.homotopy(np.asarray(start.shot.z), start.eps, ctx.opts["smoothing_end"], progress=ctx.say)
+        if hom.eps > HANDOVER_EPS:
+            return PathEnd(hom, False, hom.message,
+                           f"the smoothing homotopy did not get below eps = {HANDOVER_EPS:g}: {hom.message}")
+        return PathEnd(hom, True, hom.message)
+
+
+@dataclasses.dataclass(frozen=True)
+class BangBangFinish:
+    """The finish (module docstring, 3): the last smoothed extremal at the full tolerance, its
+    switching structure, the exact problem solved by `BangBang`'s Newton (with patience; stalled
+    at the flight's noise floor is accepted) and the `Solution` (`_solution`)."""
+
+    def run(self, ctx: _Run, hom: Homotopy) -> Solution:
+        tr, opts, say, timing = ctx.tr, ctx.opts, ctx.say, ctx.timing
+        # the last smoothed extremal at the full tolerance, a few iterations at most: it only gives the
+        # structure and the bang-bang solve's start (at eps = 1e-6 its residual's floor is about 1e-10,
+        # where 60 iterations at 1e-12 took 8 s and changed nothing)
+        smooth = tr.shoot(hom.z, hom.eps, max_iter=4)
+        say(f"indirect/fuel: eps = {hom.eps:.3g}: {smooth.status}, |r| = {smooth.residual_norm:.1e}, propellant "
+            f"{float(smooth.aux['objective']) * tr.Mu:.9g} kg")
+        t = time.perf_counter()
+        times, first = tr.switch_structure(smooth.z, hom.eps, opts["structure_samples"])
+        bb = BangBang(tr, first, len(times))
+        # the line searches' trial points need the residual alone (one flight, not a Jacobian's passes)
+        exact = newton_gd(bb.residual_and_jacobian(), np.concatenate([np.asarray(smooth.z), times]),
+                          residual=jax.jit(bb.residual_aux), tol=opts["tolerance"], max_iter=opts["max_iterations"],
+                          progress=say if len(times) > LONG_BANG_BANG else None, patience=BANG_BANG_PATIENCE)
+        if exact.status == "stalled" and exact.residual_norm <= NOISE_FLOOR_TOL:
+            # Newton and gradient descent can lower |r| no further: the flight's own noise floor (over
+            # 44 revolutions, GTO -> GEO, 1e-8 - 2e-7 at rtol 1e-12), not a wrong structure
+            exact = dataclasses.replace(exact, status="converged", message=(
+                f"|r| = {exact.residual_norm:.1e}: the flight's noise floor (stalled there; tolerance "
+                f"{opts['tolerance']:g} not reachable over this flight, accepted below {NOISE_FLOOR_TOL:g})"))
+        timing["bang_bang"] = time.perf_counter() - t
+        say(f"indirect/fuel: bang-bang solve with {len(times)} switches: {exact.status}, "
+            f"|r| = {exact.residual_norm:.1e}")
+        return _solution(ctx.problem, tr, bb, exact, smooth, hom, timing, ctx.t0, say)
+
+
+def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Solution:
+    """Minimum fuel on ``mee`` at a fixed time by the chain of the module docstring: the starts
+    `InitCostates` then `MultiStart`, the path `SmoothingPath`, the finish `BangBangFinish`, run by
+    `chain.run_chain`."""
+    t0 = time.perf_counter()
+    say = progress or (lambda *a: None)
+    opts = read_options(problem, overrides)
+    tr = FuelTransfer(problem, opts)
+    eps0, eps_end = opts["smoothing_start"], opts["smoothing_end"]
+    say(f"indirect/fuel: canonical units Lu = {tr.Lu:.6g} m, Tu = {tr.Tu:.6g} s, Mu = {tr.Mu:g} kg; "
+        f"smoothing {eps0:g} -> {eps_end:g}")
+    ctx = _Run(problem, tr, opts, say, t0)
+    return run_chain([InitCostates(init), MultiStart()], SmoothingPath(), BangBangFinish(), ctx, say)
 
 
 def costates_from_estimate(tr: FuelTransfer, estimate: dict) -> np.ndarray:
