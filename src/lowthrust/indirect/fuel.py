@@ -387,7 +387,10 @@ class FuelTransfer:
         uniform nodes or at the given sorted ``nodes`` (from ``s0``)."""
         bp = self.bp(eps)
         nodes = jnp.linspace(self.s0, self.end, n) if nodes is None else jnp.asarray(nodes, float)
-        out, status = jax.jit(bp.sample)(jnp.asarray(z), nodes)
+        key = ("sample", float(eps))  # one program per smoothing: switch_structure samples it three times
+        if key not in self._jit:
+            self._jit[key] = jax.jit(bp.sample)
+        out, status = self._jit[key](jnp.asarray(z), nodes)
         rho = jax.vmap(lambda s, x, lm: switching_function(bp.model, self.kappa)(s, x, lm, self.k))(
             nodes, out["x"], out["lam"])
         return {k: np.asarray(v) for k, v in out.items()} | {"rho": np.asarray(rho)}, int(status)

@@ -94,22 +94,18 @@ def feature_rows(problem: Problem, prof: dict) -> list[str]:
                     f"{'holds' if ok else 'differs'} (within 0.003)")
     if "lambda_feature_time" in pub:
         tl = float(pub["lambda_feature_time"])
-        for name in pub.get("lambda_sign_changes", []):
-            j = ["L0", "L1", "L2", "L3"].index(name)
-            ch = _sign_changes(t, prof["L"][:, j])
-            near = min(ch, key=lambda s: abs(s - tl)) if ch else None
-            ok = near is not None and abs(near - tl) <= tol
-            rows.append(f"{name} changes sign at t = {', '.join(f'{s:.4f}' for s in ch) or 'never'}; paper: at "
-                        f"t = {tl}: {'holds' if ok else 'differs'}"
-                        + (f" (nearest |dt| = {abs(near - tl):.4f})" if ch else ""))
-        for name in pub.get("lambda_local_extrema", []):
-            j = ["L0", "L1", "L2", "L3"].index(name)
-            ex = _interior_extrema(t, prof["L"][:, j])
-            near = min(ex, key=lambda s: abs(s - tl)) if ex else None
-            ok = near is not None and abs(near - tl) <= tol
-            rows.append(f"{name} has local extrema at t = {', '.join(f'{s:.4f}' for s in ex) or 'none'}; paper: a "
-                        f"local extremum at t = {tl}: {'holds' if ok else 'differs'}"
-                        + (f" (nearest |dt| = {abs(near - tl):.4f})" if ex else ""))
+        # the paper's features of a Lambda component near tl: sign changes, local extrema
+        features = (("lambda_sign_changes", _sign_changes, "changes sign", "never", "at"),
+                    ("lambda_local_extrema", _interior_extrema, "has local extrema", "none", "a local extremum at"))
+        for key, find, what, nothing, paper in features:
+            for name in pub.get(key, []):
+                j = ["L0", "L1", "L2", "L3"].index(name)
+                found = find(t, prof["L"][:, j])
+                near = min(found, key=lambda s: abs(s - tl)) if found else None
+                ok = near is not None and abs(near - tl) <= tol
+                rows.append(f"{name} {what} at t = {', '.join(f'{s:.4f}' for s in found) or nothing}; paper: "
+                            f"{paper} t = {tl}: {'holds' if ok else 'differs'}"
+                            + (f" (nearest |dt| = {abs(near - tl):.4f})" if found else ""))
     if pub.get("slow_quaternion", False):
         L = prof["L"]
         span = np.max(L, axis=0) - np.min(L, axis=0)
