@@ -19,6 +19,7 @@ markdown table go to ``--out`` (default ``out/bench_sweep``).
     python benchmarks/sweep_speed.py                       # all three runs
     python benchmarks/sweep_speed.py --runs warm2 warm1    # only the speed-up
     python benchmarks/sweep_speed.py --seed-at first       # warm chains seeded at the lowest thrust
+    python benchmarks/sweep_speed.py --pin-cores           # one core per worker: the 1-worker run on one core
 """
 
 from __future__ import annotations
@@ -140,10 +141,13 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed to lowthrust sweep")
     ap.add_argument("--seed-at", choices=["middle", "first", "last"], default=None,
                     help="passed to lowthrust sweep for the warm runs (where the chains start)")
+    ap.add_argument("--pin-cores", action="store_true",
+                    help="passed to lowthrust sweep: each worker's solver on a core of its own")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    extra = (["--no-plots"] if args.no_plots else []) + [a for kv in args.set for a in ("--set", kv)]
+    extra = (["--no-plots"] if args.no_plots else []) + (["--pin-cores"] if args.pin_cores else []) + \
+        [a for kv in args.set for a in ("--set", kv)]
     results = []
     report = out / "report.json"
     old = {r["name"]: r for r in json.loads(report.read_text())} if report.is_file() else {}

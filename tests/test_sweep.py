@@ -188,6 +188,41 @@ def test_solver_process_enforces_the_time_limit():
         pool.shutdown()
 
 
+def test_pinned_workers_run_their_solver_on_a_core_of_their_own():
+    """--pin-cores: worker k's solver process is bound to core cpus[k % len(cpus)] before JAX starts
+    (XLA sizes its thread pools from the cores the process may use)."""
+    from types import SimpleNamespace
+
+    from lowthrust.sweep.worker import SolverPlugin
+
+    cpus = sorted(os.sched_getaffinity(0))
+    plugin = SolverPlugin(cpus)
+    workers = [SimpleNamespace(name=k, state=SimpleNamespace(nthreads=1)) for k in range(len(cpus) + 1)]
+    try:
+        for w in workers:
+            plugin.setup(w)
+        for k, w in enumerate(workers):
+            child = w._lowthrust_pool.take()
+            child.wait_ready()
+            assert os.sched_getaffinity(child.proc.pid) == {cpus[k % len(cpus)]}
+            w._lowthrust_pool.give(child)
+        # unpinned (the default, and any cluster given by --scheduler): the machine's cores
+        free = SimpleNamespace(name=0, state=SimpleNamespace(nthreads=1))
+        SolverPlugin().setup(free)
+        assert free._lowthrust_pool.cpu is None
+        free._lowthrust_pool.shutdown()
+    finally:
+        for w in workers:
+            plugin.teardown(w)
+
+
+def test_pin_cores_with_a_scheduler_is_one_line_exit_2(capsys):
+    assert main(["sweep", str(GEO), "--vary", "constants.thrust=3,6", "--pin-cores",
+                 "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--pin-cores" in err and "Traceback" not in err, err
+
+
 # ---------------------------------------------------------------------------------------------
 # real sweeps
 

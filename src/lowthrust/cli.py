@@ -226,6 +226,9 @@ def cmd_sweep(args):
     method = args.method or sw.method or first.method
     if not solvers.available(first, method):
         raise UserError(f"{args.file}: method: {method!r} is not implemented for model {first.model.name}")
+    if args.pin_cores and args.scheduler:
+        raise UserError("sweep: --pin-cores: only for the embedded cluster (a cluster's workers are placed "
+                        "by whoever starts them: dask worker --nworkers K --nthreads 1)")
     if args.init:
         _load_solution(args.init)
     from .sweep.engine import run_sweep
@@ -233,7 +236,8 @@ def cmd_sweep(args):
     out = Path(args.out) if args.out else Path("out") / f"sweep_{Path(args.file).stem}"
     return run_sweep(sw, out, method=method, workers=args.workers, scheduler=args.scheduler, timeout=args.timeout,
                      chains=args.chains, attempts=args.attempts, cold=args.cold, seed_at=args.seed_at,
-                     init=Path(args.init) if args.init else None, plots=not args.no_plots)
+                     init=Path(args.init) if args.init else None, plots=not args.no_plots,
+                     pin_cores=args.pin_cores)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -316,6 +320,8 @@ def build_parser():
     w.add_argument("--init", help="a solution file the seeds of the chains start from (default: cold)")
     w.add_argument("--cold", action="store_true", help="no continuation: every case from the file's own guess")
     w.add_argument("--no-plots", action="store_true", help="write no plots (per case and of the sweep)")
+    w.add_argument("--pin-cores", action="store_true",
+                   help="each worker's solver on a CPU core of its own (embedded cluster; docs/scale.md)")
     w.set_defaults(fn=cmd_sweep)
     return ap
 

@@ -173,7 +173,16 @@ def verify_request(req: dict) -> dict:
     return {"ok": True, "row": row, "meta": meta}
 
 
+def _pin():
+    """Run on the one core the worker gave (``LOWTHRUST_SOLVER_CPU``), before JAX starts its
+    thread pools (XLA sizes them from the cores this process may use)."""
+    cpu = os.environ.get("LOWTHRUST_SOLVER_CPU")
+    if cpu:
+        os.sched_setaffinity(0, {int(cpu)})
+
+
 def main():
+    _pin()
     parent = os.getppid()
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     out_fd = os.dup(1)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import os
 import signal
 import sys
 import threading
@@ -166,8 +167,9 @@ def _record(out: Path, name: str, record: dict):
 def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler: str | None = None,
               timeout: float | None = None, chains: int | None = None, attempts: int | None = None,
               cold: bool = False, init: Path | None = None, plots: bool = True, seed_at: str | None = None,
-              stdout=None, stderr=None) -> int:
-    """Run every case of ``sw`` into ``out``; returns 0 when every case converged, else 1."""
+              pin_cores: bool = False, stdout=None, stderr=None) -> int:
+    """Run every case of ``sw`` into ``out``; returns 0 when every case converged, else 1.
+    ``pin_cores`` (embedded cluster only): each worker's solver process on a core of its own."""
     from distributed import Client, as_completed, wait
 
     out = Path(out)
@@ -202,7 +204,8 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
         import cloudpickle
 
         cloudpickle.register_pickle_by_value(worker_side)
-        client.register_plugin(worker_side.SolverPlugin(), name=worker_side.SolverPlugin.name)
+        cpus = sorted(os.sched_getaffinity(0)) if pin_cores and not scheduler else None
+        client.register_plugin(worker_side.SolverPlugin(cpus), name=worker_side.SolverPlugin.name)
         task = worker_side.task_function()
 
         def submit(req, key, **kw):

@@ -28,6 +28,7 @@ from pathlib import Path
 from distributed import WorkerPlugin
 
 START_TIMEOUT = 300.0  # seconds for a solver process to import lowthrust and say it is ready
+CPU_VARIABLE = "LOWTHRUST_SOLVER_CPU"  # the core a pinned solver process runs on (child.py reads it)
 
 
 class ChildDied(RuntimeError):
@@ -37,10 +38,11 @@ class ChildDied(RuntimeError):
 class Child:
     """One solver process (``python -m lowthrust.sweep.child``) and its two pipes."""
 
-    def __init__(self):
+    def __init__(self, cpu: int | None = None):
         self.log = tempfile.NamedTemporaryFile(prefix="lowthrust-solver-", suffix=".log", delete=False)
+        env = dict(os.environ) if cpu is None else {**os.environ, CPU_VARIABLE: str(cpu)}
         self.proc = subprocess.Popen([sys.executable, "-m", "lowthrust.sweep.child"], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=self.log, close_fds=True)
+                                     stdout=subprocess.PIPE, stderr=self.log, close_fds=True, env=env)
         self.tx = Connection(os.dup(self.proc.stdin.fileno()), readable=False)
         self.rx = Connection(os.dup(self.proc.stdout.fileno()), writable=False)
         self.ready = False
@@ -113,9 +115,10 @@ class Child:
 class Pool:
     """The idle solver processes of one worker process."""
 
-    def __init__(self):
+    def __init__(self, cpu: int | None = None):
         self.idle: deque = deque()
         self.lock = threading.Lock()
+        self.cpu = cpu  # the core its solver processes are pinned to (None: the machine's cores)
 
     def take(self) -> Child:
         with self.lock:
@@ -124,7 +127,7 @@ class Pool:
                 if c.alive():
                     return c
                 c.kill()
-        return Child()
+        return Child(self.cpu)
 
     def give(self, c: Child):
         with self.lock:
@@ -135,7 +138,7 @@ class Pool:
         with self.lock:
             missing = n - len(self.idle)
         for _ in range(max(0, missing)):
-            self.give(Child())
+            self.give(Child(self.cpu))
 
     def shutdown(self):
         with self.lock:
@@ -157,14 +160,23 @@ def _current():
 
 
 class SolverPlugin(WorkerPlugin):
-    """Starts each worker's solver processes with the worker and ends them with it."""
+    """Starts each worker's solver processes with the worker and ends them with it. With ``cpus``
+    (the embedded cluster's ``--pin-cores``), worker number k's solver process runs on core
+    ``cpus[k % len(cpus)]`` alone: one core a case, as on a cluster node with a worker per core
+    (unpinned, XLA's intra-op threads let one solve use about 1.3 cores when it can have them)."""
 
     name = "lowthrust-solver"
+
+    def __init__(self, cpus: list[int] | None = None):
+        self.cpus = list(cpus) if cpus else None
 
     def setup(self, worker):
         pool = getattr(worker, "_lowthrust_pool", None)
         if pool is None:
-            pool = worker._lowthrust_pool = Pool()
+            cpu = None
+            if self.cpus and isinstance(worker.name, int):
+                cpu = self.cpus[worker.name % len(self.cpus)]
+            pool = worker._lowthrust_pool = Pool(cpu)
         pool.prestart(max(1, int(getattr(worker.state, "nthreads", 1) or 1)))
 
     def teardown(self, worker):
@@ -184,7 +196,7 @@ def run_on_child(req: dict, pool: Pool | None = None) -> dict:
         resp = child.call(req, req.get("timeout"))
     except TimeoutError:
         child.kill()
-        pool.give(Child())  # a fresh process for the next case (it imports while the worker is idle)
+        pool.give(Child(pool.cpu))  # a fresh process for the next case (it imports while the worker is idle)
         limit = req.get("timeout")
         return {"status": "timeout", "ok": False, "message": f"no result within the limit of {limit:g} s; stopped",
                 "seconds": time.perf_counter() - t0, "worker": name}
