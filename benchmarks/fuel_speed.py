@@ -2,13 +2,15 @@
 smoothing's two barriers side by side.
 
 From a direct solution (``--init``, e.g. ``lowthrust solve problems/earth_venus_fuel_3rev.toml
---method mlm``; without it the MLM runs first, timed apart), for each barrier: the smoothing
+--method mlm``; without it the MLM runs first, timed apart; ``--no-init``: none, the indirect
+solver's own start, the multi-start of the energy problem), for each barrier: the smoothing
 homotopy's steps, corrector iterations and the time per corrector iteration (one Jacobian of the
 shooting function and its line search), then the bang-bang solve, and the whole indirect solve.
 The peer's figure beside it: pykep's epsilon-homotopy (heyoka Taylor integrator) takes about
 12 ms per step on an Earth -> Mars case (its documentation; not run here).
 
     python benchmarks/fuel_speed.py [--problem problems/earth_venus_fuel_3rev.toml] [--init MLM.json]
+    python benchmarks/fuel_speed.py --problem problems/earth_venus_fuel_2rev.toml --no-init --barriers log
 """
 
 from __future__ import annotations
@@ -26,11 +28,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problem", default=str(ROOT / "problems" / "earth_venus_fuel_3rev.toml"))
     ap.add_argument("--init", help="a direct solution of the same problem (else the MLM runs first)")
+    ap.add_argument("--no-init", action="store_true", help="no direct solution: the indirect solver's own start")
     ap.add_argument("--barriers", nargs="*", default=["log", "quadratic"])
     ap.add_argument("--save", metavar="DIR", help="write the MLM start and each indirect solution here")
     a = ap.parse_args(argv)
     problem = lt.load_problem(a.problem)
-    if a.init:
+    if a.no_init:
+        init = None
+    elif a.init:
         init = lt.load_solution(a.init)
     else:
         t0 = time.perf_counter()
@@ -51,10 +56,13 @@ def main(argv=None):
             path = sm.get("path", [])
             its = sum(p["corrector"] for p in path)
             per = sum(p["seconds"] for p in path[1:]) / max(sum(p["corrector"] for p in path[1:]), 1)
+            each = sorted(p["seconds_per_iteration"] for p in path[1:])
+            spread = f" (steps {1000 * each[0]:.1f} - {1000 * each[-1]:.1f} ms)" if each else ""
             print(f"{barrier:9s} {run}: {sol.status}, fuel {sol.objective['value']:.6f} kg, "
                   f"{sol.extra.get('structure', {}).get('switches')} switches; smoothing {sm.get('steps')} steps "
                   f"({sm.get('refused')} refused), {its} corrector iterations, {1000 * per:.1f} ms per corrector "
-                  f"iteration after the first step; stages {sol.extra.get('timing')}; {wall:.1f} s")
+                  f"iteration after the first step{spread}; start {sol.extra.get('start')}; "
+                  f"stages {sol.extra.get('timing')}; {wall:.1f} s")
     print("peer: pykep epsilon-homotopy about 12 ms per step on an Earth -> Mars case (documentation)")
 
 

@@ -237,7 +237,8 @@ def test_the_chain_runner_tries_the_starts_in_order_and_says_which_stage_failed(
     """`chain.run_chain` (the runner `fuel.solve` is configured on), with stub stages: the first start
     that gives a result is used and recorded in ``extra["start"]``; no start gives the context's
     ``no_start`` failure; a path that cannot hand over gives its own failure message, the start still
-    recorded; the runner times ``start`` and the path under its name."""
+    recorded and the later paths not run; the paths run in turn, each from the one before's end, a
+    skipped one silent; the runner times ``start`` and each path under its name."""
     from lowthrust.indirect.chain import PathEnd, run_chain
 
     class Ctx:
@@ -266,19 +267,30 @@ def test_the_chain_runner_tries_the_starts_in_order_and_says_which_stage_failed(
         def run(self, ctx, point):
             return Answer(f"finished from {point}")
 
+    class Then:  # a second path: goes on from the first path's end
+        name = "search"
+
+        def run(self, ctx, point):
+            return PathEnd(f"{point}, searched", True, "search done")
+
     lines = []
     none, first, second = Stub("none", None), Stub("first", "z1"), Stub("second", "z2")
     path = Stub("homotopy", PathEnd("end", True, "path done"))
+    idle = Stub("idle", PathEnd("ignored", True, "", skipped=True))  # nothing to do: no line, no time
     ctx = Ctx()
-    sol = run_chain([none, first, second], path, Finish(), ctx, lines.append)
-    assert sol.message == "finished from end" and sol.extra == {"start": "first"}
-    assert (none.calls, first.calls, second.calls) == (1, 1, 0)
-    assert set(ctx.timing) == {"start", "homotopy"} and lines == [f"family: path done ({ctx.timing['homotopy']:.1f} s)"]
-    sol = run_chain([none], path, Finish(), Ctx(), lines.append)
+    sol = run_chain([none, first, second], [idle, path, Then()], Finish(), ctx, lines.append)
+    assert sol.message == "finished from end, searched" and sol.extra == {"start": "first"}
+    assert (none.calls, first.calls, second.calls, idle.calls) == (1, 1, 0, 1)
+    assert set(ctx.timing) == {"start", "homotopy", "search"}
+    assert lines == [f"family: path done ({ctx.timing['homotopy']:.1f} s)",
+                     f"family: search done ({ctx.timing['search']:.1f} s)"]
+    sol = run_chain([none], [path], Finish(), Ctx(), lines.append)
     assert sol.message == "no start" and "start" not in sol.extra
     stuck = Stub("homotopy", PathEnd("end", False, "path stuck", "the path did not get there: path stuck"))
-    sol = run_chain([first], stuck, Finish(), Ctx(), lines.append)
+    after = Stub("search", PathEnd("never", True, "never"))
+    sol = run_chain([first], [stuck, after], Finish(), Ctx(), lines.append)
     assert sol.message == "the path did not get there: path stuck" and sol.extra == {"start": "first"}
+    assert after.calls == 0
 
 
 def test_the_smoothing_path_hands_over_only_below_1e_3():

@@ -2,12 +2,12 @@
 
 ``pmp.py`` holds the generic machinery (Hamiltonian, costates by AD, transversality, the BVP);
 ``shooting.py`` the solvers; ``continuation.py`` the pseudo-arclength continuation; ``chain.py``
-the generic chain runner (starts, a path, a finish as strategy objects a family configures: so
-far ``fuel.py`` runs on it; issue 11). Each model
-family (`Model.family`) has its modules, which build their `BoundaryProblem`, starts and
-`Solution`: ``planar.py``; ``mee.py`` (the angle models, minimum time) and ``mee_general.py``
-(the thrust-vector model: ``fuel.py`` for minimum fuel, minimum time through its ``mee_time``
-twin); ``quaternion_solve.py`` (the driver, on the BVPs of ``quaternion.py``). `solve_indirect`
+the one chain runner every family's solve goes through (starts, paths, a finish: strategy
+objects the family configures). Each model family (`Model.family`) has its modules, which build
+their `BoundaryProblem` and configure the chain: ``planar.py``; ``mee.py`` (the angle models,
+minimum time) and ``mee_general.py`` (the thrust-vector model: ``fuel.py`` for minimum fuel,
+minimum time through its ``mee_time`` twin); ``quaternion_solve.py`` (on the BVPs of
+``quaternion.py``). `solve_indirect`
 takes the first module of the problem's family whose ``supports(problem)`` is true: no model
 names here.
 """

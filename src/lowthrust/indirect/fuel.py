@@ -689,7 +689,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     say(f"indirect/fuel: canonical units Lu = {tr.Lu:.6g} m, Tu = {tr.Tu:.6g} s, Mu = {tr.Mu:g} kg; "
         f"smoothing {eps0:g} -> {eps_end:g}")
     ctx = _Run(problem, tr, opts, say, t0)
-    return run_chain([InitCostates(init), MultiStart()], SmoothingPath(), BangBangFinish(), ctx, say)
+    return run_chain([InitCostates(init), MultiStart()], [SmoothingPath()], BangBangFinish(), ctx, say)
 
 
 def costates_from_estimate(tr: FuelTransfer, estimate: dict) -> np.ndarray:

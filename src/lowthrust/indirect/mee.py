@@ -62,7 +62,8 @@ import numpy as np
 from .._jax import jacfwd_chunked
 from ..flight import end_guess, target_residuals
 from ..problem import Problem
-from ..solution import Status, verify_solution
+from ..solution import Solution, Status, verify_solution
+from .chain import PathEnd, run_chain
 from .continuation import ContinuationResult, pseudo_arclength
 from .options import make_integrator, read_options
 from .output import build_solution
@@ -518,172 +519,304 @@ def search_table(problem, tr, extrema, path, folds, say):
             "path": [{k: v for k, v in pt.items() if k != "z"} for pt in path], "published": published}
 
 
-def solve(problem: Problem, *, init=None, progress=print, **overrides):
-    """The whole chain (module docstring) with the file's options; returns the shortest transfer."""
-    t_start = time.perf_counter()
-    say = progress or (lambda *a: None)
-    opts = read_options(problem, overrides)
-    lprob = problem if problem.model.name == "mee_longitude" else longitude_problem(problem, opts)
-    tr = MeeTransfer(lprob, opts)
-    P1 = tr.thrust
-    e1 = tr.end_guess(P1)
-    revs = tr.revolutions(e1)
-    log = {"thrust": P1, "end_guess": e1, "revolutions_guess": revs}
-    seconds = log["seconds"] = {}  # wall time of each phase run (compilation included)
+# --------------------------------------------------------------------------------------------
+# The chain as strategy objects (`chain.run_chain`): starts, then the thrust continuation and the
+# end search as paths, then the shortest transfer as the finish
 
-    def timed(phase, fn, *args, **kw):
+
+@dataclasses.dataclass
+class _Run:
+    """One solve's context for the chain's strategies: the file's problem and its longitude form,
+    the transfer, options, the given solution, the thrust and end guess, the chain's log (the
+    answer's ``extra["chain"]``; its ``seconds`` are the stages' wall times, compilation included)."""
+
+    problem: Problem
+    lprob: Problem
+    tr: MeeTransfer
+    opts: dict
+    init: object
+    say: object
+    t0: float
+    log: dict
+    label: str = "indirect/mee"
+    no_start: str = "no start gave an extremal"
+
+    @property
+    def timing(self) -> dict:
+        return self.log["seconds"]
+
+    def timed(self, phase, fn, *args, **kw):
         t = time.perf_counter()
         try:
             return fn(*args, **kw)
         finally:
-            seconds[phase] = seconds.get(phase, 0.0) + time.perf_counter() - t
-    found = []
-    edge = ""  # a message when the end search's best lies at an edge of its range (search_edge)
-    given = (init.extra.get("shooting_unknowns") if init is not None else None) or []
-    if len(given) == 8 and init.model == lprob.model.name:
-        say("indirect/mee: starting from the given solution's shooting unknowns")
-        r = tr.shoot(np.asarray(given), tr.p(P1))
-        found = [r] if tr.admissible(r) else []
-    if (not found and init is not None and init.method != "mlm" and problem.model.name == "mee_longitude"
-            and init.model == problem.model.name):
-        # a guidance result (Q-law) is a trajectory, not an extremal: its Lyapunov-gradient costates
-        # are too rough to shoot from (measured: no convergence in 120 s on 3 N), so the direct
-        # method runs from it first and its discrete adjoint is the seed (Q-law -> MLM -> shooting)
-        from ..direct.mlm import solve_mlm
+            self.timing[phase] = self.timing.get(phase, 0.0) + time.perf_counter() - t
 
-        say(f"indirect/mee: the given solution is a {init.method} result ({init.status}), not an extremal: "
-            "the direct method (MLM) from it first, for costates to shoot from")
-        init = solve_mlm(problem, init=init, progress=None)
-        say(f"indirect/mee: MLM from it: {init.status}, t_f = {init.objective['value'] / 3600:.6f} h, "
-            f"l_k = {init.independent['end']:.6g}, {init.iterations} iterations")
+    def failure(self, message):
+        return _failure(self.problem, self.tr, message, self.t0)
 
-    fixed_start = []  # a fixed-end extremal and its end, when only that converges from an estimate
 
-    def from_estimate(sol, what):
-        estimate = sol.extra.get("costate_estimate") if sol is not None else None
-        if not estimate or sol.model != lprob.model.name:
-            return []
-        z0 = tr.unknowns_from_costates(estimate, float(sol.independent["end"]))
-        say(f"indirect/mee: starting from the costate estimate of {what} ({estimate.get('source')}, "
-            f"stationarity residual {estimate.get('stationarity_residual', float('nan')):.1e})")
-        r = timed("shooting_from_estimate", tr.shoot, z0, tr.p(P1))
-        ok = tr.admissible(r)
-        log["chain"] = f"from the costate estimate of {what} ({estimate.get('source')})"
-        if not ok:
-            # the free end is the ill-conditioned unknown (GEO 1.5 N: the free-end shooting stalls at
-            # 1.3e-4, the fixed-end one at the estimate's end converges in 17 s): the end search
-            # then starts from that fixed-end extremal, as after the thrust continuation
-            rf = timed("shooting_from_estimate", tr.shoot, tr.to_fixed(z0), tr.p(P1, float(z0[6])), free=False)
-            if tr.admissible(rf, free=False):
-                fixed_start.append((np.asarray(rf.z), float(z0[6])))
-                log["chain"] += ", its end fixed, then the end search"
-            say(f"indirect/mee: free-end shooting from the estimate: {r.status}, residual {r.residual_norm:.1e}; "
-                f"with its end fixed at {float(z0[6]):.6g}: {rf.status}, residual {rf.residual_norm:.1e}"
-                + ("" if fixed_start else "; falling back to the default chain"))
-            return []
+@dataclasses.dataclass
+class _Family:
+    """Where the chain is: the free-end minima ``found`` at the file's thrust, or (none found yet)
+    a fixed-end extremal ``z_fixed`` at the end ``end`` and thrust ``thrust``; ``edge`` is the end
+    search's message when its best lies at an edge of its range (`search_edge`)."""
+
+    found: list
+    z_fixed: np.ndarray | None = None
+    end: float = math.nan
+    thrust: float = math.nan
+    edge: str = ""
+
+
+def _from_estimate(ctx: _Run, sol, what) -> _Family | None:
+    """Shooting from a direct solution's costate estimate: the free-end extremal, or the fixed-end
+    one at the estimate's end when only that converges (the end search then goes on from it)."""
+    tr, say, P1 = ctx.tr, ctx.say, ctx.tr.thrust
+    estimate = sol.extra.get("costate_estimate") if sol is not None else None
+    if not estimate or sol.model != ctx.lprob.model.name:
+        return None
+    z0 = tr.unknowns_from_costates(estimate, float(sol.independent["end"]))
+    say(f"indirect/mee: starting from the costate estimate of {what} ({estimate.get('source')}, "
+        f"stationarity residual {estimate.get('stationarity_residual', float('nan')):.1e})")
+    r = ctx.timed("shooting_from_estimate", tr.shoot, z0, tr.p(P1))
+    ctx.log["chain"] = f"from the costate estimate of {what} ({estimate.get('source')})"
+    if tr.admissible(r):
         say(f"indirect/mee: shooting from the estimate: converged, residual "
             f"{r.residual_norm:.1e}, t_f = {tr.hours(r.aux):.6f} h, l_f = {float(r.z[6]):.6g}")
-        return [r]
+        return _Family([r], thrust=P1)
+    # the free end is the ill-conditioned unknown (GEO 1.5 N: the free-end shooting stalls at
+    # 1.3e-4, the fixed-end one at the estimate's end converges in 17 s): the end search then
+    # starts from that fixed-end extremal, as after the thrust continuation
+    end = float(z0[6])
+    rf = ctx.timed("shooting_from_estimate", tr.shoot, tr.to_fixed(z0), tr.p(P1, end), free=False)
+    fixed = tr.admissible(rf, free=False)
+    if fixed:
+        ctx.log["chain"] += ", its end fixed, then the end search"
+    say(f"indirect/mee: free-end shooting from the estimate: {r.status}, residual {r.residual_norm:.1e}; "
+        f"with its end fixed at {end:.6g}: {rf.status}, residual {rf.residual_norm:.1e}"
+        + ("" if fixed else "; falling back to the default chain"))
+    return _Family([], np.asarray(rf.z), end, P1) if fixed else None
 
-    if not found:
-        found = from_estimate(init, "the given solution")
-    if (not found and init is None and revs > opts["cold_start_max_revolutions"]
-            and opts["many_revolution_start"] == "guidance"):
-        say(f"indirect/mee: {revs:.1f} revolutions guessed: the guidance chain starts it (Q-law, then the MLM "
-            "for costates to shoot from; [solver.indirect] many_revolution_start)")
-        guided = timed("guidance_and_mlm", guidance_start, lprob, opts, say, lprob is problem)
-        log["guidance"] = {"mlm_status": guided.status, "mlm_final_time_hours": guided.objective["value"] / 3600.0,
-                           "mlm_iterations": guided.iterations, "mlm_end": float(guided.independent["end"])}
-        found = from_estimate(guided, "the guidance -> MLM chain")
-    if not found and not fixed_start and revs <= opts["cold_start_max_revolutions"]:
-        found = timed("cold_start", cold_start, tr, P1, say)
-        log["chain"] = "cold start"
-    if not found and fixed_start:
-        z_fixed, e1 = fixed_start[0]
-    elif not found:
+
+@dataclasses.dataclass(frozen=True)
+class GivenUnknowns:
+    """Start: the given solution's own shooting unknowns (an indirect answer of this form)."""
+
+    name: str = "given shooting unknowns"
+
+    def run(self, ctx: _Run) -> _Family | None:
+        given = (ctx.init.extra.get("shooting_unknowns") if ctx.init is not None else None) or []
+        if len(given) != 8 or ctx.init.model != ctx.lprob.model.name:
+            return None
+        ctx.say("indirect/mee: starting from the given solution's shooting unknowns")
+        r = ctx.tr.shoot(np.asarray(given), ctx.tr.p(ctx.tr.thrust))
+        return _Family([r], thrust=ctx.tr.thrust) if ctx.tr.admissible(r) else None
+
+
+@dataclasses.dataclass(frozen=True)
+class GivenCostates:
+    """Start: the costate estimate of the given solution (`_from_estimate`); a guidance result
+    (Q-law) is a trajectory, not an extremal: its Lyapunov-gradient costates are too rough to shoot
+    from (measured: no convergence in 120 s on 3 N), so the direct method runs from it first and
+    its discrete adjoint is the seed (Q-law -> MLM -> shooting)."""
+
+    name: str = "given solution's costates"
+
+    def run(self, ctx: _Run) -> _Family | None:
+        init, problem = ctx.init, ctx.problem
+        if (init is not None and init.method != "mlm" and problem.model.name == "mee_longitude"
+                and init.model == problem.model.name):
+            from ..direct.mlm import solve_mlm
+
+            ctx.say(f"indirect/mee: the given solution is a {init.method} result ({init.status}), not an "
+                    "extremal: the direct method (MLM) from it first, for costates to shoot from")
+            init = solve_mlm(problem, init=init, progress=None)
+            ctx.say(f"indirect/mee: MLM from it: {init.status}, t_f = {init.objective['value'] / 3600:.6f} h, "
+                    f"l_k = {init.independent['end']:.6g}, {init.iterations} iterations")
+        return _from_estimate(ctx, init, "the given solution")
+
+
+@dataclasses.dataclass(frozen=True)
+class GuidanceChain:
+    """Start, many revolutions and no given solution (``many_revolution_start = "guidance"``):
+    Q-law, then the MLM from its flight, then shooting from the MLM's costates (`guidance_start`)."""
+
+    name: str = "guidance -> MLM"
+
+    def run(self, ctx: _Run) -> _Family | None:
+        opts, revs = ctx.opts, ctx.log["revolutions_guess"]
+        if ctx.init is not None or revs <= opts["cold_start_max_revolutions"] or \
+                opts["many_revolution_start"] != "guidance":
+            return None
+        ctx.say(f"indirect/mee: {revs:.1f} revolutions guessed: the guidance chain starts it (Q-law, then the "
+                "MLM for costates to shoot from; [solver.indirect] many_revolution_start)")
+        guided = ctx.timed("guidance_and_mlm", guidance_start, ctx.lprob, opts, ctx.say, ctx.lprob is ctx.problem)
+        ctx.log["guidance"] = {"mlm_status": guided.status,
+                               "mlm_final_time_hours": guided.objective["value"] / 3600.0,
+                               "mlm_iterations": guided.iterations, "mlm_end": float(guided.independent["end"])}
+        return _from_estimate(ctx, guided, "the guidance -> MLM chain")
+
+
+@dataclasses.dataclass(frozen=True)
+class ColdStart:
+    """Start, a short transfer (the end guess at most ``cold_start_max_revolutions``): `cold_start`
+    at the file's thrust."""
+
+    name: str = "cold start"
+
+    def run(self, ctx: _Run) -> _Family | None:
+        if ctx.log["revolutions_guess"] > ctx.opts["cold_start_max_revolutions"]:
+            return None
+        found = ctx.timed("cold_start", cold_start, ctx.tr, ctx.tr.thrust, ctx.say)
+        ctx.log["chain"] = "cold start"
+        return _Family(found, thrust=ctx.tr.thrust) if found else None
+
+
+@dataclasses.dataclass(frozen=True)
+class EasyThrustStart:
+    """Start, the last resort: `cold_start` at the easy thrust (the acceleration
+    ``continuation_start_acceleration``, at least twice the file's thrust for a short transfer);
+    the thrust continuation brings it to the file's thrust."""
+
+    name: str = "cold start at an easy thrust"
+
+    def run(self, ctx: _Run) -> _Family | None:
+        tr, opts, P1 = ctx.tr, ctx.opts, ctx.tr.thrust
         P0 = opts["continuation_start_acceleration"] * tr.mass
-        if revs <= opts["cold_start_max_revolutions"] or P0 <= P1:
+        if ctx.log["revolutions_guess"] <= opts["cold_start_max_revolutions"] or P0 <= P1:
             P0 = max(P0, 2.0 * P1)
-        start = timed("cold_start", cold_start, tr, P0, say)
+        start = ctx.timed("cold_start", cold_start, tr, P0, ctx.say)
         if not start:
-            return _failure(problem, tr, "no extremal found by the cold start at the easy thrust "
-                            f"{P0:g} N: raise [solver.indirect] multistart", t_start)
-        cont = timed("continuation", thrust_continuation, tr, start[0].z, P0, P1, say)
-        if not cont.reached:  # one retry with a more generous end (more revolutions)
-            kappa = opts["continuation_end_exponent"] + 0.05
-            say(f"indirect/mee: {cont.message}; retrying with the end exponent {kappa:g}")
-            cont = timed("continuation", thrust_continuation, tr, start[0].z, P0, P1, say, kappa=kappa)
-        e1 = cont.end
-        log["chain"] = f"cold start at {P0:g} N, thrust continuation to {P1:g} N"
-        log["thrust_continuation"] = {"status": cont.status, "message": cont.message, "steps": cont.steps,
-                                      "rejected": cont.rejected, "folds": [f["tau"] for f in cont.folds],
-                                      "path": [{k: v for k, v in pt.items()} for pt in cont.path]}
+            ctx.no_start = f"no extremal found by the cold start at the easy thrust {P0:g} N: raise " \
+                           "[solver.indirect] multistart"
+            return None
+        return _Family([], np.asarray(start[0].z), float(start[0].z[6]), P0)
+
+
+@dataclasses.dataclass(frozen=True)
+class ThrustContinuation:
+    """Path: from an extremal at another thrust to the file's (`thrust_continuation`, one retry
+    with a larger end exponent); nothing to do for a start at the file's thrust."""
+
+    name: str = "continuation"
+
+    def run(self, ctx: _Run, fam: _Family) -> PathEnd:
+        tr, say, P1, P0 = ctx.tr, ctx.say, ctx.tr.thrust, fam.thrust
+        if P0 == P1:
+            return PathEnd(fam, True, "", skipped=True)
+        cont = thrust_continuation(tr, fam.z_fixed, P0, P1, say)
         if not cont.reached:
-            return _failure(problem, tr, cont.message, t_start)
-        z_fixed = cont.z
-    if not found:
+            kappa = ctx.opts["continuation_end_exponent"] + 0.05
+            say(f"indirect/mee: {cont.message}; retrying with the end exponent {kappa:g}")
+            cont = thrust_continuation(tr, fam.z_fixed, P0, P1, say, kappa=kappa)
+        ctx.log["chain"] = f"cold start at {P0:g} N, thrust continuation to {P1:g} N"
+        ctx.log["thrust_continuation"] = {
+            "status": cont.status, "message": cont.message, "steps": cont.steps, "rejected": cont.rejected,
+            "folds": [f["tau"] for f in cont.folds], "path": [dict(pt) for pt in cont.path]}
+        if not cont.reached:
+            return PathEnd(fam, False, f"thrust continuation: {cont.message}", cont.message)
+        return PathEnd(_Family([], np.asarray(cont.z), cont.end, P1), True,
+                       f"thrust continuation to {P1:g} N: {cont.message}")
+
+
+@dataclasses.dataclass(frozen=True)
+class EndSearch:
+    """Path: the search over the final longitude at the file's thrust (`search_ends`) from the
+    fixed-end extremal, or around the minimum found (``global_search``); nothing to do for a
+    minimum found when ``global_search`` is off."""
+
+    name: str = "global_search"
+
+    def run(self, ctx: _Run, fam: _Family) -> PathEnd:
+        tr, opts, say = ctx.tr, ctx.opts, ctx.say
+        if fam.found and not opts["global_search"]:
+            return PathEnd(fam, True, "", skipped=True)
+        z_fixed, end = (fam.z_fixed, fam.end) if not fam.found else \
+            (tr.to_fixed(fam.found[0].z), float(fam.found[0].z[6]))
         below = opts["search_revolutions"] * 2 * math.pi
         above = opts["search_revolutions_above"] * 2 * math.pi
-        extrema, path, folds = timed("global_search", search_ends, tr, P1, z_fixed, e1, below, above, say,
-                                     max_extrema=None if opts["global_search"] else 1)
-        log["global_search"] = search_table(problem, tr, extrema, path, folds, say)
-        if opts["global_search"]:
-            edge = search_edge(extrema, path, max(e1 - below, tr.s0 + 0.1), e1 + above, opts["search_step"])
-        found = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
+        extrema, path, folds = search_ends(tr, tr.thrust, z_fixed, end, below, above, say,
+                                           max_extrema=None if opts["global_search"] or fam.found else 1)
+        ctx.log["global_search"] = search_table(ctx.problem, tr, extrema, path, folds, say)
+        edge = search_edge(extrema, path, max(end - below, tr.s0 + 0.1), end + above, opts["search_step"]) \
+            if opts["global_search"] else ""
+        found = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"] or fam.found
         if not found:
-            return _failure(problem, tr, "the end search found no minimum along the traced family", t_start)
-    elif opts["global_search"] and found:
-        z = found[0].z
-        below = opts["search_revolutions"] * 2 * math.pi
-        above = opts["search_revolutions_above"] * 2 * math.pi
-        extrema, path, folds = timed("global_search", search_ends, tr, P1, tr.to_fixed(z), float(z[6]),
-                                     below, above, say)
-        log["global_search"] = search_table(problem, tr, extrema, path, folds, say)
-        edge = search_edge(extrema, path, max(float(z[6]) - below, tr.s0 + 0.1), float(z[6]) + above,
-                           opts["search_step"])
-        more = [e["result"] for e in extrema if e["admissible"] and e["kind"] == "minimum"]
-        found = more or found
-    found.sort(key=lambda r: float(r.aux["objective"]))
-    bp = tr.bp(tr.p(P1), True)
-    sols = []
-    for rank, r in enumerate(found):
-        extra = {"extremal_rank": rank + 1, "revolutions": tr.revolutions(r.z[6]), "final_time_hours": tr.hours(r.aux)}
-        if rank == 0:
-            extra["chain"] = {k: v for k, v in log.items() if k != "global_search"}
-            extra["global_search"] = log.get("global_search", {})
-        sol = build_solution(lprob, bp, r, state_scale=tr.D, s_scale=tr.S, control_tol=opts["control_tolerance"],
-                             n_max=opts["max_samples"], angle_controls=(0,), wall_time=time.perf_counter() - t_start,
-                             message=r.message, extra=extra)
-        sols.append(sol)
-    best = sols[0]
-    # the other form: cross-check (longitude file) or the answer itself (time file)
-    cross = timed("time_form_check", _other_form, problem, lprob, tr, found[0], best, opts, say)
-    if problem.model.name == "mee_time":
-        if cross is None:
-            return _failure(problem, tr, "the time-form shooting from the longitude-form extremal failed", t_start)
-        # the answer is the time form's; the chain that found it and the search stay with it
-        found_by = sols[0].extra
-        best = cross.with_extra(chain=found_by.get("chain", {}), global_search=found_by.get("global_search", {}))
-        sols = [best]
-    else:
-        if cross is not None:
+            msg = "the end search found no minimum along the traced family"
+            return PathEnd(fam, False, msg, msg)
+        n = len(found)
+        return PathEnd(_Family(found, thrust=tr.thrust, edge=edge), True,
+                       f"end search: {n} {'minimum' if n == 1 else 'minima'}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ShortestTransfer:
+    """Finish: the minima as solutions (the shortest the answer, the others in ``others``), the
+    same transfer shot in the other form (`_other_form`: the cross-check of a longitude file, the
+    answer of a time file), an end search's edge reported as not converged."""
+
+    def run(self, ctx: _Run, fam: _Family) -> Solution:
+        problem, lprob, tr, opts, say, log = ctx.problem, ctx.lprob, ctx.tr, ctx.opts, ctx.say, ctx.log
+        found = sorted(fam.found, key=lambda r: float(r.aux["objective"]))
+        bp = tr.bp(tr.p(tr.thrust), True)
+        sols = []
+        for rank, r in enumerate(found):
+            extra = {"extremal_rank": rank + 1, "revolutions": tr.revolutions(r.z[6]),
+                     "final_time_hours": tr.hours(r.aux)}
+            if rank == 0:
+                extra["chain"] = {k: v for k, v in log.items() if k != "global_search"}
+                extra["global_search"] = log.get("global_search", {})
+            sols.append(build_solution(lprob, bp, r, state_scale=tr.D, s_scale=tr.S,
+                                       control_tol=opts["control_tolerance"], n_max=opts["max_samples"],
+                                       angle_controls=(0,), wall_time=time.perf_counter() - ctx.t0,
+                                       message=r.message, extra=extra))
+        best = sols[0]
+        # the other form: cross-check (longitude file) or the answer itself (time file)
+        cross = ctx.timed("time_form_check", _other_form, problem, lprob, tr, found[0], best, opts, say)
+        if problem.model.name == "mee_time":
+            if cross is None:
+                return ctx.failure("the time-form shooting from the longitude-form extremal failed")
+            # the answer is the time form's; the chain that found it and the search stay with it
+            found_by = sols[0].extra
+            best = cross.with_extra(chain=found_by.get("chain", {}), global_search=found_by.get("global_search", {}))
+            sols = [best]
+        elif cross is not None:
             best = best.with_extra(time_form_check={
                 "final_time_hours": cross.extra["final_time_hours"],
                 "relative_difference": abs(cross.objective["value"] - best.objective["value"]) /
                 best.objective["value"],
                 "residual": cross.extra["shooting_residual_norm"]})
-    others = tuple(o.with_(verification=verify_solution(o)) for o in sols[1:])
-    best = best.with_(others=others, wall_time=time.perf_counter() - t_start)
-    # the minima found (a time-form answer writes only the shortest, as the time form's extremal)
-    n_min = len(found)
-    say(f"indirect/mee: shortest t_f = {best.extra['final_time_hours']:.6f} h "
-        f"({best.extra['revolutions']:.3f} revolutions); {n_min} {'minimum' if n_min == 1 else 'minima'} found"
-        + ("" if len(sols) == n_min else f", {len(sols)} written"))
-    if edge:  # not an answer to "the shortest transfer": say so, do not report converged
-        say(f"indirect/mee: {edge}")
-        best = best.with_extra(global_search={**best.extra.get("global_search", {}), "edge": edge})
-        best = best.with_(status=Status.AT_SEARCH_EDGE, message=f"{edge}; {best.message}")
-    return best
+        others = tuple(o.with_(verification=verify_solution(o)) for o in sols[1:])
+        best = best.with_(others=others, wall_time=time.perf_counter() - ctx.t0)
+        # the minima found (a time-form answer writes only the shortest, as the time form's extremal)
+        n_min = len(found)
+        say(f"indirect/mee: shortest t_f = {best.extra['final_time_hours']:.6f} h "
+            f"({best.extra['revolutions']:.3f} revolutions); {n_min} {'minimum' if n_min == 1 else 'minima'} found"
+            + ("" if len(sols) == n_min else f", {len(sols)} written"))
+        if fam.edge:  # not an answer to "the shortest transfer": say so, do not report converged
+            say(f"indirect/mee: {fam.edge}")
+            best = best.with_extra(global_search={**best.extra.get("global_search", {}), "edge": fam.edge})
+            best = best.with_(status=Status.AT_SEARCH_EDGE, message=f"{fam.edge}; {best.message}")
+        return best
+
+
+STARTS = (GivenUnknowns(), GivenCostates(), GuidanceChain(), ColdStart(), EasyThrustStart())
+PATHS = (ThrustContinuation(), EndSearch())
+
+
+def solve(problem: Problem, *, init=None, progress=print, **overrides):
+    """The whole chain (module docstring) with the file's options, run by `chain.run_chain`: the
+    `STARTS` in turn, the `PATHS` (thrust continuation, end search), the `ShortestTransfer`."""
+    t0 = time.perf_counter()
+    say = progress or (lambda *a: None)
+    opts = read_options(problem, overrides)
+    lprob = problem if problem.model.name == "mee_longitude" else longitude_problem(problem, opts)
+    tr = MeeTransfer(lprob, opts)
+    e1 = tr.end_guess(tr.thrust)
+    log = {"thrust": tr.thrust, "end_guess": e1, "revolutions_guess": tr.revolutions(e1), "seconds": {}}
+    ctx = _Run(problem, lprob, tr, opts, init, say, t0, log)
+    return run_chain(STARTS, PATHS, ShortestTransfer(), ctx, say)
 
 
 def guidance_start(lprob: Problem, opts, say, own_grid: bool):

@@ -23,6 +23,7 @@ solar_sail (minimum time, free t_f, free final phi)
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import jax.numpy as jnp
@@ -30,7 +31,8 @@ import numpy as np
 
 from ..flight import end_guess, target_residuals
 from ..problem import Problem
-from ..solution import verify_solution
+from ..solution import Solution, verify_solution
+from .chain import PathEnd, run_chain
 from .options import make_integrator, read_options
 from .output import build_solution
 from .pmp import BoundaryProblem, energy_law
@@ -94,57 +96,167 @@ def starts(problem: Problem, bp: BoundaryProblem, opts: dict) -> np.ndarray:
     return np.stack(out)
 
 
+# --------------------------------------------------------------------------------------------
+# The chain as strategy objects (`chain.run_chain`): the given solution, a cold Newton, the
+# vectorised multi-start; with ``explore`` the multi-start as a path that adds the other extremals
+
+
+@dataclasses.dataclass
+class _Run:
+    """One solve's context for the chain's strategies: the problem, options, BVP and its compiled
+    residual (and Jacobian), the multi-start's points, the last shot (the unsolved answer's)."""
+
+    problem: Problem
+    opts: dict
+    bp: BoundaryProblem
+    rj: object
+    res_fn: object
+    Z0: np.ndarray
+    init: object
+    say: object
+    t0: float
+    timing: dict = dataclasses.field(default_factory=dict)
+    last: object = None
+    label: str = "indirect"
+
+    def newton(self, z0):
+        self.last = newton_gd(self.rj, z0, residual=self.res_fn, tol=self.opts["tolerance"],
+                              max_iter=self.opts["max_iterations"])
+        return self.last
+
+    @property
+    def no_start(self) -> str:
+        return f"no extremal found: {self.last.message}; try more multi-start points " \
+               "([solver.indirect] multistart) or an --init solution"
+
+    def failure(self, message):
+        return build_solution(self.problem, self.bp, self.last, control_tol=self.opts["control_tolerance"],
+                              n_max=self.opts["max_samples"], wall_time=time.perf_counter() - self.t0,
+                              message=message)
+
+
+@dataclasses.dataclass
+class _Found:
+    """The extremals found so far, and whether the multi-start has run."""
+
+    extremals: list
+    multistarted: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class GivenUnknowns:
+    """Start: the given solution's own shooting unknowns."""
+
+    name: str = "given shooting unknowns"
+
+    def run(self, ctx: _Run) -> _Found | None:
+        given = (ctx.init.extra.get("shooting_unknowns") if ctx.init is not None else None) or []
+        if len(given) != ctx.bp.layout.size:
+            return None
+        ctx.say("indirect: starting from the given solution's shooting unknowns")
+        r = ctx.newton(np.asarray(given))
+        return _Found([r]) if r.converged else None
+
+
+@dataclasses.dataclass(frozen=True)
+class GivenCostates:
+    """Start: the costate estimate of the given solution (a direct solution's discrete adjoint)."""
+
+    name: str = "given solution's costates"
+
+    def run(self, ctx: _Run) -> _Found | None:
+        init = ctx.init
+        estimate = init.extra.get("costate_estimate") if init is not None else None
+        if not estimate or init.model != ctx.problem.model.name:
+            return None
+        z0 = ctx.bp.layout.unknowns_from_costates(estimate, float(init.independent["end"]))
+        ctx.say(f"indirect: starting from the costate estimate of the given solution ({estimate.get('source')}, "
+                f"stationarity residual {estimate.get('stationarity_residual', float('nan')):.1e})")
+        r = ctx.newton(z0)
+        ctx.say(f"  {r.status}: {r.message} ({r.iterations} iterations)")
+        return _Found([r]) if r.converged and _admissible(ctx.bp, r) else None
+
+
+@dataclasses.dataclass(frozen=True)
+class ColdNewton:
+    """Start: Newton from the first of the multi-start's points (zero costates for polar_power, a
+    random unit costate for the sail)."""
+
+    name: str = "cold start"
+
+    def run(self, ctx: _Run) -> _Found | None:
+        what = "zero costates" if ctx.problem.model.name == "polar_power" else "a random unit costate"
+        ctx.say(f"indirect: cold start, Newton from {what}")
+        r = ctx.newton(ctx.Z0[0])
+        ctx.say(f"  {r.status}: {r.message} ({r.iterations} iterations)")
+        return _Found([r]) if r.converged and _admissible(ctx.bp, r) else None
+
+
+def _multi_start(ctx: _Run, found: list) -> list:
+    """``found`` and the normal extremals of the vectorised multi-start not already in it."""
+    ctx.say(f"indirect: vectorised multi-start from {len(ctx.Z0)} points")
+    more, _ = multi_start(lambda z: ctx.bp.residual(z), ctx.rj, ctx.Z0, tol=ctx.opts["tolerance"],
+                          polish=min(len(ctx.Z0), 8))
+    found = list(found)
+    for m in more:
+        if _admissible(ctx.bp, m) and not any(np.max(np.abs(m.z - f.z)) < 1e-6 * max(1.0, np.max(np.abs(f.z)))
+                                              for f in found):
+            found.append(m)
+    return found
+
+
+@dataclasses.dataclass(frozen=True)
+class MultiStart:
+    """Start: the vectorised multi-start from all the points (`starts`)."""
+
+    name: str = "multi-start"
+
+    def run(self, ctx: _Run) -> _Found | None:
+        found = _multi_start(ctx, [])
+        return _Found(found, multistarted=True) if found else None
+
+
+@dataclasses.dataclass(frozen=True)
+class Explore:
+    """Path (``explore``): the multi-start also after a start found an extremal, for the others."""
+
+    name: str = "explore"
+
+    def run(self, ctx: _Run, found: _Found) -> PathEnd:
+        if not ctx.opts["explore"] or found.multistarted:
+            return PathEnd(found, True, "", skipped=True)
+        more = _multi_start(ctx, found.extremals)
+        return PathEnd(_Found(more, True), True, f"explored: {len(more)} extremal(s)")
+
+
+@dataclasses.dataclass(frozen=True)
+class BestExtremal:
+    """Finish: the extremals as solutions, the least cost the answer and the others in ``others``."""
+
+    def run(self, ctx: _Run, found: _Found) -> Solution:
+        opts = ctx.opts
+        ext = sorted(found.extremals, key=lambda f: float(f.aux["objective"]))
+        sols = [build_solution(ctx.problem, ctx.bp, f, control_tol=opts["control_tolerance"],
+                               n_max=opts["max_samples"], wall_time=time.perf_counter() - ctx.t0, message=f.message,
+                               extra={"extremal_rank": i + 1, "extremals_found": len(ext)})
+                for i, f in enumerate(ext)]
+        best = sols[0].with_(others=tuple(o.with_(verification=verify_solution(o)) for o in sols[1:]))
+        ctx.say(f"indirect: {len(ext)} extremal(s); best J = {best.objective['value']:.12g}")
+        return best
+
+
+STARTS = (GivenUnknowns(), GivenCostates(), ColdNewton(), MultiStart())
+
+
 def solve(problem: Problem, *, init=None, progress=print, **overrides):
+    """The `STARTS` in turn, `Explore`, `BestExtremal`, run by `chain.run_chain`."""
     t0 = time.perf_counter()
+    say = progress or (lambda *a: None)
     opts = read_options(problem, overrides)
     bp = boundary_problem(problem, opts)
-    rj = bp.residual_and_jacobian()
-    res_fn = bp.residual_function()
-    tol = opts["tolerance"]
-    found = []
-    given = (init.extra.get("shooting_unknowns") if init is not None else None) or []
-    if len(given) == bp.layout.size:
-        progress("indirect: starting from the given solution's shooting unknowns")
-        r = newton_gd(rj, np.asarray(given), residual=res_fn, tol=tol,
-                      max_iter=opts["max_iterations"])
-        found = [r] if r.converged else []
-    estimate = init.extra.get("costate_estimate") if init is not None else None
-    if not found and estimate and init.model == problem.model.name:
-        z0 = bp.layout.unknowns_from_costates(estimate, float(init.independent["end"]))
-        progress(f"indirect: starting from the costate estimate of the given solution ({estimate.get('source')}, "
-                 f"stationarity residual {estimate.get('stationarity_residual', float('nan')):.1e})")
-        r = newton_gd(rj, z0, residual=res_fn, tol=tol, max_iter=opts["max_iterations"])
-        progress(f"  {r.status}: {r.message} ({r.iterations} iterations)")
-        found = [r] if r.converged and _admissible(bp, r) else []
-    Z0 = starts(problem, bp, opts)
-    if not found:
-        what = "zero costates" if problem.model.name == "polar_power" else "a random unit costate"
-        progress(f"indirect: cold start, Newton from {what}")
-        r = newton_gd(rj, Z0[0], residual=res_fn, tol=tol, max_iter=opts["max_iterations"])
-        progress(f"  {r.status}: {r.message} ({r.iterations} iterations)")
-        found = [r] if r.converged and _admissible(bp, r) else []
-    if not found or opts["explore"]:
-        progress(f"indirect: vectorised multi-start from {len(Z0)} points")
-        more, _ = multi_start(lambda z: bp.residual(z), rj, Z0, tol=tol, polish=min(len(Z0), 8))
-        for m in more:
-            if _admissible(bp, m) and not any(np.max(np.abs(m.z - f.z)) < 1e-6 * max(1.0, np.max(np.abs(f.z)))
-                                              for f in found):
-                found.append(m)
-    if not found:
-        best = r
-        sol = build_solution(problem, bp, best, control_tol=opts["control_tolerance"], n_max=opts["max_samples"],
-                             wall_time=time.perf_counter() - t0,
-                             message=f"no extremal found: {best.message}; try more multi-start points "
-                                     "([solver.indirect] multistart) or an --init solution")
-        return sol
-    found.sort(key=lambda f: float(f.aux["objective"]))
-    sols = [build_solution(problem, bp, f, control_tol=opts["control_tolerance"], n_max=opts["max_samples"],
-                           wall_time=time.perf_counter() - t0, message=f.message,
-                           extra={"extremal_rank": i + 1, "extremals_found": len(found)})
-            for i, f in enumerate(found)]
-    best = sols[0].with_(others=tuple(o.with_(verification=verify_solution(o)) for o in sols[1:]))
-    progress(f"indirect: {len(found)} extremal(s); best J = {best.objective['value']:.12g}")
-    return best
+    ctx = _Run(problem, opts, bp, bp.residual_and_jacobian(), bp.residual_function(), starts(problem, bp, opts),
+               init, say, t0)
+    return run_chain(STARTS, [Explore()], BestExtremal(), ctx, say)
 
 
 def _admissible(bp: BoundaryProblem, r) -> bool:

@@ -22,6 +22,7 @@ by one, RK4 against the adaptive integrator).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import jax.numpy as jnp
@@ -29,7 +30,8 @@ import numpy as np
 
 from ..flight import end_guess
 from ..problem import Problem
-from ..solution import verify_solution
+from ..solution import Solution, verify_solution
+from .chain import PathEnd, run_chain
 from .continuation import pseudo_arclength
 from .options import read_options
 from .pmp import FixedIntegrator
@@ -183,85 +185,182 @@ def rk4_rows(problem, opts, bvp: Reorientation, ext: Extremal, steps_list, progr
     return rows, table
 
 
+# --------------------------------------------------------------------------------------------
+# The chain as strategy objects (`chain.run_chain`): the energy extremals at the guessed duration
+# start every mode; the mode's path (polish, price continuation, minimum-time continuation) and the
+# report rows finish it; the paper's free-duration formulation is a scan (`quaternion_scan`)
+
+
+@dataclasses.dataclass
+class _Run:
+    """One solve's context for the chain's strategies: the problem, its options and mode, the
+    energy BVP, the target and guessed duration, the given solution's reduced costates."""
+
+    problem: Problem
+    opts: dict
+    mode: str
+    energy: Reorientation
+    init_z: np.ndarray | None
+    say: object
+    t0: float
+    timing: dict = dataclasses.field(default_factory=dict)
+    label: str = "indirect"
+    no_start: str = "no energy extremal"
+
+    def failure(self, message):
+        return _failure(self.problem, self.mode, self.t0)
+
+
+@dataclasses.dataclass
+class _Finals:
+    """A path's converged extremals, distinct and ranked, and the BVP they solve."""
+
+    finals: list
+    bvp: Reorientation
+
+
+@dataclasses.dataclass(frozen=True)
+class EnergyExtremals:
+    """Start (every mode): `find_energy_extremals` at the guessed duration (from the given solution's
+    reduced costates when it has them), the list possibly empty (the scan still runs)."""
+
+    name: str = "energy extremals"
+
+    def run(self, ctx: _Run) -> list:
+        target, T0 = _target(ctx.problem), float(end_guess(ctx.problem))
+        exts = find_energy_extremals(ctx.energy, Params(target, T0), ctx.say, ctx.init_z)
+        ctx.say(f"indirect: {len(exts)} distinct energy extremal(s) at T = {T0:.9g}: "
+                + ", ".join(f"J = {e.J:.10g} ({'+' if target_sign(e.xf, target) > 0 else '-'}Lambda*)"
+                            for e in exts))
+        return exts
+
+
+def _ranked(finals, bvp, key, what) -> PathEnd:
+    finals = sorted(dedupe_and_rank([f for f in finals if f.result.converged]), key=key)
+    n = len(finals)
+    return PathEnd(_Finals(finals, bvp), bool(finals), f"{n} {what} extremal{'' if n == 1 else 's'}",
+                   f"no {what} extremal")
+
+
+@dataclasses.dataclass(frozen=True)
+class Polish:
+    """Path, fixed duration: each energy extremal polished (`polish`), ranked by J."""
+
+    name: str = "polish"
+
+    def run(self, ctx: _Run, exts) -> PathEnd:
+        return _ranked([polish(ctx.energy, e, ctx.say) for e in exts], ctx.energy, lambda e: e.J, "energy")
+
+
+@dataclasses.dataclass(frozen=True)
+class PriceContinuation:
+    """Path, ``J + w T``: from each energy extremal, the continuation in the price to ``w``
+    (`weighted_from_energy`), ranked by J + w T."""
+
+    name: str = "price continuation"
+
+    def run(self, ctx: _Run, exts) -> PathEnd:
+        bvp = Reorientation(ctx.problem, ctx.opts, WEIGHTED)
+        finals = [weighted_from_energy(ctx.problem, ctx.opts, e, ctx.problem.time_weight, ctx.say, (ctx.energy, bvp))
+                  for e in exts]
+        return _ranked([f for f in finals if f is not None], bvp, lambda e: e.J, "weighted")
+
+
+@dataclasses.dataclass(frozen=True)
+class MinimumTimePath:
+    """Path, minimum time: from each energy extremal, the price continuation until saturated, then
+    the minimum-time BVP (`time_from_energy`), ranked by T."""
+
+    name: str = "minimum-time continuation"
+
+    def run(self, ctx: _Run, exts) -> PathEnd:
+        bvp = Reorientation(ctx.problem, ctx.opts, TIME)
+        triple = (ctx.energy, Reorientation(ctx.problem, ctx.opts, WEIGHTED), bvp)
+        finals = [f for e in exts for f in time_from_energy(ctx.problem, ctx.opts, e, ctx.say, bvps=triple)]
+        return _ranked(finals, bvp, lambda e: e.end, "minimum-time")
+
+
+@dataclasses.dataclass(frozen=True)
+class ScanFinish:
+    """Finish, the paper's free duration with no price: the scan of J(T), H(T) from the energy
+    extremals (`scan_free_duration`)."""
+
+    def run(self, ctx: _Run, exts) -> Solution:
+        return scan_free_duration(ctx.problem, ctx.opts, ctx.energy, exts, progress=ctx.say, t_start=ctx.t0)
+
+
+@dataclasses.dataclass(frozen=True)
+class ReportFinish:
+    """Finish: every extremal a `Solution` (the first the answer, the others in ``others``) and the
+    reproduction report's rows (``extra["report_rows"]``): one per extremal, the end Hamiltonian,
+    the paper's features checked, RK4 against the adaptive integrator."""
+
+    def run(self, ctx: _Run, fin: _Finals) -> Solution:
+        problem, opts, mode, progress, t0 = ctx.problem, ctx.opts, ctx.mode, ctx.say, ctx.t0
+        finals, bvp = fin.finals, fin.bvp
+        rows = []
+        sols = [to_solution(problem, bvp, f, opts, rank=i + 1, count=len(finals), wall=time.perf_counter() - t0)
+                for i, f in enumerate(finals)]
+        best_ext, best = finals[0], sols[0]
+        pub = problem.published
+        if mode == "energy":
+            if "t_star" in pub:
+                rows.append(f"paper's t* = {pub['t_star']} (used here as the fixed duration T = {best_ext.end:.6f})")
+            for i, (f, s) in enumerate(zip(finals, sols)):
+                rows.append(f"extremal {i + 1} of {len(finals)} ({s.extra['end_sign']}, {f.found_by}): J = "
+                            f"{f.J:.10g}, shooting |r| = {f.result.residual_norm:.1e} ({f.formulation}), H(T) = "
+                            f"{s.extra['hamiltonian_end']:.6g} (spread along {s.extra['hamiltonian_spread']:.1e}) "
+                            f"so dJ/dT = {-s.extra['hamiltonian_end']:.6g}: T is not a stationary duration")
+            if opts["rk4_steps"]:
+                progress("indirect: RK4 against adaptive DOP853 (the paper's integrator)")
+                r4, table = rk4_rows(problem, opts, ctx.energy, best_ext, opts["rk4_steps"], progress)
+                rows += r4
+                best.extra["rk4_table"] = table
+        elif mode == "weighted":
+            for i, (f, s) in enumerate(zip(finals, sols)):
+                rows.append(f"extremal {i + 1} of {len(finals)} ({s.extra['end_sign']}): T = {f.end:.10g}, J = "
+                            f"{s.objective['value']:.10g}, J + w T = {s.extra['total_cost']:.10g} "
+                            f"(w = {problem.time_weight}), "
+                            f"H(T) = {s.extra['hamiltonian_end']:.6g} (= w at a stationary T), |r| = "
+                            f"{f.result.residual_norm:.1e}")
+        else:
+            for i, (f, s) in enumerate(zip(finals, sols)):
+                rows.append(f"minimum time {i + 1} of {len(finals)} ({s.extra['end_sign']}, from the energy "
+                            f"extremal {f.origin}): T = {f.end:.10g} (= "
+                            f"{f.end * float(pub.get('time_unit_hours', np.nan)):.6g} h), "
+                            f"|p| = 1 to {s.extra['max_abs_pnorm_minus_1']:.1e}, |r| = {f.result.residual_norm:.1e}")
+            if "t_star" in pub:
+                feasible = "feasible" if finals[0].end < float(pub["t_star"]) else "infeasible"
+                rows.append(f"paper's duration t* = {pub['t_star']} vs minimum time {finals[0].end:.6f}: the "
+                            f"paper's duration is {feasible} with |p| <= 1")
+        for i, f in enumerate(finals):
+            frows = feature_rows(problem, profile(bvp, f))
+            rows += [f"extremal {i + 1}: {r}" for r in frows] if len(finals) > 1 else frows
+        others = tuple(s.with_(verification=verify_solution(s)) for s in sols[1:])
+        best = best.with_extra(report_rows=rows).with_(wall_time=time.perf_counter() - t0, others=others)
+        for r in rows:
+            progress("  " + r)
+        return best
+
+
+#: each mode's path (`mode_of`); the scan has none, its finish is the scan
+PATHS = {"energy": (Polish(),), "weighted": (PriceContinuation(),), "time": (MinimumTimePath(),), "scan": ()}
+
+
 def solve_quaternion(problem: Problem, *, init=None, progress=print, **overrides):
+    """`EnergyExtremals`, the mode's path (`PATHS`) and `ReportFinish` (`ScanFinish` for the scan),
+    run by `chain.run_chain`."""
     t0 = time.perf_counter()
     progress = progress or _quiet
     opts = read_options(problem, overrides)
     print_scales(problem, progress)
     mode = mode_of(problem)
-    target = _target(problem)
-    T0 = float(end_guess(problem))
-    energy = Reorientation(problem, opts, ENERGY)
     init_z = None
     if init is not None and "reduced_costates0" in init.extra:
         init_z = np.asarray(init.extra["reduced_costates0"], float)[:6]
-    exts = find_energy_extremals(energy, Params(target, T0), progress, init_z)
-    progress(f"indirect: {len(exts)} distinct energy extremal(s) at T = {T0:.9g}: "
-             + ", ".join(f"J = {e.J:.10g} ({'+' if target_sign(e.xf, target) > 0 else '-'}Lambda*)" for e in exts))
-    if mode == "scan":
-        return scan_free_duration(problem, opts, energy, exts, progress=progress, t_start=t0)
-    if mode == "energy":
-        finals = [polish(energy, e, progress) for e in exts]
-        bvp = energy
-        key = lambda e: e.J  # noqa: E731
-    elif mode == "weighted":
-        bvp = Reorientation(problem, opts, WEIGHTED)
-        finals = [f for f in (weighted_from_energy(problem, opts, e, problem.time_weight, progress, (energy, bvp))
-                              for e in exts) if f is not None]
-        key = lambda e: e.J  # noqa: E731  (J + w T)
-    else:
-        bvp = Reorientation(problem, opts, TIME)
-        triple = (energy, Reorientation(problem, opts, WEIGHTED), bvp)
-        finals = [f for e in exts for f in time_from_energy(problem, opts, e, progress, bvps=triple)]
-        key = lambda e: e.end  # noqa: E731
-    finals = [f for f in finals if f.result.converged]
-    finals = sorted(dedupe_and_rank(finals), key=key)
-    if not finals:
-        return _failure(problem, mode, t0)
-    rows = []
-    sols = []
-    for i, f in enumerate(finals):
-        sols.append(to_solution(problem, bvp, f, opts, rank=i + 1, count=len(finals), wall=time.perf_counter() - t0))
-    best_ext, best = finals[0], sols[0]
-    # report rows: one per extremal, the end Hamiltonian, the features, RK4
-    pub = problem.published
-    if mode == "energy":
-        if "t_star" in pub:
-            rows.append(f"paper's t* = {pub['t_star']} (used here as the fixed duration T = {best_ext.end:.6f})")
-        for i, (f, s) in enumerate(zip(finals, sols)):
-            rows.append(f"extremal {i + 1} of {len(finals)} ({s.extra['end_sign']}, {f.found_by}): J = {f.J:.10g}, "
-                        f"shooting |r| = {f.result.residual_norm:.1e} ({f.formulation}), H(T) = "
-                        f"{s.extra['hamiltonian_end']:.6g} (spread along {s.extra['hamiltonian_spread']:.1e}) so "
-                        f"dJ/dT = {-s.extra['hamiltonian_end']:.6g}: T is not a stationary duration")
-        if opts["rk4_steps"]:
-            progress("indirect: RK4 against adaptive DOP853 (the paper's integrator)")
-            r4, table = rk4_rows(problem, opts, energy, best_ext, opts["rk4_steps"], progress)
-            rows += r4
-            best.extra["rk4_table"] = table
-    elif mode == "weighted":
-        for i, (f, s) in enumerate(zip(finals, sols)):
-            rows.append(f"extremal {i + 1} of {len(finals)} ({s.extra['end_sign']}): T = {f.end:.10g}, J = "
-                        f"{s.objective['value']:.10g}, J + w T = {s.extra['total_cost']:.10g} "
-                        f"(w = {problem.time_weight}), "
-                        f"H(T) = {s.extra['hamiltonian_end']:.6g} (= w at a stationary T), |r| = "
-                        f"{f.result.residual_norm:.1e}")
-    else:
-        for i, (f, s) in enumerate(zip(finals, sols)):
-            rows.append(f"minimum time {i + 1} of {len(finals)} ({s.extra['end_sign']}, from the energy extremal "
-                        f"{f.origin}): T = {f.end:.10g} (= {f.end * float(pub.get('time_unit_hours', np.nan)):.6g} h), "
-                        f"|p| = 1 to {s.extra['max_abs_pnorm_minus_1']:.1e}, |r| = {f.result.residual_norm:.1e}")
-        if "t_star" in pub:
-            feasible = "feasible" if finals[0].end < float(pub["t_star"]) else "infeasible"
-            rows.append(f"paper's duration t* = {pub['t_star']} vs minimum time {finals[0].end:.6f}: the paper's "
-                        f"duration is {feasible} with |p| <= 1")
-    for i, f in enumerate(finals):
-        frows = feature_rows(problem, profile(bvp, f))
-        rows += [f"extremal {i + 1}: {r}" for r in frows] if len(finals) > 1 else frows
-    best = best.with_extra(report_rows=rows).with_(
-        wall_time=time.perf_counter() - t0, others=tuple(s.with_(verification=verify_solution(s)) for s in sols[1:]))
-    for r in rows:
-        progress("  " + r)
-    return best
+    ctx = _Run(problem, opts, mode, Reorientation(problem, opts, ENERGY), init_z, progress, t0)
+    finish = ScanFinish() if mode == "scan" else ReportFinish()
+    return run_chain([EnergyExtremals()], PATHS[mode], finish, ctx, progress)
 
 
 #: the quaternion family's entry point (`lowthrust.indirect.FAMILIES`), with `supports`
