@@ -111,6 +111,9 @@ class _PathTransfer(FuelTransfer):
         return ShootingResult(z if ok else np.asarray(z0), np.zeros(7), 0.0 if ok else 1.0,
                               "converged" if ok else "stalled", "", 2, 2, aux={"objective": 0.0})
 
+    def correct(self, guess, eps, Jz, tol):  # the homotopy's corrector: this path's shot
+        return self.shoot(guess, eps, tol=tol)
+
 
 def test_the_smoothing_homotopy_hands_over_below_1e_3_and_fails_above():
     from lowthrust.indirect.fuel import HANDOVER_EPS

@@ -176,3 +176,43 @@ def test_newton_patience_stops_at_a_noise_floor():
     assert full.status == "max_iterations" and full.iterations == 40, (full.status, full.iterations)
     easy = newton_gd(rj, z0, residual=residual, tol=1e-7, max_iter=40, patience=4)
     assert easy.converged and easy.iterations <= 3
+
+
+def _bent(z):
+    """A small nonlinear system with the root (1, 2, -1) and its exact Jacobian."""
+    r = np.array([z[0] ** 2 + z[1] - 3.0, z[0] - z[1] ** 3 / 8.0 + z[2] + 1.0, np.sin(z[2] + 1.0) + 0.5 * z[0] - 0.5])
+    J = np.array([[2 * z[0], 1.0, 0.0], [1.0, -3 * z[1] ** 2 / 8.0, 1.0], [0.5, 0.0, np.cos(z[2] + 1.0)]])
+    return r, J
+
+
+def test_newton_computes_no_jacobian_at_the_converged_point():
+    """The line search's residual at the accepted point already says converged: no Jacobian there
+    (the Jacobian is evaluated at the start and after each step that did not converge)."""
+    calls = []
+
+    def rj(z):
+        calls.append(1)
+        r, J = _bent(z)
+        return r, J, {}
+
+    out = newton_gd(rj, np.array([1.3, 1.6, -0.7]), residual=lambda z: (_bent(z)[0], {}), tol=1e-13)
+    assert out.converged and np.allclose(out.z, [1.0, 2.0, -1.0], atol=1e-12)
+    assert len(calls) == out.iterations, (len(calls), out.iterations)
+
+
+def test_broyden_from_a_nearby_jacobian_converges_on_residuals_alone():
+    """`shooting.broyden` (the fuel homotopy's corrector): from the Jacobian of a point 0.1 away, the
+    secant iterations reach the root Newton reaches, superlinearly, evaluating residuals only; from
+    a Jacobian that points the wrong way it stops as not converged at its best point (Newton's turn)."""
+    from lowthrust.indirect.shooting import broyden
+
+    root = np.array([1.0, 2.0, -1.0])
+    z0 = root + np.array([0.05, -0.08, 0.06])
+    J_near = _bent(root + np.array([0.1, 0.1, -0.1]))[1]
+    out = broyden(lambda z: (_bent(z)[0], {}), z0, J_near, tol=1e-13, max_iter=20)
+    assert out.converged and np.allclose(out.z, root, atol=1e-12), out.message
+    assert out.iterations <= 10 and out.evaluations <= 2 * out.iterations + 1
+    res = [h["residual"] for h in out.history]
+    assert res[-1] < 1e-3 * res[-3]  # superlinear at the end: two iterations gain more than three digits
+    bad = broyden(lambda z: (_bent(z)[0], {}), z0, -J_near, tol=1e-13, max_iter=20)
+    assert not bad.converged and bad.residual_norm <= _bent(z0)[0].__abs__().max()

@@ -66,14 +66,19 @@ from ..solution.build import free_parameters, problem_record, targets_of
 from .chain import PathEnd, run_chain
 from .options import make_integrator, read_options
 from .pmp import BoundaryProblem, scaled_model
-from .shooting import ShootingResult, newton_gd
+from .shooting import ShootingResult, broyden, newton_gd
 
 # tangents per forward pass of this flow's Jacobians: with the mass and its costate the extremal flow
 # has 15 components, and 4 tangents of it make the integrator's loop bodies too large for XLA's
 # small-loop path (`lowthrust._env`); 3 stay within it. Measured (corrector Jacobian, 7 tangents,
 # compiled, `continuation_rtol`): GTO -> GEO 1 N fuel, 1137 steps, 3.2 - 4.8 s at 4 -> 0.39 - 0.67 s
 # at 3; the 2-rev Earth -> Venus rendezvous (55 steps) 52 - 54 ms either way.
-CHUNK = 3
+CHUNK = 1
+# secant (Broyden) iterations of the homotopy's corrector before Newton takes over (`FuelTransfer.correct`)
+SECANT_ITERATIONS = 8
+# the homotopy's step grows after a corrector of at most QUICK_CORRECTOR iterations and shrinks after
+# one of more than SLOW_CORRECTOR (secant iterations: a quick one takes 3 - 5 where Newton takes 2 - 3)
+QUICK_CORRECTOR, SLOW_CORRECTOR = 5, 8
 # a coarse start attempt that ends below this residual is finished at the full tolerance (`solve`)
 FLOOR_POLISH = 1e-4
 # the smoothing homotopy hands over to the bang-bang solve once its step in ln eps is below
@@ -340,7 +345,7 @@ class FuelTransfer:
             tz = -np.linalg.lstsq(np.asarray(Jz), np.asarray(Jp)[:, 0], rcond=None)[0]  # dz/d eps
             guess = z + tz * (new - eps)
             t0 = time.perf_counter()
-            rr = self.shoot(guess, new, tol=tol, max_iter=8)
+            rr = self.correct(guess, new, Jz, tol)
             dt = time.perf_counter() - t0
             at_floor = not rr.converged and rr.residual_norm <= NOISE_FLOOR_TOL and rr.status != "integration_failed"
             if at_floor:
@@ -360,9 +365,9 @@ class FuelTransfer:
                 out.steps += 1
                 if at_floor:  # its iterations went into the noise: they say nothing of the step
                     pass
-                elif rr.iterations <= 3:
+                elif rr.iterations <= QUICK_CORRECTOR:
                     h *= 1.5
-                elif rr.iterations > 5:
+                elif rr.iterations > SLOW_CORRECTOR:
                     h *= 0.7
                 say(f"  smoothing: eps = {eps:.3e}, |r| = {rr.residual_norm:.1e} in {rr.iterations} corrector "
                     f"iterations ({dt:.2f} s)")
@@ -380,6 +385,20 @@ class FuelTransfer:
             if out.noise_floor:
                 out.message += f", correctors accepted at the flight's noise floor up to |r| = {out.noise_floor:.1e}"
         return out
+
+    def correct(self, guess, eps, Jz, tol) -> ShootingResult:
+        """The homotopy's corrector at ``eps`` from the predicted ``guess``: Broyden from the
+        previous point's Jacobian ``Jz`` (`shooting.broyden`, at most ``SECANT_ITERATIONS``), then,
+        where it does not converge, Newton (at most 8 iterations) from its best point. The
+        iterations are both methods'; ``jacobians`` in the result's history count Newton's."""
+        res = self.functions(coarse=False)[0]
+        p, zero = jnp.array([eps, 1.0]), jnp.zeros(7)
+        sec = broyden(lambda z: res(jnp.asarray(z), p, zero), guess, Jz, tol=tol, max_iter=SECANT_ITERATIONS)
+        if sec.converged or sec.status == "integration_failed":
+            return sec
+        rr = self.shoot(sec.z, eps, tol=tol, max_iter=8)
+        return dataclasses.replace(rr, iterations=rr.iterations + sec.iterations,
+                                   evaluations=rr.evaluations + sec.evaluations, solver="broyden+newton_gd")
 
     # -- the switching structure and the exact bang-bang problem
     def sample(self, z, eps, n=4001, nodes=None):

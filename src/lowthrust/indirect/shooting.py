@@ -147,14 +147,62 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
             history[-1]["gradient_step"] = True
         history[-1]["damping"] = float(t)
         z = zt
-        r, J, aux = rj(z)
-        r, J = np.asarray(r), np.asarray(J)
-        evals += 1
+        if _norm(rt) <= tol:  # converged: the next turn returns, and needs no Jacobian here
+            r, aux = rt, auxt
+        else:
+            r, J, aux = rj(z)
+            r, J = np.asarray(r), np.asarray(J)
+            evals += 1
         phi = _merit(r)
     rn = _norm(r)
     status = "converged" if rn <= tol else "max_iterations"
     return ShootingResult(z, r, rn, status, f"|r| = {rn:.2e} after {max_iter} iterations (tol {tol:g})",
                           max_iter, evals, history, aux, "newton_gd")
+
+
+def broyden(residual, z0, J0, *, tol=1e-12, max_iter=10, max_halvings=4):
+    """Broyden's (good) method from the Jacobian ``J0`` of a nearby point: each iteration one
+    residual, no Jacobian. ``residual(z) -> (r, aux)``. A step is halved (at most ``max_halvings``
+    times) until ``|r|^2`` falls; when it cannot, or after ``max_iter`` iterations, the result is
+    not converged (``stalled`` / ``max_iterations``) at the best point, for Newton to finish.
+
+    Why: on a continuation path the predictor's Jacobian is that of the previous point, close
+    enough for a secant method; a Newton corrector recomputes it every iteration (on the 2-rev
+    Earth -> Venus fuel flow a Jacobian costs about 20 residuals)."""
+    z = np.asarray(z0, float).copy()
+    r, aux = residual(z)
+    r = np.asarray(r)
+    B = np.array(J0, float)
+    evals, history = 1, []
+    if not np.all(np.isfinite(r)):
+        return ShootingResult(z, r, np.inf, "integration_failed", "the starting point's flight failed", 0, evals,
+                              history, aux, "broyden")
+    for it in range(max_iter + 1):
+        rn = _norm(r)
+        history.append({"iteration": it, "residual": rn})
+        if rn <= tol:
+            return ShootingResult(z, r, rn, "converged", f"|r| = {rn:.2e} <= {tol:g}", it, evals, history, aux,
+                                  "broyden")
+        if it == max_iter:
+            break
+        dz = np.linalg.lstsq(B, -r, rcond=None)[0]
+        phi, t = _merit(r), 1.0
+        for _ in range(max_halvings + 1):
+            rt, auxt = residual(z + t * dz)
+            evals += 1
+            rt = np.asarray(rt)
+            if _merit(rt) < phi:
+                break
+            t *= 0.5
+        else:
+            return ShootingResult(z, r, rn, "stalled", f"|r| = {rn:.2e}: the secant step does not lower |r|",
+                                  it, evals, history, aux, "broyden")
+        step = t * dz
+        B += np.outer(rt - r - B @ step, step) / float(step @ step)
+        z, r, aux = z + step, rt, auxt
+    rn = _norm(r)
+    return ShootingResult(z, r, rn, "max_iterations", f"|r| = {rn:.2e} after {max_iter} iterations (tol {tol:g})",
+                          max_iter, evals, history, aux, "broyden")
 
 
 def scipy_solve(rj, z0, *, tol=1e-12, method="hybr", max_evals=2000):
