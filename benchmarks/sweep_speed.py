@@ -19,7 +19,7 @@ markdown table go to ``--out`` (default ``out/bench_sweep``).
     python benchmarks/sweep_speed.py                       # all three runs
     python benchmarks/sweep_speed.py --runs warm2 warm1    # only the speed-up
     python benchmarks/sweep_speed.py --seed-at first       # warm chains seeded at the lowest thrust
-    python benchmarks/sweep_speed.py --pin-cores           # one core per worker: the 1-worker run on one core
+    python benchmarks/sweep_speed.py --pin-cores yes       # one core per worker: the 1-worker run on one core
 """
 
 from __future__ import annotations
@@ -141,12 +141,12 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed to lowthrust sweep")
     ap.add_argument("--seed-at", choices=["middle", "first", "last"], default=None,
                     help="passed to lowthrust sweep for the warm runs (where the chains start)")
-    ap.add_argument("--pin-cores", action="store_true",
-                    help="passed to lowthrust sweep: each worker's solver on a core of its own")
+    ap.add_argument("--pin-cores", choices=("auto", "yes", "no"), default="auto",
+                    help="passed to lowthrust sweep (default auto: pinned when workers >= cores)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    extra = (["--no-plots"] if args.no_plots else []) + (["--pin-cores"] if args.pin_cores else []) + \
+    extra = (["--no-plots"] if args.no_plots else []) + ["--pin-cores", args.pin_cores] + \
         [a for kv in args.set for a in ("--set", kv)]
     results = []
     report = out / "report.json"

@@ -193,6 +193,7 @@ def test_pinned_workers_run_their_solver_on_a_core_of_their_own():
     (XLA sizes its thread pools from the cores the process may use)."""
     from types import SimpleNamespace
 
+    from lowthrust.sweep.engine import pinned_cores
     from lowthrust.sweep.worker import SolverPlugin
 
     cpus = sorted(os.sched_getaffinity(0))
@@ -206,7 +207,10 @@ def test_pinned_workers_run_their_solver_on_a_core_of_their_own():
             child.wait_ready()
             assert os.sched_getaffinity(child.proc.pid) == {cpus[k % len(cpus)]}
             w._lowthrust_pool.give(child)
-        # unpinned (the default, and any cluster given by --scheduler): the machine's cores
+        # auto pins when the workers are at least the cores; unpinned, the machine's cores
+        assert pinned_cores("auto", len(cpus)) == cpus and pinned_cores("no", len(cpus)) is None
+        assert pinned_cores("auto", len(cpus) - 1) is None if len(cpus) > 1 else True
+        assert pinned_cores("yes", 1) == cpus
         free = SimpleNamespace(name=0, state=SimpleNamespace(nthreads=1))
         SolverPlugin().setup(free)
         assert free._lowthrust_pool.cpu is None
@@ -216,8 +220,8 @@ def test_pinned_workers_run_their_solver_on_a_core_of_their_own():
             plugin.teardown(w)
 
 
-def test_pin_cores_with_a_scheduler_is_one_line_exit_2(capsys):
-    assert main(["sweep", str(GEO), "--vary", "constants.thrust=3,6", "--pin-cores",
+def test_pin_cores_yes_with_a_scheduler_is_one_line_exit_2(capsys):
+    assert main(["sweep", str(GEO), "--vary", "constants.thrust=3,6", "--pin-cores", "yes",
                  "--scheduler", "tcp://127.0.0.1:1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--pin-cores" in err and "Traceback" not in err, err

@@ -226,8 +226,8 @@ def cmd_sweep(args):
     method = args.method or sw.method or first.method
     if not solvers.available(first, method):
         raise UserError(f"{args.file}: method: {method!r} is not implemented for model {first.model.name}")
-    if args.pin_cores and args.scheduler:
-        raise UserError("sweep: --pin-cores: only for the embedded cluster (a cluster's workers are placed "
+    if args.pin_cores == "yes" and args.scheduler:
+        raise UserError("sweep: --pin-cores yes: only for the embedded cluster (a cluster's workers are placed "
                         "by whoever starts them: dask worker --nworkers K --nthreads 1)")
     if args.init:
         _load_solution(args.init)
@@ -320,8 +320,9 @@ def build_parser():
     w.add_argument("--init", help="a solution file the seeds of the chains start from (default: cold)")
     w.add_argument("--cold", action="store_true", help="no continuation: every case from the file's own guess")
     w.add_argument("--no-plots", action="store_true", help="write no plots (per case and of the sweep)")
-    w.add_argument("--pin-cores", action="store_true",
-                   help="each worker's solver on a CPU core of its own (embedded cluster; docs/scale.md)")
+    w.add_argument("--pin-cores", choices=("auto", "yes", "no"), default="auto",
+                   help="each worker's solver on a CPU core of its own (embedded cluster; default auto: when "
+                   "there are at least as many workers as cores; docs/scale.md)")
     w.set_defaults(fn=cmd_sweep)
     return ap
 

@@ -143,6 +143,19 @@ def _cluster(workers: int):
                             silence_logs=logging.ERROR, memory_limit=0)
 
 
+def pinned_cores(pin: str, workers: int) -> list[int] | None:
+    """The cores the embedded cluster's solver processes are pinned to (worker k on core k mod C),
+    or None. ``auto`` pins when there are at least as many workers as cores: each core then has a
+    solver of its own, and unpinned solvers (XLA's intra-op pool has a thread per core) oversubscribe
+    them. Measured on this 2-core machine (`benchmarks/sweep_speed.py`, the 8-case GEO sweep, 2
+    workers): 128.9 s unpinned, 97.3 s pinned. With fewer workers than cores a solver keeps the spare
+    cores (1 worker: 137.0 s unpinned, 161.1 s pinned)."""
+    cpus = sorted(os.sched_getaffinity(0))
+    if pin == "yes" or (pin == "auto" and workers >= len(cpus)):
+        return cpus
+    return None
+
+
 def _case_dir(out: Path, name: str) -> Path:
     return out / name
 
@@ -167,9 +180,9 @@ def _record(out: Path, name: str, record: dict):
 def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler: str | None = None,
               timeout: float | None = None, chains: int | None = None, attempts: int | None = None,
               cold: bool = False, init: Path | None = None, plots: bool = True, seed_at: str | None = None,
-              pin_cores: bool = False, stdout=None, stderr=None) -> int:
+              pin_cores: str = "auto", stdout=None, stderr=None) -> int:
     """Run every case of ``sw`` into ``out``; returns 0 when every case converged, else 1.
-    ``pin_cores`` (embedded cluster only): each worker's solver process on a core of its own."""
+    ``pin_cores`` (embedded cluster only, `pinned_cores`): ``"yes"``, ``"no"`` or ``"auto"``."""
     from distributed import Client, as_completed, wait
 
     out = Path(out)
@@ -204,7 +217,7 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
         import cloudpickle
 
         cloudpickle.register_pickle_by_value(worker_side)
-        cpus = sorted(os.sched_getaffinity(0)) if pin_cores and not scheduler else None
+        cpus = None if scheduler else pinned_cores(pin_cores, workers)
         client.register_plugin(worker_side.SolverPlugin(cpus), name=worker_side.SolverPlugin.name)
         task = worker_side.task_function()
 
