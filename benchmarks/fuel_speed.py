@@ -4,8 +4,9 @@ smoothing's two barriers side by side.
 From a direct solution (``--init``, e.g. ``lowthrust solve problems/earth_venus_fuel_3rev.toml
 --method mlm``; without it the MLM runs first, timed apart; ``--no-init``: none, the indirect
 solver's own start, the multi-start of the energy problem), for each barrier: the smoothing
-homotopy's steps, corrector iterations and the time per corrector iteration (one Jacobian of the
-shooting function and its line search), then the bang-bang solve, and the whole indirect solve.
+homotopy's steps, corrector iterations and the shooting time per corrector iteration (a step's
+corrector, Broyden's residuals or Newton's Jacobians, and its predictor's Jacobians, over the
+step's iterations) and per step, then the bang-bang solve, and the whole indirect solve.
 The peer's figure beside it: pykep's epsilon-homotopy (heyoka Taylor integrator) takes about
 12 ms per step on an Earth -> Mars case (its documentation; not run here).
 
@@ -55,13 +56,17 @@ def main(argv=None):
             sm = sol.extra.get("smoothing", {})
             path = sm.get("path", [])
             its = sum(p["corrector"] for p in path)
-            per = sum(p["seconds"] for p in path[1:]) / max(sum(p["corrector"] for p in path[1:]), 1)
+            # a step's shooting: its corrector and its predictor's Jacobians, over its corrector iterations
+            per = sum(p["seconds"] + p.get("predictor_seconds", 0.0) for p in path[1:]) / \
+                max(sum(p["corrector"] for p in path[1:]), 1)
+            step = sum(p["seconds"] + p.get("predictor_seconds", 0.0) for p in path[1:]) / max(len(path) - 1, 1)
             each = sorted(p["seconds_per_iteration"] for p in path[1:])
             spread = f" (steps {1000 * each[0]:.1f} - {1000 * each[-1]:.1f} ms)" if each else ""
             print(f"{barrier:9s} {run}: {sol.status}, fuel {sol.objective['value']:.6f} kg, "
                   f"{sol.extra.get('structure', {}).get('switches')} switches; smoothing {sm.get('steps')} steps "
                   f"({sm.get('refused')} refused), {its} corrector iterations, {1000 * per:.1f} ms per corrector "
-                  f"iteration after the first step{spread}; start {sol.extra.get('start')}; "
+                  f"iteration after the first step{spread}, {1000 * step:.1f} ms per step; "
+                  f"start {sol.extra.get('start')}; "
                   f"stages {sol.extra.get('timing')}; {wall:.1f} s")
     print("peer: pykep epsilon-homotopy about 12 ms per step on an Earth -> Mars case (documentation)")
 

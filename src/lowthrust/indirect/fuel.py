@@ -358,10 +358,15 @@ class FuelTransfer:
                     f"the path's tolerance is now {tol:.1e}")
                 rr = dataclasses.replace(rr, status="converged")
             if rr.converged:
-                out.path.append({"eps": new, "objective": float(rr.aux["objective"]), "corrector": rr.iterations,
-                                 "seconds": dt, "seconds_per_iteration": dt / max(rr.iterations, 1)})
                 z, eps = np.asarray(rr.z), new
-                r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, 1.0]), zero)
+                t0 = time.perf_counter()
+                r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, 1.0]), zero)  # the next predictor's
+                jax.block_until_ready(Jz)
+                dp = time.perf_counter() - t0
+                # a step's shooting: its corrector and the Jacobians of the next prediction
+                out.path.append({"eps": new, "objective": float(rr.aux["objective"]), "corrector": rr.iterations,
+                                 "seconds": dt, "predictor_seconds": dp,
+                                 "seconds_per_iteration": (dt + dp) / max(rr.iterations, 1)})
                 out.steps += 1
                 if at_floor:  # its iterations went into the noise: they say nothing of the step
                     pass
