@@ -35,8 +35,8 @@ the starts `InitCostates` then `MultiStart`, the path `SmoothingPath`, the finis
    tolerance); else a vectorised multi-start of random costates at ``smoothing_start`` (all
    flown at once, the best solved by Newton);
 2. the homotopy down to ``eps_end <= 1e-6`` in ``ln eps`` (`FuelTransfer.homotopy`: a tangent
-   predictor, a Newton corrector, steps that grow when the corrector is quick and shrink when it
-   is not);
+   predictor, a secant corrector from its Jacobian (Newton where that does not converge), steps
+   that grow when the corrector is quick and shrink when it is not);
 3. the bang-bang solve: the switching structure read off the last smoothed extremal (the
    zero-crossings of ``rho`` on dense samples, each located again on finer grids inside its bracket:
    `FuelTransfer.switch_structure`), then the exact problem with
