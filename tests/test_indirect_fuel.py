@@ -214,7 +214,7 @@ def test_earth_venus_family_is_bang_bang_and_not_worse_than_published(revolution
     verifier, and a propellant not above the published indirect optimum of the same revolution count
     (ESA's TOPS database, the file's [published] objective_bound; measured 0.0077 kg below it for every
     count). The chain says which start found it: the multi-start of the energy problem (2, 4 and 5
-    revolutions, 64 - 74 s each) or, where it finds nothing (3 revolutions), the MLM."""
+    revolutions) or, where it finds nothing (3 revolutions), the time-of-flight continuation."""
     import lowthrust as lt
 
     p = lt.load_problem(PROBLEMS_DIR / f"earth_venus_fuel_{revolutions}rev.toml")
@@ -228,10 +228,10 @@ def test_earth_venus_family_is_bang_bang_and_not_worse_than_published(revolution
     assert fuel <= bound, measured(f"Earth -> Venus {revolutions} rev: propellant - published [kg]", fuel - bound, 0.0)
     stages = [c["stage"] for c in sol.extra["chain"]]
     # the route measured (docs/indirect-fuel.md, Starts): the multi-start finds the 2, 4 and 5 revolution
-    # extremals; on 3 none of its starts converges and the MLM's costates follow
-    route = ["indirect from the multi-start"] if revolutions != 3 else ["indirect from the multi-start", "mlm",
-                                                                        "indirect"]
-    assert stages == route, sol.extra["chain"]
+    # extremals; on 3 none of its starts converges, and the multi-start at 1.1 times the time of flight,
+    # continued back at eps = 1e-2, gives the start (no MLM)
+    assert stages == ["indirect from the multi-start"], sol.extra["chain"]
+    assert sol.extra["start"] == ("multi-start" if revolutions != 3 else "time-of-flight continuation")
     rep = shared_verifier().check(json.loads(json.dumps(sol.to_dict())), 1e-12)
     assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, rep
 

@@ -24,7 +24,8 @@ one, whose law is smooth, so the corrector's Newton iterations stay quadratic al
 (docs/indirect-fuel.md has the comparison, measured by ``benchmarks/fuel_speed.py``).
 
 The chain (`solve`), run by the generic `chain.run_chain` on strategy objects configured here:
-the starts `InitCostates` then `MultiStart`, the path `SmoothingPath`, the finish `BangBangFinish`.
+the starts `InitCostates`, `MultiStart`, `TimeOfFlightStart`, the path `SmoothingPath`, the finish
+`BangBangFinish`.
 
 1. a start: the costates of an ``init`` solution (the MLM's discrete adjoint in the longitude
    form, converted to time, `lowthrust.solution.build.costates_in_time_form`), shot at the first
@@ -33,7 +34,9 @@ the starts `InitCostates` then `MultiStart`, the path `SmoothingPath`, the finis
    (``continuation_rtol``) and finished on the full one when it ends at the coarse flight's noise
    floor (below ``FLOOR_POLISH``; over many revolutions that floor is above the corrector's
    tolerance); else a vectorised multi-start of random costates at ``smoothing_start`` (all
-   flown at once, the best solved by Newton);
+   flown at once, the best solved by Newton); else that multi-start at ``time_of_flight_start``
+   times the time of flight, its homotopy there to ``TOF_SMOOTHING`` and a continuation back to
+   the file's time of flight;
 2. the homotopy down to ``eps_end <= 1e-6`` in ``ln eps`` (`FuelTransfer.homotopy`: a tangent
    predictor, a secant corrector from its Jacobian (Newton where that does not converge), steps
    that grow when the corrector is quick and shrink when it is not);
@@ -64,6 +67,7 @@ from ..problem import Problem
 from ..solution import Solution, Status, verify_solution
 from ..solution.build import free_parameters, problem_record, targets_of
 from .chain import PathEnd, run_chain
+from .continuation import pseudo_arclength
 from .options import make_integrator, read_options
 from .pmp import BoundaryProblem, scaled_model
 from .shooting import ShootingResult, broyden, newton_gd
@@ -79,6 +83,8 @@ SECANT_ITERATIONS = 8
 # the homotopy's step grows after a corrector of at most QUICK_CORRECTOR iterations and shrinks after
 # one of more than SLOW_CORRECTOR (secant iterations: a quick one takes 3 - 5 where Newton takes 2 - 3)
 QUICK_CORRECTOR, SLOW_CORRECTOR = 5, 8
+# the smoothing at which the time-of-flight start continues back to the file's time (`TimeOfFlightStart`)
+TOF_SMOOTHING = 1e-2
 # a coarse start attempt that ends below this residual is finished at the full tolerance (`solve`)
 FLOOR_POLISH = 1e-4
 # the smoothing homotopy hands over to the bang-bang solve once its step in ln eps is below
@@ -217,12 +223,15 @@ class FuelTransfer:
         base = dataclasses.replace(self.problem.model, running_cost=smoothed_cost(eps, self.barrier))
         return scaled_model(base, self.D, self.S, cost_scale=self.Mu)
 
-    def bp(self, eps, coarse=False) -> BoundaryProblem:
+    def bp(self, eps, coarse=False, end=None) -> BoundaryProblem:
+        """The smoothed BVP at ``eps``; ``end`` (canonical, may be traced) another final time than the
+        file's (`time_of_flight_continuation`)."""
         model = self.smodel(eps)
         return BoundaryProblem(model=model, k=self.k, s0=self.s0, x0=self.x0,
                                control_law=smoothed_law(model, self.kappa, eps, self.barrier), terminal=self._g,
                                m=self.m,
-                               end=self.end, running_cost=True, transversality=self.opts["transversality"],
+                               end=self.end if end is None else end, running_cost=True,
+                               transversality=self.opts["transversality"],
                                integrator=self.coarse_integrator if coarse else self.integrator)
 
     def bang_problem(self, throttle) -> BoundaryProblem:
@@ -272,6 +281,40 @@ class FuelTransfer:
         out = (jax.jit(res), jax.jit(rjp), jax.jit(rj))
         self._jit[coarse] = out
         return out
+
+    def time_of_flight_continuation(self, z1, factor, eps, progress=None):
+        """From the extremal ``z1`` of the smoothed problem at ``factor`` times the file's time of
+        flight back to the file's: `continuation.pseudo_arclength` in ``tau`` (the final time
+        ``end * factor^tau``, ``tau`` from 1 to 0) at the smoothing ``eps``, full tolerance."""
+        if "tof" not in self._jit:
+            def res_aux(z, eps, end):
+                r, aux = self.bp(eps, False, end).residual_aux(z)
+                return r, (r, aux)
+
+            jac = jacfwd_chunked(lambda ze, eps: res_aux(ze[:7], eps, ze[7]), chunk=CHUNK, has_aux=True)
+
+            def rje(z, eps, end):
+                J, (r, aux) = jac(jnp.concatenate([z, jnp.reshape(end, (1,))]), eps)
+                return r, J[:, :7], J[:, 7], aux
+
+            self._jit["tof"] = (jax.jit(lambda z, eps, end: res_aux(z, eps, end)[1]), jax.jit(rje))
+        res, rje = self._jit["tof"]
+        lf = math.log(factor)
+
+        def end_of(tau):
+            return self.end * math.exp(lf * tau)
+
+        def rjp(z, tau):
+            r, Jz, Je, aux = rje(jnp.asarray(z), eps, end_of(tau))
+            return np.asarray(r), np.asarray(Jz), np.asarray(Je) * end_of(tau) * lf, aux
+
+        def res_tau(z, tau):
+            r, aux = res(jnp.asarray(z), eps, end_of(tau))
+            return np.asarray(r), aux
+
+        return pseudo_arclength(rjp, np.asarray(z1, float), 1.0, 0.0, res=res_tau, step=0.1, max_steps=200,
+                                tol=self.opts["continuation_corrector_tolerance"], label="time of flight",
+                                progress=progress)
 
     def shoot(self, z0, eps, tol=None, max_iter=None, coarse=False) -> ShootingResult:
         res, _ = self.functions(coarse)
@@ -654,6 +697,51 @@ class MultiStart:
 
 
 @dataclasses.dataclass(frozen=True)
+class TimeOfFlightStart:
+    """Start 3 (module docstring): where the multi-start finds nothing, the multi-start of the
+    problem with ``time_of_flight_start`` times the time of flight (more time: an easier
+    rendezvous), the smoothing homotopy there down to ``TOF_SMOOTHING``, and the continuation of
+    that extremal back to the file's time of flight (`FuelTransfer.time_of_flight_continuation`),
+    where the homotopy goes on. Why at a small smoothing: the heavily smoothed problem keeps the
+    throttle off full thrust, so it is the one that becomes hard as the time shrinks (3-revolution
+    Earth -> Venus: 16 starts at eps = 1 find nothing at 0.9 or 1 times the time of flight, nor at
+    1.5 or 2 times the thrust, and find an extremal at 1.1 and 1.25 times the time of flight, whose
+    continuation back at eps = 1 stops at a fold at tau = 0.49)."""
+
+    name: str = "time-of-flight continuation"
+
+    def run(self, ctx: _Run) -> _Extremal | None:
+        tr, opts, say, problem = ctx.tr, ctx.opts, ctx.say, ctx.problem
+        factor, eps0 = opts["time_of_flight_start"], opts["smoothing_start"]
+        if factor <= 1.0 or opts["multistart"] <= 0:
+            return None
+        longer = dataclasses.replace(problem, final=dataclasses.replace(problem.final,
+                                                                        value=problem.final.value * factor))
+        longer_tr = FuelTransfer(longer, opts)
+        found, _ = longer_tr.multistart(eps0, opts["multistart"], opts["seed"], progress=say)
+        say(f"indirect/fuel: multi-start at {factor:g} times the time of flight: {len(found)} extremals")
+        if not found:
+            return None
+        best = min(found, key=lambda f: float(f.aux["objective"]))
+        eps = min(eps0, TOF_SMOOTHING)
+        if eps < eps0:
+            hom = longer_tr.homotopy(np.asarray(best.z), eps0, eps, progress=say)
+            say(f"indirect/fuel: at {factor:g} times the time of flight: {hom.message}")
+            if not hom.reached:
+                return None
+            z1 = hom.z
+        else:
+            z1 = np.asarray(best.z)
+        cont = tr.time_of_flight_continuation(z1, factor, eps, progress=say)
+        say(f"indirect/fuel: time of flight x{factor:g} -> x1 at eps = {eps:g}: {cont.message} ({cont.steps} "
+            f"steps, {cont.rejected} refused)")
+        if not cont.reached:
+            return None
+        shot = tr.shoot(cont.z, eps, tol=opts["continuation_corrector_tolerance"], max_iter=10)
+        return _Extremal(shot, eps) if shot.converged else None
+
+
+@dataclasses.dataclass(frozen=True)
 class SmoothingPath:
     """The path (module docstring, 2): `FuelTransfer.homotopy` from the start's smoothing down to
     ``smoothing_end``; the bang-bang solve takes over from any end at most ``HANDOVER_EPS``."""
@@ -713,7 +801,8 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     say(f"indirect/fuel: canonical units Lu = {tr.Lu:.6g} m, Tu = {tr.Tu:.6g} s, Mu = {tr.Mu:g} kg; "
         f"smoothing {eps0:g} -> {eps_end:g}")
     ctx = _Run(problem, tr, opts, say, t0)
-    return run_chain([InitCostates(init), MultiStart()], [SmoothingPath()], BangBangFinish(), ctx, say)
+    return run_chain([InitCostates(init), MultiStart(), TimeOfFlightStart()], [SmoothingPath()], BangBangFinish(),
+                     ctx, say)
 
 
 def costates_from_estimate(tr: FuelTransfer, estimate: dict) -> np.ndarray:

@@ -260,6 +260,9 @@ INDIRECT_FAMILY = {
                                     choices=("log", "quadratic")),
         "smoothing_start": Option(1.0, float, "minimum fuel (model mee): the smoothing eps of the logarithmic "
                                   "barrier where the homotopy starts", 0.0, True),
+        "time_of_flight_start": Option(1.1, float, "minimum fuel: where the multi-start finds no extremal, the "
+                                       "multi-start again at this multiple of the time of flight, continued back "
+                                       "to the file's at a smoothing of 1e-2 (1: not)", 1.0),
         "smoothing_end": Option(1e-6, float, "minimum fuel: the smoothing where the homotopy ends, before the "
                                 "exact bang-bang solve", 0.0, True, maximum=1e-6),
         "smoothing_step": Option(0.05, float, "minimum fuel: the first step of the homotopy in "
