@@ -171,10 +171,12 @@ def test_pareto_front():
 def test_solver_process_enforces_the_time_limit():
     from lowthrust.sweep.worker import Pool, run_on_child
 
-    sw = load_sweep(POWER, ["target.r=1.5"])
+    # a case that takes far longer than its 1 s limit on any machine (the GEO transfer's MLM: tens of
+    # seconds; the planar power case once used here solves within the second on a fast machine)
+    sw = load_sweep(GEO, ["constants.thrust=3"])
     case = sw.cases[0]
-    req = {"kind": "solve", "problem": sw.case_data(case), "path": str(POWER), "text": sw.case_text(case),
-           "method": "mlm", "case": case.name, "values": {"target.r": 1.5}, "source": COLD, "attempt": 1,
+    req = {"kind": "solve", "problem": sw.case_data(case), "path": str(GEO), "text": sw.case_text(case),
+           "method": "mlm", "case": case.name, "values": {"constants.thrust": 3.0}, "source": COLD, "attempt": 1,
            "hash": "x", "timeout": 1.0, "plots": False, "init": None}
     pool = Pool()
     try:
