@@ -437,8 +437,8 @@ class FuelTransfer:
     def correct(self, guess, eps, Jz, tol) -> ShootingResult:
         """The homotopy's corrector at ``eps`` from the predicted ``guess``: Broyden from the
         previous point's Jacobian ``Jz`` (`shooting.broyden`, at most ``SECANT_ITERATIONS``), then,
-        where it does not converge, Newton (at most 8 iterations) from its best point. The
-        iterations are both methods'; ``jacobians`` in the result's history count Newton's."""
+        where it does not converge, Newton (at most 8 iterations) from its best point. The result's
+        iterations and evaluations are both methods' (its ``solver`` says whether Newton ran)."""
         res = self.functions(coarse=False)[0]
         p, zero = jnp.array([eps, 1.0]), jnp.zeros(7)
         sec = broyden(lambda z: res(jnp.asarray(z), p, zero), guess, Jz, tol=tol, max_iter=SECANT_ITERATIONS)
