@@ -349,11 +349,15 @@ def test_sweep_on_a_real_cluster_survives_a_killed_worker(tmp_path):
                                  "--no-nanny", "--host", "127.0.0.1", "--name", f"w{i}", "--memory-limit", "0"],
                                 logs[i]))
         out = tmp_path / "sweep"
-        cmd = [sys.executable, "-m", "lowthrust.cli", "sweep", str(POWER), "--vary", RADII, "--chains", "2",
+        # GEO cases, seeded at 3 N (about 190 MLM iterations) and 12 N (about 40): the 12 N seed ends
+        # seconds before the other, whose worker is then killed mid-solve (planar cases of a second
+        # each ended together on a fast machine, and the victim was idle)
+        cmd = [sys.executable, "-m", "lowthrust.cli", "sweep", str(GEO), "--vary", "constants.thrust=3,6,12",
+               "--chains", "2", "--seed-at", "first", "--set", "solver.mlm.stationarity_tolerance=0.01",
                "--scheduler", address, "--out", str(out), "--no-plots"]
         sweep = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
-            _wait_for(lambda: any(out.glob("*/solution.json")), 300, "a first case", sweep)
+            _wait_for(lambda: any(out.glob("*/solution.json")), 600, "a first case", sweep)
             done = list(out.glob("*/solution.json"))
             assert len(done) == 1, done  # the other seed is still being solved: the victim is busy
             first = done[0]
@@ -367,7 +371,7 @@ def test_sweep_on_a_real_cluster_survives_a_killed_worker(tmp_path):
         print(stdout)
         assert sweep.returncode == 0, (stdout, stderr)
         shared = _shared()
-        for n in ("target.r=1.45", "target.r=1.5", "target.r=1.52"):
+        for n in ("constants.thrust=3", "constants.thrust=6", "constants.thrust=12"):
             sol = _check_case(out / n, shared)
             assert sol.extra["sweep"]["worker"] == winner, (n, sol.extra["sweep"])
         assert stdout.count("converged (") == 3, stdout
