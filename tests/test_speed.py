@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -174,6 +175,28 @@ print("RESULT", c.get("exported_traced", 0), c.get("exported_loaded", 0))
     r2 = next(line for line in second.stdout.splitlines() if line.startswith("RESULT")).split()
     assert int(r1[1]) > 0 and int(r1[2]) == 0, first.stdout + first.stderr
     assert int(r2[1]) == 0 and int(r2[2]) == int(r1[1]), second.stdout + second.stderr
+
+
+def test_a_compile_cache_copied_elsewhere_is_hit(tmp_path):
+    """The cache's own path must not enter the programs' cache keys (JAX's default GPU autotuning
+    cache put it there): a copy at another path (a cluster's shared disk, a benchmark's copy)
+    compiles nothing again."""
+    problem = tmp_path / "small.toml"
+    problem.write_text(MINIMAL_POWER_TOML)
+    code = f"""
+import lowthrust
+from lowthrust import _aot
+lowthrust.fly_problem(lowthrust.load_problem({str(problem)!r}))
+c = _aot.counts()
+print("RESULT", c.get("persistent_cache_hits", 0), c.get("persistent_cache_misses", 0))
+"""
+    first = _python(code, LOWTHRUST_CACHE=str(tmp_path / "here"))
+    shutil.copytree(tmp_path / "here", tmp_path / "there")
+    second = _python(code, LOWTHRUST_CACHE=str(tmp_path / "there"))
+    h1, m1 = map(int, next(line for line in first.stdout.splitlines() if line.startswith("RESULT")).split()[1:])
+    h2, m2 = map(int, next(line for line in second.stdout.splitlines() if line.startswith("RESULT")).split()[1:])
+    assert m1 > 0, first.stdout + first.stderr
+    assert m2 == 0 and h2 == h1 + m1, second.stdout + second.stderr
 
 
 def _slsqp_optimum(problem):

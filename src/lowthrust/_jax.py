@@ -43,6 +43,12 @@ if _cache_setting and not jax.config.jax_compilation_cache_dir:
         # 2.37 s, sail 3.51 -> 2.24 s)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+        # JAX's default also turns on XLA's GPU autotuning cache, inside this directory: its path
+        # then goes into every program's compile options, so into every cache key, and a cache
+        # copied or mounted elsewhere (a sweep benchmark's copy, a cluster's shared disk at
+        # another path, another user's home) never hits: measured, a GEO case from a copied
+        # cache compiled every program again (first flight 8.5 - 14 s against 0.6 - 1.0 s)
+        jax.config.update("jax_persistent_cache_enable_xla_caches", None)
     except OSError:  # a read-only home: run without the cache rather than fail
         pass
 
