@@ -447,6 +447,13 @@ def test_an_idle_worker_splits_the_longest_chain_with_a_new_seed():
     assert all(s == COLD or int(s[1:]) == int(n[1:]) - 1 for n, s in log)  # still every start from below
     # without the split the chain c0 -> c1 -> c2 -> c3 takes 10 + 5 + 2 + 2 = 19
     assert wall < 19.0, wall
+    # a run of two above a running head: the head's chain keeps the lower case (warm from it), the
+    # new seed takes the upper one (the GEO thrust sweep's costs, in seconds: the split came when
+    # the second chain ended at 58, the first chain's 3 N still running until 69)
+    geo = {"c0": 45.0, "c1": 24.0, "c2": 12.0, "c3": 12.0, "c4": 28.0, "c5": 10.0, "c6": 10.0, "c7": 10.0}
+    log, wall = _simulate(Planner(_cases(8), chains=2, seed_at="first"), geo.get)
+    assert ("c3", COLD) in log and ("c2", "c1") in log, log
+    assert wall == 81.0, wall  # c1 ends at 69, then c2 from it; c3 cold on the idle worker 58 - 70
     # a lone waiting case is not started cold: with equal costs the two chains never split
     log, _ = _simulate(Planner(_cases(8), chains=2, seed_at="first"), lambda n: 1.0)
     assert [n for n, s in log if s == COLD] == ["c0", "c4"]

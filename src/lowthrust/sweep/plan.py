@@ -180,9 +180,14 @@ class Planner:
         """The case that splits the longest run (along the snake path) of cases not started, not
         waiting for a retry and not about to start; None when no run has 2 cases or more (a lone
         case waits for its neighbour instead: a warm start is worth more than an early cold one).
-        Where in the run: its middle; with one-way chains (seeds at the first values) the run's
-        lower part goes to the new chain, whose head starts now while the old chain's head below
-        it is still running (mirrored for the last values)."""
+        Where in the run: its middle. With one-way chains (seeds at the first values) the new
+        seed is the middle case and its chain grows upward through the run's upper half, while the
+        run's lower half stays with the old chain, whose head below it is still running and
+        continues into it warm (mirrored for the last values). The old chain keeps ``len // 2``
+        cases, as if its head were half done: a run of two keeps its lower case, which would
+        otherwise start cold on the idle worker, its upper one then waiting on it while the old
+        head's worker, done, idled (the GEO thrust sweep, 2 workers: 4.5 N cold and then 6 N from
+        it, the worker that had solved 3 N idle between)."""
         runs, cur = [], []
         for name in self.path:
             s = self.cases[name]
@@ -197,8 +202,7 @@ class Planner:
         if not runs:
             return None
         run = max(runs, key=len)  # the first of the longest
-        k = {"middle": len(run) // 2, "first": (len(run) - 1) // 2,
-             "last": len(run) - 1 - (len(run) - 1) // 2}[self.seed_at]
+        k = {"middle": len(run) // 2, "first": len(run) // 2, "last": len(run) - 1 - len(run) // 2}[self.seed_at]
         return run[k]
 
     def next_work(self, free: int) -> list[tuple[str, str]]:
