@@ -11,7 +11,9 @@ subprocesses, each into its own folder:
 Each run has an empty JAX compilation cache of its own (``LOWTHRUST_CACHE``) unless ``--shared-cache``
 (the usual cache) or ``--cache-from DIR`` (each run a fresh copy of DIR: e.g. the cache a run of the
 same sweep left, so that both runs find every program compiled and the ratio shows the engine's side),
-so that no run profits from another's compilations. Per case it reports the attempt's wall time
+so that no run profits from another's compilations; ``--warm-up`` first runs each asked run once, unmeasured, into
+one fresh cache and then starts every measured run from a copy of it (every program compiled: the engine's side
+alone). Per case it reports the attempt's wall time
 in the solver process (solve, verification, plots), the solver's own wall time, iterations, the
 process's peak resident memory and the worker; per run the sweep's wall time. A JSON report and a
 markdown table go to ``--out`` (default ``out/bench_sweep``).
@@ -20,6 +22,7 @@ markdown table go to ``--out`` (default ``out/bench_sweep``).
     python benchmarks/sweep_speed.py --runs warm2 warm1    # only the speed-up
     python benchmarks/sweep_speed.py --seed-at first       # warm chains seeded at the lowest thrust
     python benchmarks/sweep_speed.py --pin-cores yes       # one core per worker: the 1-worker run on one core
+    python benchmarks/sweep_speed.py --runs warm2 warm1 --warm-up   # both from a cache that holds every program
 """
 
 from __future__ import annotations
@@ -44,16 +47,18 @@ RUNS = {
 
 
 def run(name: str, problem: Path, vary: str, out: Path, shared_cache: bool, timeout: float, extra: list,
-        cache_from: str | None = None) -> dict:
+        cache_from: str | None = None, cache: str | None = None) -> dict:
+    """One sweep as a subprocess; ``cache``: the compile cache to use as it is (the warm-up's), else a fresh
+    one (a copy of ``cache_from`` if given) unless ``shared_cache``."""
     spec = RUNS[name]
     folder = out / name
     env = dict(os.environ, PYTHONPATH=str(REPO / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""),
                MPLBACKEND="Agg")
-    cache = None
-    if not shared_cache:
+    if cache is None and not shared_cache:
         cache = tempfile.mkdtemp(prefix=f"lowthrust-bench-cache-{name}-")
         if cache_from:
             shutil.copytree(cache_from, cache, dirs_exist_ok=True)
+    if cache is not None:
         env["LOWTHRUST_CACHE"] = cache
     cmd = [sys.executable, "-m", "lowthrust.cli", "sweep", str(problem), "--vary", vary, "--out", str(folder),
            "--workers", str(spec["workers"]), "--timeout", str(timeout), *spec["args"], *extra]
@@ -137,6 +142,8 @@ def main():
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per attempt of one case")
     ap.add_argument("--shared-cache", action="store_true", help="use the usual compile cache (warm after the first)")
     ap.add_argument("--cache-from", metavar="DIR", help="each run starts from a copy of this compile cache")
+    ap.add_argument("--warm-up", action="store_true",
+                    help="run each asked run once unmeasured into one cache, then every measured run from a copy")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed to lowthrust sweep")
     ap.add_argument("--seed-at", choices=["middle", "first", "last"], default=None,
@@ -151,14 +158,26 @@ def main():
     results = []
     report = out / "report.json"
     old = {r["name"]: r for r in json.loads(report.read_text())} if report.is_file() else {}
+    cache_from = args.cache_from
+    if args.warm_up:
+        # the programs of every run's cases (a split's cold seed has shapes the 1-worker plan never makes), in one
+        # cache at a path of its own: the measured runs copy it (the cache's path is not in the programs' keys)
+        cache_from = tempfile.mkdtemp(prefix="lowthrust-bench-warm-up-")
+        if args.cache_from:
+            shutil.copytree(args.cache_from, cache_from, dirs_exist_ok=True)
+        warm_out = out / "warm_up"
+        warm_out.mkdir(exist_ok=True)
+        for name in args.runs:
+            seed = ["--seed-at", args.seed_at] if args.seed_at and name.startswith("warm") else []
+            shutil.rmtree(warm_out / name, ignore_errors=True)
+            run(name, Path(args.problem), args.vary, warm_out, False, args.timeout, extra + seed,
+                cache=cache_from)
     for name in args.runs:
         if (out / name).exists():
-            import shutil
-
             shutil.rmtree(out / name)
         seed = ["--seed-at", args.seed_at] if args.seed_at and name.startswith("warm") else []
         results.append(run(name, Path(args.problem), args.vary, out, args.shared_cache, args.timeout, extra + seed,
-                           args.cache_from))
+                           cache_from))
         old[name] = results[-1]
         report.write_text(json.dumps(list(old.values()), indent=1))
     text = table([old[n] for n in RUNS if n in old])
