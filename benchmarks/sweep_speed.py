@@ -81,8 +81,10 @@ def run(name: str, problem: Path, vary: str, out: Path, shared_cache: bool, time
         last = record["attempts"][-1]
         cases.append({
             "case": record["case"], "values": record["values"], "status": record["status"],
-            "attempts": [{k: a.get(k) for k in ("source", "status", "seconds", "worker", "peak_rss_mb", "cpu_seconds")}
+            "attempts": [{k: a.get(k) for k in ("source", "status", "seconds", "worker", "peak_rss_mb", "cpu_seconds",
+                                                "programs_compiled", "programs_from_cache")}
                          for a in record["attempts"]],
+            "programs": (last.get("programs_compiled"), last.get("programs_from_cache")),
             "case_seconds": sum(a.get("seconds") or 0.0 for a in record["attempts"]),
             "last_seconds": last.get("seconds"), "solver_wall": (sol or {}).get("wall_time"),
             "solve_seconds": meta.get("solve_seconds"), "iterations": (sol or {}).get("iterations"),
@@ -102,12 +104,14 @@ def table(results: list[dict]) -> str:
         lines.append(f"exit {res['exit']}, sweep wall time {res['wall']:.1f} s; 1-minute load average "
                      f"{res['load'][0]:.1f} before, {res['load'][1]:.1f} after (2 cores)\n")
         lines.append("| case | status | start | T [h] | iterations | solver wall [s] | attempt wall [s] | "
-                     "case total [s] | peak RSS [MB] | worker |")
-        lines.append("|---|---|---|---|---|---|---|---|---|---|")
+                     "case total [s] | peak RSS [MB] | programs compiled / from cache | worker |")
+        lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
         for c in res["cases"]:
+            compiled, cached = c.get("programs") or (None, None)
+            programs = "" if compiled is None else f"{compiled} / {cached}"
             lines.append(f"| {c['case']} | {c['status']} | {c['source']} | {c['objective_hours']:.4f} | "
                          f"{c['iterations']} | {_f(c['solver_wall'])} | {_f(c['last_seconds'])} | "
-                         f"{_f(c['case_seconds'])} | {_f(c['peak_rss_mb'], 0)} | {c['worker']} |")
+                         f"{_f(c['case_seconds'])} | {_f(c['peak_rss_mb'], 0)} | {programs} | {c['worker']} |")
         lines.append("")
     by = {r["name"]: r for r in results}
     if "warm1" in by and "warm2" in by:

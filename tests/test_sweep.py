@@ -321,6 +321,12 @@ def test_sweep_interrupted_then_resumed(tmp_path):
     assert all(row["status"] == "converged" and math.isfinite(row["objective"]) for row in table)
     assert [row["resumed"] for row in table] == [n in finished for n in ("target.r=1.45", "target.r=1.5",
                                                                          "target.r=1.52")]
+    # each solved case says what it compiled: the cases share one structure, and the one solved after
+    # another in the same process (or after the first run) compiles nothing
+    solved_here = [row for row in table if not row["resumed"]]
+    assert all(isinstance(row["programs_compiled"], int) and row["programs_compiled"] >= 0
+               and row["programs_from_cache"] >= 0 for row in solved_here), solved_here
+    assert 0 in [row["programs_compiled"] for row in solved_here], solved_here
     # the energy needed grows with the radius to reach
     assert table[0]["objective"] < table[1]["objective"] < table[2]["objective"]
     assert (out / "results.csv").read_text().count("\n") == 4

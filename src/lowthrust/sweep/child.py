@@ -70,6 +70,21 @@ class _PeakMemory:
         return self.peak / 2**20
 
 
+def _programs_since(before: dict) -> dict:
+    """The XLA programs this process made since ``before`` (`lowthrust._aot.counts`): compiled (not
+    found in the persistent cache) and loaded from it. A sweep whose cases keep compiling shows it
+    here (a cache that is not hit, or a structure that changes from case to case)."""
+    from lowthrust import _aot
+
+    now = _aot.counts()
+
+    def grown(key):
+        return now.get(key, 0) - before.get(key, 0)
+
+    hits = grown("persistent_cache_hits")
+    return {"programs_compiled": grown("xla_compilations") - hits, "programs_from_cache": hits}
+
+
 def _warm():
     """Import lowthrust, its solvers and the plotting once, before the first case arrives."""
     import lowthrust  # noqa: F401  (float64 and the compile cache)
@@ -95,12 +110,14 @@ def solve_request(req: dict) -> dict:
 
     Returns ``status`` and ``message`` always; ``files`` (name -> bytes: the solution file and its
     plots) and ``row`` (the table's numbers) when the solver returned a solution."""
+    from lowthrust import _aot
     from lowthrust.problem import ProblemError, parse_problem
     from lowthrust.solvers import solve
 
     from .results import check_verification, row_from_solution
 
     t0 = time.perf_counter()
+    counts0 = _aot.counts()
     log: list[str] = []
     with tempfile.TemporaryDirectory(prefix="lowthrust-case-") as td:
         tmp = Path(td)
@@ -137,10 +154,11 @@ def solve_request(req: dict) -> dict:
             sol.save(out / "solution.json")
         files = {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.is_file()}
     row = row_from_solution(sol)
-    row.update(status=status, solve_seconds=solve_seconds, peak_rss_mb=mem.mb, cpu_seconds=mem.cpu)
+    programs = _programs_since(counts0)  # the solve, its verification and its plots
+    row.update(status=status, solve_seconds=solve_seconds, peak_rss_mb=mem.mb, cpu_seconds=mem.cpu, **programs)
     return {"status": status, "message": message or sol.message, "files": files, "row": row, "log": log[-20:],
             "seconds": time.perf_counter() - t0, "peak_rss_mb": mem.mb, "cpu_seconds": mem.cpu,
-            "iterations": sol.iterations}
+            "iterations": sol.iterations, **programs}
 
 
 def verify_request(req: dict) -> dict:

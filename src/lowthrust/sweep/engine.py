@@ -312,7 +312,9 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 rec["attempts"].append({"source": source, "status": status, "message": resp.get("message", ""),
                                         "seconds": resp.get("seconds"), "worker": resp.get("worker"),
                                         "peak_rss_mb": resp.get("peak_rss_mb"),
-                                        "cpu_seconds": resp.get("cpu_seconds")})
+                                        "cpu_seconds": resp.get("cpu_seconds"),
+                                        "programs_compiled": resp.get("programs_compiled"),
+                                        "programs_from_cache": resp.get("programs_from_cache")})
                 _write_case(out, name, resp)
                 state = planner.finished(name, ok)
                 progress.finished_here += state != "pending"
