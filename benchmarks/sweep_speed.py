@@ -155,6 +155,8 @@ def main():
     ap.add_argument("--pin-cores", choices=("auto", "yes", "no"), default="auto",
                     help="passed to lowthrust sweep (default auto: pinned when workers >= cores)")
     args = ap.parse_args()
+    if args.warm_up and args.shared_cache:
+        ap.error("--warm-up and --shared-cache: choose one (the warm-up fills a cache of its own)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     extra = (["--no-plots"] if args.no_plots else []) + ["--pin-cores", args.pin_cores] + \
@@ -174,8 +176,11 @@ def main():
         for name in args.runs:
             seed = ["--seed-at", args.seed_at] if args.seed_at and name.startswith("warm") else []
             shutil.rmtree(warm_out / name, ignore_errors=True)
-            run(name, Path(args.problem), args.vary, warm_out, False, args.timeout, extra + seed,
-                cache=cache_from)
+            warm = run(name, Path(args.problem), args.vary, warm_out, False, args.timeout, extra + seed,
+                       cache=cache_from)
+            if warm["exit"] != 0:  # a partial cache would make the measured runs compile: say so, go on
+                print(f"[warm-up {name}] exit {warm['exit']}: the measured runs may compile what it did not",
+                      flush=True)
     for name in args.runs:
         if (out / name).exists():
             shutil.rmtree(out / name)

@@ -326,7 +326,10 @@ def test_sweep_interrupted_then_resumed(tmp_path):
     solved_here = [row for row in table if not row["resumed"]]
     assert all(isinstance(row["programs_compiled"], int) and row["programs_compiled"] >= 0
                and row["programs_from_cache"] >= 0 for row in solved_here), solved_here
-    assert 0 in [row["programs_compiled"] for row in solved_here], solved_here
+    # the first case a process solves makes programs (from the cache or compiled): the counting works
+    assert max(row["programs_compiled"] + row["programs_from_cache"] for row in solved_here) > 0, solved_here
+    if len(solved_here) >= 2 or os.environ.get("LOWTHRUST_CACHE") != "":  # the second in-process, or a cache
+        assert 0 in [row["programs_compiled"] for row in solved_here], solved_here
     # the energy needed grows with the radius to reach
     assert table[0]["objective"] < table[1]["objective"] < table[2]["objective"]
     assert (out / "results.csv").read_text().count("\n") == 4

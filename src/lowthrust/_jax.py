@@ -47,8 +47,14 @@ if _cache_setting and not jax.config.jax_compilation_cache_dir:
         # then goes into every program's compile options, so into every cache key, and a cache
         # copied or mounted elsewhere (a sweep benchmark's copy, a cluster's shared disk at
         # another path, another user's home) never hits: measured, a GEO case from a copied
-        # cache compiled every program again (first flight 8.5 - 14 s against 0.6 - 1.0 s)
-        jax.config.update("jax_persistent_cache_enable_xla_caches", None)
+        # cache compiled every program again (first flight 8.5 - 14 s against 0.6 - 1.0 s). A
+        # user's own JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES is kept; a JAX without the option has
+        # no such cache either.
+        if "JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES" not in os.environ:
+            try:
+                jax.config.update("jax_persistent_cache_enable_xla_caches", None)
+            except AttributeError:
+                pass
     except OSError:  # a read-only home: run without the cache rather than fail
         pass
 
