@@ -84,7 +84,6 @@ def run(name: str, problem: Path, vary: str, out: Path, shared_cache: bool, time
             "attempts": [{k: a.get(k) for k in ("source", "status", "seconds", "worker", "peak_rss_mb", "cpu_seconds",
                                                 "programs_compiled", "programs_from_cache")}
                          for a in record["attempts"]],
-            "programs": (last.get("programs_compiled"), last.get("programs_from_cache")),
             "case_seconds": sum(a.get("seconds") or 0.0 for a in record["attempts"]),
             "last_seconds": last.get("seconds"), "solver_wall": (sol or {}).get("wall_time"),
             "solve_seconds": meta.get("solve_seconds"), "iterations": (sol or {}).get("iterations"),
@@ -107,8 +106,9 @@ def table(results: list[dict]) -> str:
                      "case total [s] | peak RSS [MB] | programs compiled / from cache | worker |")
         lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
         for c in res["cases"]:
-            compiled, cached = c.get("programs") or (None, None)
-            programs = "" if compiled is None else f"{compiled} / {cached}"
+            last = c["attempts"][-1] if c["attempts"] else {}
+            compiled = last.get("programs_compiled")
+            programs = "" if compiled is None else f"{compiled} / {last.get('programs_from_cache')}"
             lines.append(f"| {c['case']} | {c['status']} | {c['source']} | {c['objective_hours']:.4f} | "
                          f"{c['iterations']} | {_f(c['solver_wall'])} | {_f(c['last_seconds'])} | "
                          f"{_f(c['case_seconds'])} | {_f(c['peak_rss_mb'], 0)} | {programs} | {c['worker']} |")
@@ -164,6 +164,10 @@ def main():
     results = []
     report = out / "report.json"
     old = {r["name"]: r for r in json.loads(report.read_text())} if report.is_file() else {}
+
+    def seeds(name):  # where the warm runs' chains start
+        return ["--seed-at", args.seed_at] if args.seed_at and name.startswith("warm") else []
+
     cache_from = args.cache_from
     if args.warm_up:
         # the programs of every run's cases (a split's cold seed has shapes the 1-worker plan never makes), in one
@@ -174,9 +178,8 @@ def main():
         warm_out = out / "warm_up"
         warm_out.mkdir(exist_ok=True)
         for name in args.runs:
-            seed = ["--seed-at", args.seed_at] if args.seed_at and name.startswith("warm") else []
             shutil.rmtree(warm_out / name, ignore_errors=True)
-            warm = run(name, Path(args.problem), args.vary, warm_out, False, args.timeout, extra + seed,
+            warm = run(name, Path(args.problem), args.vary, warm_out, False, args.timeout, extra + seeds(name),
                        cache=cache_from)
             if warm["exit"] != 0:  # a partial cache would make the measured runs compile: say so, go on
                 print(f"[warm-up {name}] exit {warm['exit']}: the measured runs may compile what it did not",
@@ -184,9 +187,8 @@ def main():
     for name in args.runs:
         if (out / name).exists():
             shutil.rmtree(out / name)
-        seed = ["--seed-at", args.seed_at] if args.seed_at and name.startswith("warm") else []
-        results.append(run(name, Path(args.problem), args.vary, out, args.shared_cache, args.timeout, extra + seed,
-                           cache_from))
+        results.append(run(name, Path(args.problem), args.vary, out, args.shared_cache, args.timeout,
+                           extra + seeds(name), cache_from))
         old[name] = results[-1]
         report.write_text(json.dumps(list(old.values()), indent=1))
     text = table([old[n] for n in RUNS if n in old])

@@ -21,6 +21,7 @@ import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -158,45 +159,41 @@ def test_discretisations_of_other_lengths_share_the_segment_jacobian_program(tmp
         np.testing.assert_allclose(b.segment_jacobians(X[i:i + 1])[0], J[i], rtol=0, atol=1e-13)
 
 
-def test_a_second_process_loads_the_traced_programs(tmp_path):
+def _fly_counts(tmp_path, cache: Path, *keys) -> tuple[list[int], str]:
+    """Fly the minimal planar problem in a fresh process with the compile cache at ``cache``;
+    returns the `lowthrust._aot.counts` entries ``keys`` and the process's output (for messages)."""
     problem = tmp_path / "small.toml"
     problem.write_text(MINIMAL_POWER_TOML)
     code = f"""
 import lowthrust
 from lowthrust import _aot
-from lowthrust._blas import single_thread_blas
 lowthrust.fly_problem(lowthrust.load_problem({str(problem)!r}))
 c = _aot.counts()
-print("RESULT", c.get("exported_traced", 0), c.get("exported_loaded", 0))
+print("RESULT", *(c.get(k, 0) for k in {list(keys)!r}))
 """
-    env = {"LOWTHRUST_CACHE": str(tmp_path / "cache")}
-    first, second = _python(code, **env), _python(code, **env)
-    r1 = next(line for line in first.stdout.splitlines() if line.startswith("RESULT")).split()
-    r2 = next(line for line in second.stdout.splitlines() if line.startswith("RESULT")).split()
-    assert int(r1[1]) > 0 and int(r1[2]) == 0, first.stdout + first.stderr
-    assert int(r2[1]) == 0 and int(r2[2]) == int(r1[1]), second.stdout + second.stderr
+    r = _python(code, LOWTHRUST_CACHE=str(cache))
+    line = next((line for line in r.stdout.splitlines() if line.startswith("RESULT")), None)
+    assert line is not None, r.stdout + r.stderr
+    return [int(v) for v in line.split()[1:]], r.stdout + r.stderr
+
+
+def test_a_second_process_loads_the_traced_programs(tmp_path):
+    (traced1, loaded1), out1 = _fly_counts(tmp_path, tmp_path / "cache", "exported_traced", "exported_loaded")
+    (traced2, loaded2), out2 = _fly_counts(tmp_path, tmp_path / "cache", "exported_traced", "exported_loaded")
+    assert traced1 > 0 and loaded1 == 0, out1
+    assert traced2 == 0 and loaded2 == traced1, out2
 
 
 def test_a_compile_cache_copied_elsewhere_is_hit(tmp_path):
     """The cache's own path must not enter the programs' cache keys (JAX's default GPU autotuning
     cache put it there): a copy at another path (a cluster's shared disk, a benchmark's copy)
     compiles nothing again."""
-    problem = tmp_path / "small.toml"
-    problem.write_text(MINIMAL_POWER_TOML)
-    code = f"""
-import lowthrust
-from lowthrust import _aot
-lowthrust.fly_problem(lowthrust.load_problem({str(problem)!r}))
-c = _aot.counts()
-print("RESULT", c.get("persistent_cache_hits", 0), c.get("persistent_cache_misses", 0))
-"""
-    first = _python(code, LOWTHRUST_CACHE=str(tmp_path / "here"))
+    keys = ("persistent_cache_hits", "persistent_cache_misses")
+    (h1, m1), out1 = _fly_counts(tmp_path, tmp_path / "here", *keys)
     shutil.copytree(tmp_path / "here", tmp_path / "there")
-    second = _python(code, LOWTHRUST_CACHE=str(tmp_path / "there"))
-    h1, m1 = map(int, next(line for line in first.stdout.splitlines() if line.startswith("RESULT")).split()[1:])
-    h2, m2 = map(int, next(line for line in second.stdout.splitlines() if line.startswith("RESULT")).split()[1:])
-    assert m1 > 0, first.stdout + first.stderr
-    assert m2 == 0 and h2 == h1 + m1, second.stdout + second.stderr
+    (h2, m2), out2 = _fly_counts(tmp_path, tmp_path / "there", *keys)
+    assert m1 > 0, out1
+    assert m2 == 0 and h2 == h1 + m1, out2
 
 
 def _slsqp_optimum(problem):

@@ -202,7 +202,7 @@ class Planner:
         if not runs:
             return None
         run = max(runs, key=len)  # the first of the longest
-        k = {"middle": len(run) // 2, "first": len(run) // 2, "last": len(run) - 1 - len(run) // 2}[self.seed_at]
+        k = len(run) - 1 - len(run) // 2 if self.seed_at == "last" else len(run) // 2  # "last": mirrored
         return run[k]
 
     def next_work(self, free: int) -> list[tuple[str, str]]:
