@@ -200,7 +200,8 @@ def timed_solve(problem):
 
 
 def fmt_counts(d):
-    keys = ("new_structures", "exported_traced", "exported_loaded", "xla_compilations", "persistent_cache_hits",
+    keys = ("new_structures", "exported_traced", "exported_loaded", "executables_compiled", "executables_loaded",
+            "xla_compilations", "persistent_cache_hits",
             "persistent_cache_misses")
     return ", ".join(f"{k} {d.get(k, 0)}" for k in keys)
 

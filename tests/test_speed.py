@@ -132,7 +132,8 @@ def test_a_second_problem_of_the_same_shape_compiles_nothing(tmp_path):
     c1 = _aot.counts()
     assert second.converged, second.message
     assert compiled_sets() == sets  # the same structure: the same compiled functions
-    for key in ("xla_compilations", "exported_traced", "exported_loaded", "plain_jit"):
+    for key in ("xla_compilations", "exported_traced", "exported_loaded", "executables_compiled", "executables_loaded",
+                "plain_jit"):
         assert c1.get(key, 0) == c0.get(key, 0), (key, c0, c1)
     assert second.objective["value"] > first.objective["value"]  # a farther orbit costs more
 
@@ -178,22 +179,121 @@ print("RESULT", *(c.get(k, 0) for k in {list(keys)!r}))
 
 
 def test_a_second_process_loads_the_traced_programs(tmp_path):
-    (traced1, loaded1), out1 = _fly_counts(tmp_path, tmp_path / "cache", "exported_traced", "exported_loaded")
-    (traced2, loaded2), out2 = _fly_counts(tmp_path, tmp_path / "cache", "exported_traced", "exported_loaded")
-    assert traced1 > 0 and loaded1 == 0, out1
-    assert traced2 == 0 and loaded2 == traced1, out2
+    keys = ("exported_traced", "exported_loaded", "executables_compiled", "executables_loaded", "xla_compilations",
+            "persistent_cache_hits")
+    (traced1, loaded1, made1, _, _, _), out1 = _fly_counts(tmp_path, tmp_path / "cache", *keys)
+    (traced2, loaded2, made2, xloaded2, compiled2, hits2), out2 = _fly_counts(tmp_path, tmp_path / "cache", *keys)
+    assert traced1 > 0 and loaded1 == 0 and made1 == traced1, out1
+    # the second process neither traces nor lowers them: it loads their executables
+    assert traced2 == 0 and loaded2 == 0 and made2 == 0 and xloaded2 == traced1, out2
+    assert compiled2 == hits2, out2  # the rest (small eager operations) come from JAX's cache
 
 
 def test_a_compile_cache_copied_elsewhere_is_hit(tmp_path):
     """The cache's own path must not enter the programs' cache keys (JAX's default GPU autotuning
-    cache put it there): a copy at another path (a cluster's shared disk, a benchmark's copy)
-    compiles nothing again."""
-    keys = ("persistent_cache_hits", "persistent_cache_misses")
-    (h1, m1), out1 = _fly_counts(tmp_path, tmp_path / "here", *keys)
+    cache put it there; the kept executables are named by program and host only): a copy at
+    another path (a cluster's shared disk, a benchmark's copy) compiles nothing again."""
+    keys = ("persistent_cache_misses", "xla_compilations", "persistent_cache_hits", "executables_loaded")
+    (m1, _, _, _), out1 = _fly_counts(tmp_path, tmp_path / "here", *keys)
     shutil.copytree(tmp_path / "here", tmp_path / "there")
-    (h2, m2), out2 = _fly_counts(tmp_path, tmp_path / "there", *keys)
+    (m2, c2, h2, x2), out2 = _fly_counts(tmp_path, tmp_path / "there", *keys)
     assert m1 > 0, out1
-    assert m2 == 0 and h2 == h1 + m1, out2
+    assert m2 == 0 and c2 == h2 and x2 > 0, out2
+
+
+def test_an_edit_that_leaves_a_program_unchanged_keeps_its_executable(tmp_path):
+    """The executables are named by the lowered program, not by lowthrust's source: after an edit
+    (here: another source hash) the programs are traced again, and their executables still load."""
+    problem = tmp_path / "small.toml"
+    problem.write_text(MINIMAL_POWER_TOML)
+    code = f"""
+import lowthrust
+from lowthrust import _aot
+_aot._SOURCE_HASH[:] = [{{tag!r}}]
+lowthrust.fly_problem(lowthrust.load_problem({str(problem)!r}))
+c = _aot.counts()
+print("RESULT", *(c.get(k, 0) for k in ("exported_traced", "executables_compiled", "executables_loaded")))
+"""
+    runs = []
+    for tag in ("before the edit", "after the edit"):
+        r = _python(code.format(tag=tag), LOWTHRUST_CACHE=str(tmp_path / "cache"))
+        line = next((line for line in r.stdout.splitlines() if line.startswith("RESULT")), None)
+        assert line is not None, r.stdout + r.stderr
+        runs.append([int(v) for v in line.split()[1:]])
+    (traced1, made1, _), (traced2, made2, loaded2) = runs
+    assert traced1 > 0 and made1 == traced1, runs
+    assert traced2 == traced1 and made2 == 0 and loaded2 == traced1, runs
+
+
+def test_a_second_solve_of_a_file_loads_its_executables_while_the_solvers_import(tmp_path):
+    """`lowthrust solve` keeps the list of executables a file's solve used; the next solve of that
+    file loads them in the background from the start (`lowthrust._aot.prefetch`): every one it uses
+    was prefetched, and the answer is the same."""
+    problem = tmp_path / "small.toml"
+    problem.write_text(MINIMAL_POWER_TOML)
+    code = f"""
+import json
+from lowthrust import cli, _aot
+code = cli.main(["solve", {str(problem)!r}, "--no-plots", "--out", {str(tmp_path / "out")!r}])
+c = _aot.counts()
+value = json.load(open({str(tmp_path / "out" / "solution.json")!r}))["objective"]["value"]
+print("RESULT", code, repr(value), *(c.get(k, 0) for k in ("executables_loaded", "executables_prefetched")))
+"""
+    runs = []
+    for _ in range(2):
+        r = _python(code, LOWTHRUST_CACHE=str(tmp_path / "cache"))
+        line = next((line for line in r.stdout.splitlines() if line.startswith("RESULT")), None)
+        assert line is not None, r.stdout + r.stderr
+        runs.append(line.split()[1:])
+    (code1, value1, loaded1, pre1), (code2, value2, loaded2, pre2) = runs
+    assert code1 == code2 == "0" and value1 == value2, runs  # the same objective, to the last digit
+    assert int(loaded1) == 0 and int(pre1) == 0, runs  # the first solve compiled them (and kept the list)
+    assert int(loaded2) > 0 and int(pre2) == int(loaded2), runs  # the second: every one prefetched
+
+
+def _damage_executables(cache: Path) -> int:
+    """Make every kept executable unusable in one of two ways: garbage (it cannot be read), or
+    another program's executable (it loads, and fails on its first call); returns how many."""
+    files = sorted((cache / "lowthrust-exported").glob("*.xla"))
+    blobs = [f.read_bytes() for f in files]
+    for i, f in enumerate(files):
+        f.write_bytes(b"not an executable" if i % 2 else blobs[(i + 1) % len(files)])
+    return len(files)
+
+
+def test_a_damaged_or_foreign_executable_is_compiled_again_with_the_same_result(tmp_path):
+    """An executable file that cannot be read, or that is another program's (so that it loads and
+    then fails on its first call), is removed and the program compiled again: the flight's result
+    is the one of a clean cache, and the next process loads the replaced executables."""
+    code = """
+import numpy as np
+import lowthrust
+from lowthrust import _aot
+fl = lowthrust.fly_problem(lowthrust.load_problem({problem!r}))
+c = _aot.counts()
+print("RESULT", repr(np.asarray(fl.final_state).tolist()), c.get("executables_loaded", 0),
+      c.get("executables_rejected", 0), c.get("executables_compiled", 0))
+"""
+    problem = tmp_path / "small.toml"
+    problem.write_text(MINIMAL_POWER_TOML)
+    cache = tmp_path / "cache"
+
+    def run():
+        r = _python(code.format(problem=str(problem)), LOWTHRUST_CACHE=str(cache))
+        line = next((line for line in r.stdout.splitlines() if line.startswith("RESULT")), None)
+        assert line is not None, r.stdout + r.stderr
+        final, *nums = line[len("RESULT "):].rsplit(" ", 3)
+        return eval(final), [int(v) for v in nums], r.stdout + r.stderr
+
+    clean, (_, _, made), out = run()
+    assert made > 1, out
+    assert _damage_executables(cache) == made
+    again, (loaded, rejected, remade), out = run()
+    assert again == clean, out  # the same numbers, bit for bit
+    # every entry compiled again; the foreign ones were loaded and failed on their first call
+    assert loaded == 0 and remade == made and rejected == made // 2 + made % 2, out
+    third, (loaded3, rejected3, made3), out = run()
+    assert third == clean and loaded3 == made and rejected3 == 0 and made3 == 0, out
 
 
 def _slsqp_optimum(problem):

@@ -100,12 +100,16 @@ def _finish(sol, out: Path, plots=True):
 
 def cmd_solve(args):
     problem = _load_problem(args.problem)  # no JAX yet: a bad file is rejected at once
-    from . import _jax, solvers
+    from . import _aot, _jax
+
+    method = args.method or problem.method
+    # the executables this file's last solve used load in the background while the solvers import
+    _aot.prefetch(repr((problem.text, method, args.init)))
+    from . import solvers
 
     with _jax.float64():
         init = _load_solution(args.init) if args.init else None
         _check_init(init, problem, args.init)
-        method = args.method or problem.method
         if not solvers.available(problem, method):
             raise UserError(f"{args.problem}: method: {method!r} is not implemented for model {problem.model.name}")
         sol = solvers.solve(problem, method, init=init, progress=_say, verify=False)

@@ -52,12 +52,12 @@ def _piece_rhs(f, pn, pv, interp):
         u = np.asarray(pv, float)
 
         def fun(s, y):
-            return np.asarray(f(s, y, u))
+            return np.asarray(f(np.float64(s), y, u))
     else:
         lo, hi = pn[0], pn[-1]
 
         def fun(s, y):
-            return np.asarray(f(s, y, np.asarray(interp(min(max(s, lo), hi)), float)))
+            return np.asarray(f(np.float64(s), y, np.asarray(interp(min(max(s, lo), hi)), float)))
     return fun
 
 
@@ -100,14 +100,18 @@ def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     name = sol.objective["name"]
     objective = OBJECTIVES[name]()
     s0, s1 = float(sol.independent["start"]), float(sol.independent["end"])
-    recomputed = float(objective.file_value(model, s0, np.asarray(sol.initial_state, float), s1, jnp.asarray(x),
-                                            float(y[-1]), k))
+    conditions = {q: make_condition(q, target) for q, target in {**sol.targets, **sol.derived_targets}.items()}
+
+    @jax.jit  # one program for the end's values (op by op they were 12 programs to look up)
+    def end_values(s0, x0, s1, x, m):
+        return (objective.file_value(model, s0, x0, s1, x, m, k),
+                {q: c.residual(model, x, k) for q, c in conditions.items()})
+
+    value, res = end_values(s0, np.asarray(sol.initial_state, float), s1, x, float(y[-1]))
+    recomputed = float(value)
     claimed = float(sol.objective["value"])
     fs = np.asarray(sol.final_state, float)
-    residuals = {}
-    for q, target in {**sol.targets, **sol.derived_targets}.items():
-        c = make_condition(q, target)
-        residuals[q] = c.measure(np.asarray(c.residual(model, jnp.asarray(x), k)))
+    residuals = {q: c.measure(np.asarray(res[q])) for q, c in conditions.items()}
     umax = float(np.max(np.linalg.norm(np.asarray(sol.control["values"], float).reshape(len(sol.control["values"]),
                                                                                         -1), axis=1)))
     bound_ok = True

@@ -72,8 +72,9 @@ class _PeakMemory:
 
 def _programs_since(before: dict) -> dict:
     """The XLA programs this process made since ``before`` (`lowthrust._aot.counts`): compiled (not
-    found in the persistent cache) and loaded from it. A sweep whose cases keep compiling shows it
-    here (a cache that is not hit, or a structure that changes from case to case)."""
+    found on disk) and loaded from disk (JAX's persistent cache, or lowthrust's kept executables).
+    A sweep whose cases keep compiling shows it here (a cache that is not hit, or a structure that
+    changes from case to case)."""
     from lowthrust import _aot
 
     now = _aot.counts()
@@ -82,7 +83,8 @@ def _programs_since(before: dict) -> dict:
         return now.get(key, 0) - before.get(key, 0)
 
     hits = grown("persistent_cache_hits")
-    return {"programs_compiled": grown("xla_compilations") - hits, "programs_from_cache": hits}
+    return {"programs_compiled": grown("xla_compilations") - hits,
+            "programs_from_cache": hits + grown("executables_loaded")}
 
 
 def _warm():
