@@ -251,6 +251,39 @@ print("RESULT", code, repr(value), *(c.get(k, 0) for k in ("executables_loaded",
     assert int(loaded2) > 0 and int(pre2) == int(loaded2), runs  # the second: every one prefetched
 
 
+def test_a_program_whose_executable_cannot_be_serialised_goes_through_jax_cache(tmp_path):
+    """Where serialisation fails, the program compiled with JAX's cache off is used once and marked on
+    disk; the next process compiles nothing of it again (JAX's cache supplies it)."""
+    problem = tmp_path / "small.toml"
+    problem.write_text(MINIMAL_POWER_TOML)
+    code = f"""
+import lowthrust
+from lowthrust import _aot
+from jax.experimental import serialize_executable
+
+def refuse(compiled):
+    raise NotImplementedError("not serialisable")
+
+serialize_executable.serialize = refuse
+lowthrust.fly_problem(lowthrust.load_problem({str(problem)!r}))
+c = _aot.counts()
+print("RESULT", *(c.get(k, 0) for k in ("exported_traced", "exported_loaded", "executables_compiled",
+                                        "xla_compilations", "persistent_cache_hits")))
+"""
+    runs = []
+    for _ in range(3):
+        r = _python(code, LOWTHRUST_CACHE=str(tmp_path / "cache"))
+        line = next((line for line in r.stdout.splitlines() if line.startswith("RESULT")), None)
+        assert line is not None, r.stdout + r.stderr
+        runs.append([int(v) for v in line.split()[1:]])
+    (traced1, _, made1, _, _), (_, loaded2, made2, compiled2, hits2), (_, loaded3, _, compiled3, hits3) = runs
+    marks = list((tmp_path / "cache" / "lowthrust-exported").glob("*.unserialisable"))
+    assert traced1 > 0 and made1 == 0 and len(marks) == traced1, runs
+    assert loaded2 == traced1 and made2 == 0, runs
+    # the second process compiled those programs once more into JAX's cache; the third, nothing
+    assert compiled3 == hits3 and hits3 >= hits2, runs
+
+
 def _damage_executables(cache: Path) -> int:
     """Make every kept executable unusable in one of two ways: garbage (it cannot be read), or
     another program's executable (it loads, and fails on its first call); returns how many."""

@@ -313,6 +313,9 @@ def _compile_and_keep(jitted, args, xpath: Path):
 
     from jax.experimental import serialize_executable
 
+    unserialisable = xpath.with_suffix(".unserialisable")
+    if unserialisable.exists():  # found out before: JAX's own cache keeps this one
+        return jitted
     try:
         compiled = _compiled_afresh(jitted.lower(*args))
     except Exception:  # noqa: BLE001
@@ -322,6 +325,9 @@ def _compile_and_keep(jitted, args, xpath: Path):
     try:
         blob = pickle.dumps(serialize_executable.serialize(compiled))
     except Exception:  # noqa: BLE001  (e.g. constants the serialisation does not carry)
+        # compiled with JAX's cache off, so not in it either: say so on disk, or every later
+        # process would compile this program again from scratch
+        _atomic_write(unserialisable, b"")
         return compiled
     _COUNTS["executables_compiled"] += 1
     _atomic_write(xpath, blob)
