@@ -298,3 +298,61 @@ def test_a_feasibility_stall_raises_the_penalty_and_a_falling_residual_does_not(
     assert run([3.4e-2 * 0.995 ** i for i in range(200)])[1] == []  # falls 12 % per window: no stall
     assert run([5e-5] * 200) == (10.0, [])  # below 1e-4
     assert run([1.0] * 2000)[0] == 1e7  # the cap: 1e6 times the file's penalty
+
+
+def _pretend_solution(p, constants, start, end, nodes, values):
+    """A converged-looking solution of ``p`` with other constants: what a sweep's neighbour hands on."""
+    from lowthrust.solution import Solution
+
+    return Solution(model=p.model.name, constants=dict(constants),
+                    independent={"name": "l", "start": start, "end": end},
+                    state_names=list(p.model.state_names), control_names=list(p.model.control_names),
+                    initial_state=list(map(float, p.x0)), final_state=list(map(float, p.x0)),
+                    control={"kind": "piecewise_constant", "nodes": list(nodes), "values": values},
+                    objective={"name": "final_time", "value": 1.0}, targets={}, status="converged")
+
+
+def test_a_warm_start_from_another_thrust_scales_the_free_end_by_the_files_rule():
+    """Paper 001's end rule l_k = 0.1689 / a0 + l0 puts the GEO transfer's end at a range inversely
+    proportional to the thrust: started from a 1.5 N solution, the 3 N case starts at half its
+    range (not at the 1.5 N end, twice as far as it can use), and from its own thrust at the
+    given end, untouched."""
+    from lowthrust.direct.mlm import warm_start_stretch
+
+    p = lt.load_problem(PROBLEMS_DIR / "geo_3N_14deg.toml")
+    nodes = p.s0 + p.step * np.arange(5)
+    other = _pretend_solution(p, {**p.constants, "thrust": 1.5}, p.s0, p.s0 + 200.0, nodes, [[0.0, 0.0]] * 4)
+    own = _pretend_solution(p, p.constants, p.s0, p.s0 + 200.0, nodes, [[0.0, 0.0]] * 4)
+    assert warm_start_stretch(p, other) == pytest.approx(0.5, rel=1e-12)
+    assert warm_start_stretch(p, own) == 1.0
+    light = _pretend_solution(p, {**p.constants, "mass": 750.0}, p.s0, p.s0 + 200.0, nodes, [[0.0, 0.0]] * 4)
+    assert warm_start_stretch(p, light) == pytest.approx(2.0, rel=1e-12)  # a0 = thrust / mass was doubled
+
+
+def test_a_stretched_warm_start_keeps_the_orbit_phase_and_the_fraction_of_the_way():
+    """Each new segment takes the old control at the same longitude modulo 2 pi, in the revolution
+    nearest the same fraction of the way; with no stretch the old regridding (midpoints) stands."""
+    from lowthrust.direct.mlm import controls_from_solution
+    from lowthrust.flight import regrid
+
+    p = lt.load_problem(PROBLEMS_DIR / "geo_3N_14deg.toml")
+    n_old = 400
+    old_nodes = p.s0 + p.step * np.arange(n_old + 1)
+    # control values that say where they were taken: the segment's midpoint longitude (as an angle
+    # inside the bounds) is recoverable from the two angles
+    mid_old = 0.5 * (old_nodes[:-1] + old_nodes[1:])
+    values = np.column_stack([0.001 * (mid_old - p.s0), np.zeros(n_old)])
+    init = _pretend_solution(p, {**p.constants, "thrust": 1.5}, p.s0, float(old_nodes[-1]), old_nodes, values.tolist())
+    new_nodes = p.s0 + p.step * np.arange(n_old // 2 + 1)
+    V = controls_from_solution(p, init, new_nodes, stretch=0.5)
+    taken = p.s0 + V[:, 0] / 0.001  # the old longitude each new segment's control came from
+    mid_new = 0.5 * (new_nodes[:-1] + new_nodes[1:])
+    phase_err = np.angle(np.exp(1j * (taken - mid_new)))
+    assert np.max(np.abs(phase_err)) < p.step  # same place in the orbit, to the old grid's step
+    off = np.abs((taken - p.s0) - 2 * (mid_new - p.s0))
+    inside = 2 * (mid_new - p.s0) < old_nodes[-1] - p.s0 - 2 * np.pi
+    assert np.max(off[inside]) <= np.pi + p.step  # the nearest revolution
+    assert np.max(off) <= 2 * np.pi + p.step  # near the end: the last revolution inside the old range
+    assert np.all(taken <= old_nodes[-1])
+    same = controls_from_solution(p, init, new_nodes)
+    np.testing.assert_array_equal(same, regrid(old_nodes, values, new_nodes))

@@ -521,16 +521,20 @@ def direct_controls(problem: Problem, U_model) -> np.ndarray:
     return np.asarray(problem.model.direct.from_model(np.asarray(U_model, float)), float)
 
 
+def piecewise_value_at(nodes, values, s) -> np.ndarray:
+    """The value of piecewise-constant ``values`` (one row per segment of ``nodes``) at points ``s``
+    (before the first node: the first value; past the last: the last)."""
+    idx = np.clip(np.searchsorted(np.asarray(nodes, float), s, side="right") - 1, 0, len(values) - 1)
+    return np.asarray(values, float)[idx]
+
+
 def regrid(nodes_old, values_old, nodes_new) -> np.ndarray:
     """Piecewise-constant controls on a new grid: each new segment takes the old value at its
     midpoint (segments beyond the old grid's end take its last value)."""
-    old = np.asarray(nodes_old, float)
     mid = 0.5 * (np.asarray(nodes_new[:-1]) + np.asarray(nodes_new[1:]))
-    idx = np.clip(np.searchsorted(old, mid, side="right") - 1, 0, len(values_old) - 1)
-    return np.asarray(values_old, float)[idx]
+    return piecewise_value_at(nodes_old, values_old, mid)
 
 
 __all__ = ["Discretisation", "NoEndGuess", "NotFlyable", "compiled_functions", "compiled_sets", "direct_controls",
-           "end_guess",
-           "flyable_until", "initial_controls", "regrid", "segment_capacity", "segment_count", "structure_key",
-           "target_names", "target_residuals"]
+           "end_guess", "flyable_until", "initial_controls", "piecewise_value_at", "regrid", "segment_capacity",
+           "segment_count", "structure_key", "target_names", "target_residuals"]

@@ -33,6 +33,7 @@ other bad step; nothing returns NaN.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from pathlib import Path
@@ -45,41 +46,79 @@ from .._aot import cached_jit
 from .._blas import with_single_thread_blas
 from ..flight import (
     Discretisation,
+    NoEndGuess,
     NotFlyable,
     direct_controls,
     end_guess,
     flyable_until,
     initial_controls,
+    piecewise_value_at,
     regrid,
     segment_capacity,
     target_names,
 )
-from ..problem import Problem, load_problem
+from ..problem import Problem, ProblemError, load_problem
 from ..solution import Solution, solution_from_flight
 from .adjoint import costate_estimate
 
 
-def controls_from_solution(problem: Problem, init: Solution, nodes_new) -> np.ndarray:
+def warm_start_stretch(problem: Problem, init: Solution) -> float:
+    """How much farther (> 1) or nearer the free end of ``problem`` is expected to lie than the end
+    ``init`` reached, measured from the start: the file's own end rule (e.g. paper 001's
+    l_k = 0.1689 / a0 + l0) applied to this problem and to the constants and initial state ``init``
+    solved. 1 for a fixed end, an end guess given as a number, or an ``init`` of another model.
+
+    Why: a sweep case starts from its neighbour's solution; doubling the thrust of the GEO transfer
+    halves its final longitude, and a start at the neighbour's end flew twice as far as the case can
+    use (3 N from the 1.5 N solution took 190 iterations, 203 cold)."""
+    if not problem.final.free or problem.final.guess is not None or init.model != problem.model.name:
+        return 1.0
+    x0 = np.asarray(init.initial_state, float)
+    if x0.shape != np.shape(problem.x0) or not set(init.constants) >= set(problem.constants):
+        return 1.0
+    theirs = dataclasses.replace(problem, constants={k: float(init.constants[k]) for k in problem.constants}, x0=x0,
+                                 s0=float(init.independent["start"]))
+    try:
+        own, old = end_guess(problem) - problem.s0, end_guess(theirs) - theirs.s0
+    except (NoEndGuess, ProblemError):
+        return 1.0
+    ratio = own / old if old > 0 else 1.0
+    return float(ratio) if np.isfinite(ratio) and ratio > 0 else 1.0
+
+
+def controls_from_solution(problem: Problem, init: Solution, nodes_new, stretch: float = 1.0) -> np.ndarray:
     """Controls of a previous solution (piecewise constant or dense samples, the model's own
-    controls) on a new grid, in the direct method's variables (`Model.direct`)."""
+    controls) on a new grid, in the direct method's variables (`Model.direct`).
+
+    ``stretch`` (`warm_start_stretch`): the new range is that many times the old one; each new
+    segment takes the old control at the same fraction of the way. Along a longitude it takes it
+    at the same place in the orbit (the same longitude modulo 2 pi) in the revolution nearest that
+    fraction: the steering of an orbit transfer is locked to the orbit's phase."""
     ctl = init.control
+    nn = np.asarray(nodes_new, float)
+    mid = 0.5 * (nn[:-1] + nn[1:])
+    s0 = float(init.independent["start"])
+    if stretch != 1.0:
+        along = (mid - s0) / stretch  # the same fraction of the old range
+        if problem.model.independent == "l":
+            phase = np.mod(mid - s0, 2 * np.pi)
+            along = phase + 2 * np.pi * np.round((along - phase) / (2 * np.pi))
+            span = float(init.independent["end"]) - s0  # a revolution past either end: the one inside
+            along = np.where(along > span, along - 2 * np.pi, np.where(along < 0, along + 2 * np.pi, along))
+        mid = s0 + along
     if ctl["kind"] == "piecewise_constant":
-        U = regrid(ctl["nodes"], ctl["values"], np.asarray(nodes_new))
+        U = piecewise_value_at(ctl["nodes"], ctl["values"], mid)
     else:
         nodes = np.asarray(ctl["nodes"], float)
         vals = np.asarray(ctl["values"], float).reshape(len(nodes), -1)
         keep = np.concatenate([np.diff(nodes) > 0, [True]])  # a repeated node (a jump): keep the later value
         nodes, vals = nodes[keep], vals[keep]
-        nn = np.asarray(nodes_new)
-        mid = 0.5 * (nn[:-1] + nn[1:])
         U = np.column_stack([np.interp(mid, nodes, vals[:, j]) for j in range(vals.shape[1])])
     V = direct_controls(problem, U)
     if problem.model.control_map is not None:
         # past the end of the previous flight (a fixed end later than a guidance flight's): coast,
         # which keeps the orbit reached (the throttle is the first direct variable)
-        nn = np.asarray(nodes_new)
-        past = 0.5 * (nn[:-1] + nn[1:]) > float(init.independent["end"])
-        V[past, 0] = 0.0
+        V[mid > float(init.independent["end"]), 0] = 0.0
     return V
 
 
@@ -271,11 +310,20 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
             say(f"stage 1 did not converge ({init.status}); continuing from what it has")
         say(f"stage 2: {problem.name}")
 
-    end0 = float(init.independent["end"]) if (init is not None and problem.final.free) else end_guess(problem)
+    stretch = 1.0 if init is None else warm_start_stretch(problem, init)
+    if init is not None and problem.final.free and stretch == 1.0:
+        end0 = float(init.independent["end"])
+    elif init is not None and problem.final.free:
+        end0 = problem.s0 + stretch * (float(init.independent["end"]) - float(init.independent["start"]))
+        say(f"starting from the given solution's end {init.independent['end']:.6g} scaled by the file's end "
+            f"rule ({stretch:.4g} of its range): end = {end0:.6g}")
+    else:
+        end0 = end_guess(problem)
     disc = Discretisation(problem, n_segments=segment_capacity(problem, end0))
     n_act = disc.flown(end0)
     nodes0 = np.asarray(disc.nodes(end0, n_act))
-    U0 = initial_controls(problem, disc.n) if init is None else controls_from_solution(problem, init, nodes0)
+    U0 = initial_controls(problem, disc.n) if init is None else \
+        controls_from_solution(problem, init, nodes0, stretch)
     U0 = np.clip(U0, problem.control_lower, problem.control_upper)
     nlp = _Problem(problem, disc)
     n, m, free = nlp.n, nlp.m, nlp.free
