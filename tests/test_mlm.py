@@ -356,3 +356,25 @@ def test_a_stretched_warm_start_keeps_the_orbit_phase_and_the_fraction_of_the_wa
     assert np.all(taken <= old_nodes[-1])
     same = controls_from_solution(p, init, new_nodes)
     np.testing.assert_array_equal(same, regrid(old_nodes, values, new_nodes))
+
+
+def test_the_first_stage_is_this_problem_on_the_coarse_files_grid():
+    """``warm_start`` (the paper's two-stage procedure) solves this problem, at its own constants,
+    on the named file's control step and integrator: a sweep's 12 N case is solved coarse at 12 N,
+    not at the 3 N of the file named. The 1 deg file and the 14 deg file it names differ in
+    nothing else, so the reproduction's first stage is the 14 deg problem itself."""
+    import dataclasses
+
+    from lowthrust.direct.mlm import first_stage
+
+    fine = lt.load_problem(PROBLEMS_DIR / "geo_3N_1deg.toml")
+    coarse = lt.load_problem(PROBLEMS_DIR / "geo_3N_14deg.toml")
+    stage = first_stage(fine, coarse)
+    assert (stage.step, stage.grid, stage.scheme, stage.substeps) == \
+        (coarse.step, coarse.grid, coarse.scheme, coarse.substeps)
+    assert stage.options("mlm").warm_start == "" and fine.options("mlm").warm_start
+    assert stage.solver == coarse.solver and stage.constants == coarse.constants
+    assert np.array_equal(stage.x0, coarse.x0) and stage.conditions == coarse.conditions
+    swept = first_stage(dataclasses.replace(fine, constants={**fine.constants, "thrust": 12.0}), coarse)
+    assert swept.constants["thrust"] == 12.0 and swept.step == coarse.step
+    assert end_guess(swept) - swept.s0 == pytest.approx((end_guess(coarse) - coarse.s0) / 4, rel=1e-12)

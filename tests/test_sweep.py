@@ -466,3 +466,38 @@ def test_an_idle_worker_splits_the_longest_chain_with_a_new_seed():
     # a lone waiting case is not started cold: with equal costs the two chains never split
     log, _ = _simulate(Planner(_cases(8), chains=2, seed_at="first"), lambda n: 1.0)
     assert [n for n, s in log if s == COLD] == ["c0", "c4"]
+
+
+def test_the_case_with_the_most_work_behind_it_starts_first():
+    # the GEO thrust sweep's case times of 2026-12-23 (seconds, 14 deg, seeds 4.5 N = c2 and
+    # 10.5 N = c6): when c2 is solved, c1 (3 N) is the only way to c0 (1.5 N, the costliest case),
+    # while c3 and c4 are reached from both chains. In the order the cases got a neighbour, c4 went
+    # first and c0 ended at 15.5; critical path first, c1 starts at once, c0 as soon as c1 is
+    # solved, and the sweep takes its critical path c2 -> c1 -> c0, 5.3 + 2.4 + 6.6
+    geo = {"c0": 6.6, "c1": 2.4, "c2": 5.3, "c3": 3.0, "c4": 1.9, "c5": 1.8, "c6": 2.8, "c7": 1.9}
+    sizes = {f"c{i}": 1.0 / (1.5 * (i + 1)) for i in range(8)}  # segments ~ 1 / thrust (the end rule)
+    for weights in (None, sizes):
+        log, wall = _simulate(Planner(_cases(8), chains=2, sizes=weights), geo.get)
+        assert [n for n, s in log if s == COLD] == ["c2", "c6"], log
+        assert log.index(("c1", "c2")) < log.index(("c3", "c2")) < log.index(("c0", "c1")), log
+        assert wall == pytest.approx(5.3 + 2.4 + 6.6), wall
+    # the 1 deg sweep's times: when c2 is solved (34.8), c1 leads to c0 and c3 to c4 (one case
+    # each); counted alike the chain just extended upward went first (c3), and c1 waited for the
+    # other worker: the sizes put c1 (3 N, and 1.5 N behind it) first
+    geo1 = {"c0": 35.5, "c1": 12.7, "c2": 34.8, "c3": 8.3, "c4": 7.2, "c5": 6.8, "c6": 40.8, "c7": 7.7}
+    log, wall = _simulate(Planner(_cases(8), chains=2, sizes=sizes), geo1.get)
+    assert log[2] == ("c1", "c2"), log
+    assert wall == pytest.approx(34.8 + 12.7 + 35.5), wall
+    _, unweighted = _simulate(Planner(_cases(8), chains=2), geo1.get)
+    assert unweighted > wall, unweighted
+
+
+def test_expected_sizes_follow_the_files_end_rule():
+    """The planner's sizes are the segments to the end the file's rule guesses: l_k - l0 =
+    0.1689 / a0, so a case of half the thrust has twice the segments."""
+    from lowthrust.sweep.engine import expected_sizes
+
+    sw = load_sweep(PROBLEMS_DIR / "geo_3N_14deg.toml", ["constants.thrust=1.5:12:8"], [])
+    sizes = expected_sizes(sw)
+    n = [sizes[c.name] for c in sw.cases]
+    assert n == sorted(n, reverse=True) and abs(n[0] / n[3] - 4.0) < 0.05, n  # 1.5 N against 6 N

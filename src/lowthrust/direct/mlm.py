@@ -62,6 +62,17 @@ from ..solution import Solution, solution_from_flight
 from .adjoint import costate_estimate
 
 
+def first_stage(problem: Problem, coarse: Problem) -> Problem:
+    """The paper's two-stage procedure (``warm_start``): ``problem`` on the control grid and the
+    integrator of the file ``coarse`` (its control step, grid, scheme and substeps); everything
+    else (constants, orbits, objective, solver options) is the problem's own, so that a sweep's
+    case is solved coarse first at its own thrust, not at the thrust of the file named."""
+    solver = {k: dict(v) for k, v in problem.solver.items()}
+    solver.get("mlm", {}).pop("warm_start", None)
+    return dataclasses.replace(problem, step=coarse.step, grid=coarse.grid, scheme=coarse.scheme,
+                               substeps=coarse.substeps, solver=solver)
+
+
 def warm_start_stretch(problem: Problem, init: Solution) -> float:
     """How much farther (> 1) or nearer the free end of ``problem`` is expected to lie than the end
     ``init`` reached, measured from the start: the file's own end rule (e.g. paper 001's
@@ -302,8 +313,8 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     say = progress or (lambda *_: None)
     if init is None and opts.warm_start:
         first = Path(problem.path).parent / opts.warm_start
-        say(f"stage 1 (the file's warm_start): solving {first}")
-        init = solve_mlm(load_problem(first), progress=progress)
+        say(f"stage 1 (the file's warm_start): this problem on the grid and integrator of {first}")
+        init = solve_mlm(first_stage(problem, load_problem(first)), progress=progress)
         say(f"stage 1: {init.status}, objective {init.objective['value']:.10g}, end {init.independent['end']:.6g}, "
             f"{init.iterations} iterations, {init.wall_time:.1f} s")
         if not init.converged:

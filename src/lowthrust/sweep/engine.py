@@ -143,6 +143,26 @@ def _cluster(workers: int):
                             silence_logs=logging.ERROR, memory_limit=0)
 
 
+def expected_sizes(sw, budget: float = 2.0) -> dict[str, float] | None:
+    """Each case's expected size, the planner's measure of its work (`Planner._behind`): the
+    segments of its control grid up to the end its file guesses (a thrust sweep's low-thrust cases
+    fly more revolutions). None, every case alike, when a case cannot say or the guesses take more
+    than ``budget`` seconds (a guess found by a flight, many cases)."""
+    from ..flight import end_guess, segment_count
+    from ..problem import parse_problem
+
+    t0, out = time.perf_counter(), {}
+    for case in sw.cases:
+        try:
+            problem = parse_problem(sw.case_data(case), str(sw.problem_path), sw.case_text(case))
+            out[case.name] = float(max(1, segment_count(problem, end_guess(problem))))
+        except Exception:  # noqa: BLE001  (a case whose end has no guess: sizes unknown, not an error)
+            return None
+        if time.perf_counter() - t0 > budget:
+            return None
+    return out
+
+
 def pinned_cores(pin: str, workers: int) -> list[int] | None:
     """The cores the embedded cluster's solver processes are pinned to (worker k on core k mod C),
     or None. ``auto`` pins when there are at least as many workers as cores: each core then has a
@@ -234,7 +254,7 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
 
         n_slots = slots()
         planner = Planner(sw.cases, chains=chains or sw.chains or n_slots, attempts=attempts, seed_source=seed_source,
-                          seed_at=seed_at or sw.seed_at or "middle")
+                          seed_at=seed_at or sw.seed_at or "middle", sizes=expected_sizes(sw))
         if cold:  # no continuation: every case from the problem file's own guess, all at once
             planner = Planner(sw.cases, chains=len(sw.cases), attempts=1, seed_source=seed_source)
         where = scheduler or f"a local cluster of {workers} process worker{'s' * (workers > 1)}"

@@ -9,6 +9,12 @@ seed, solved from the problem file's own guess ("cold"), and the block then grow
 from a solved grid neighbour (index distance 1 along every key, the nearest first). With
 ``chains`` equal to the number of workers, every worker has a chain to follow from the start.
 
+Of the cases ready to start, the one with the most work behind it goes first (`Planner._behind`:
+the case and the untouched cases only it leads to, each weighed by its expected size when the
+engine knows it, e.g. the segments its file's end rule gives: a low-thrust case of a thrust sweep
+flies more revolutions), and of equals the latest to get a solved neighbour: the chain just
+extended goes on towards its far end, which waits on every case before it.
+
 A case whose attempt fails is retried, while it has attempts left (``attempts``, default 3), from
 another solved neighbour that it has not started from yet, once one exists; its last attempt, or
 any attempt when nothing else can run (the sweep has stalled), starts from the farther solved
@@ -66,7 +72,9 @@ class Planner:
     records an attempt's outcome. ``source`` is a case name, `COLD`, or ``"init"`` (a given
     solution file) for the seeds when the sweep has one."""
 
-    def __init__(self, cases, chains: int = 1, attempts: int = 3, seed_source: str = COLD, seed_at: str = "middle"):
+    def __init__(self, cases, chains: int = 1, attempts: int = 3, seed_source: str = COLD, seed_at: str = "middle",
+                 sizes: dict[str, float] | None = None):
+        self.sizes = dict(sizes or {})  # case -> expected size (its work); absent: 1
         self.cases = {c.name: CaseState(c.name, tuple(c.index), 0) for c in cases}
         self.by_index = {s.index: s for s in self.cases.values()}
         self.attempts = max(1, int(attempts))
@@ -205,12 +213,44 @@ class Planner:
         k = len(run) - 1 - len(run) // 2 if self.seed_at == "last" else len(run) // 2  # "last": mirrored
         return run[k]
 
+    def _neighbours(self, index: tuple):
+        """The cases adjacent to ``index`` (index distance 1 along every key)."""
+        for step in itertools.product((-1, 0, 1), repeat=len(index)):
+            other = self.by_index.get(tuple(i + d for i, d in zip(index, step)))
+            if other is not None and other.index != index:
+                yield other
+
+    def _behind(self, name: str, active: set, cap: int = 32) -> float:
+        """The work on the path through ``name``: its own expected size and that of the untouched
+        cases only it leads to (up to ``cap`` of them), reached neighbour by neighbour, that no other
+        case of ``active`` (solved, running or startable) feeds. (The GEO thrust sweep, seeds 4.5 N
+        and 10.5 N: when 4.5 N is solved, 3 N leads to 1.5 N, the sweep's largest case, and 6 N to
+        7.5 N, 9 N being fed from 10.5 N: 3 N goes first.)"""
+        region, frontier = {name}, [self.cases[name]]
+        while frontier and len(region) <= cap:
+            me = frontier.pop()
+            for other in self._neighbours(me.index):
+                if other.name in region or other.state != "pending" or other.tried or other.name in self._queued \
+                        or not self._feeds(me.index, other.index):
+                    continue
+                if any(a.name in active and a.name != name and self._feeds(a.index, other.index)
+                       for a in self._neighbours(other.index)):
+                    continue  # another front reaches it
+                region.add(other.name)
+                frontier.append(other)
+        return sum(self.sizes.get(n, 1.0) for n in region)
+
     def next_work(self, free: int) -> list[tuple[str, str]]:
         """Up to ``free`` (case, source) pairs to start now; marks them running."""
         work: list[tuple[str, str]] = []
         if free <= 0:
             return work
         queued = sorted((n for n in self._queued if self.cases[n].state == "pending"), key=self._queued.get)
+        # the case with the most work behind it first (critical path first): a chain's far end
+        # waits on its every case, while a case the other chains also reach can wait; of equals,
+        # the latest fed (the chain just extended goes on, depth first, towards its far end)
+        active = {n for n, c in self.cases.items() if c.state in ("done", "running")} | set(queued)
+        queued.sort(key=lambda n: (-self._behind(n, active), -self._queued[n]))
         startable = [(n, src) for n in queued if (src := self._source_for(self.cases[n], stalled=False))]
         for name in self._seeds({n for n, _ in startable}):
             if len(work) < free:
