@@ -429,14 +429,15 @@ def test_seeds_at_the_first_values_make_one_way_chains():
     assert all(s == COLD or int(s[1:]) == int(n[1:]) - 1 for n, s, _ in log)  # every start from below
 
 
-def _simulate(planner, cost, slots=2):
+def _simulate(planner, cost, slots=2, cold=None):
     """Run a planner as the engine does, each case taking ``cost(name)`` time units on one of
-    ``slots`` workers; returns the starts in order and the sweep's wall time."""
+    ``slots`` workers (``cold(name)`` when it starts cold, if given); returns the starts in order
+    and the sweep's wall time."""
     clock, running, log = 0.0, [], []
     while not planner.done():
         for name, src in planner.next_work(slots - len(running)):
             log.append((name, src))
-            running.append((clock + cost(name), name))
+            running.append((clock + (cold(name) if cold and src == COLD else cost(name)), name))
         assert running, "the planner stalled with cases unfinished"
         running.sort()
         clock, name = running.pop(0)
@@ -475,21 +476,36 @@ def test_the_case_with_the_most_work_behind_it_starts_first():
     # first and c0 ended at 15.5; critical path first, c1 starts at once, c0 as soon as c1 is
     # solved, and the sweep takes its critical path c2 -> c1 -> c0, 5.3 + 2.4 + 6.6
     geo = {"c0": 6.6, "c1": 2.4, "c2": 5.3, "c3": 3.0, "c4": 1.9, "c5": 1.8, "c6": 2.8, "c7": 1.9}
+    log, wall = _simulate(Planner(_cases(8), chains=2), geo.get)
+    assert [n for n, s in log if s == COLD] == ["c2", "c6"], log
+    assert log.index(("c1", "c2")) < log.index(("c3", "c2")) < log.index(("c0", "c1")), log
+    assert wall == pytest.approx(5.3 + 2.4 + 6.6), wall
+    # the 1 deg sweep of 2026-12-23: when c2 was solved, c1 led to c0 and c3 to c4, one case each;
+    # counted alike the chain just extended upward went first (c3), c1 waited for the other
+    # worker and the sweep took 91 s. With the sizes c1 goes first: 3 N with 1.5 N behind it
     sizes = {f"c{i}": 1.0 / (1.5 * (i + 1)) for i in range(8)}  # segments ~ 1 / thrust (the end rule)
-    for weights in (None, sizes):
-        log, wall = _simulate(Planner(_cases(8), chains=2, sizes=weights), geo.get)
-        assert [n for n, s in log if s == COLD] == ["c2", "c6"], log
-        assert log.index(("c1", "c2")) < log.index(("c3", "c2")) < log.index(("c0", "c1")), log
-        assert wall == pytest.approx(5.3 + 2.4 + 6.6), wall
-    # the 1 deg sweep's times: when c2 is solved (34.8), c1 leads to c0 and c3 to c4 (one case
-    # each); counted alike the chain just extended upward went first (c3), and c1 waited for the
-    # other worker: the sizes put c1 (3 N, and 1.5 N behind it) first
-    geo1 = {"c0": 35.5, "c1": 12.7, "c2": 34.8, "c3": 8.3, "c4": 7.2, "c5": 6.8, "c6": 40.8, "c7": 7.7}
-    log, wall = _simulate(Planner(_cases(8), chains=2, sizes=sizes), geo1.get)
-    assert log[2] == ("c1", "c2"), log
-    assert wall == pytest.approx(34.8 + 12.7 + 35.5), wall
-    _, unweighted = _simulate(Planner(_cases(8), chains=2), geo1.get)
-    assert unweighted > wall, unweighted
+    for weights, first in ((None, "c3"), (sizes, "c1")):
+        planner = Planner(_cases(8), chains=2, sizes=weights)
+        planner.mark_done("c2")
+        planner.cases["c6"].state = "running"
+        assert planner.next_work(1) == [(first, "c2")], weights
+
+
+def test_with_sizes_a_blocks_seed_splits_its_work_in_two():
+    # the GEO thrust sweep, 14 deg, 2026-12-23 (case totals in seconds, cold and warm): by count
+    # the seeds are 4.5 N and 10.5 N and the chain 4.5 cold -> 3 -> 1.5 N is the critical path;
+    # with the sizes of the end rule (~ 1 / thrust) the seeds are 3 N and 9 N: 3 N cold -> 1.5 N
+    sizes = {f"c{i}": 1.0 / (1.5 * (i + 1)) for i in range(8)}
+    cold = {"c0": 13.6, "c1": 7.0, "c2": 5.2, "c3": 4.1, "c4": 2.5, "c5": 2.5, "c6": 2.4, "c7": 2.6}
+    warm = {"c0": 7.2, "c1": 2.5, "c2": 2.5, "c3": 3.2, "c4": 2.0, "c5": 1.9, "c6": 2.0, "c7": 2.1}
+    log, by_count = _simulate(Planner(_cases(8), chains=2), warm.get, cold=cold.get)
+    assert [n for n, s in log if s == COLD] == ["c2", "c6"] and by_count == pytest.approx(5.2 + 2.5 + 7.2)
+    log, by_size = _simulate(Planner(_cases(8), chains=2, sizes=sizes), warm.get, cold=cold.get)
+    assert [n for n, s in log if s == COLD] == ["c1", "c5"], log
+    assert by_size < by_count and 7.0 + 7.2 <= by_size <= 14.3, log  # 3 N cold -> 1.5 N, the other worker's tail
+    # equal sizes: the middle as before (the upper of two)
+    assert [n for n, s in _simulate(Planner(_cases(8), chains=2, sizes=dict.fromkeys(sizes, 3.0)), warm.get)[0]
+            if s == COLD] == ["c2", "c6"]
 
 
 def test_expected_sizes_follow_the_files_end_rule():

@@ -325,7 +325,15 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     if init is not None and problem.final.free and stretch == 1.0:
         end0 = float(init.independent["end"])
     elif init is not None and problem.final.free:
-        end0 = problem.s0 + stretch * (float(init.independent["end"]) - float(init.independent["start"]))
+        span = float(init.independent["end"]) - float(init.independent["start"])
+        if stretch < 1.0 and problem.model.independent == "l":
+            # err long by a revolution (at most the old range): a start that flies too few
+            # revolutions converges to a transfer of fewer revolutions and a longer time, one that
+            # flies too many shortens its end continuously (GEO 14 deg, 10.5 N from a 9 N solution:
+            # 89.79 h at 3.92 revolutions from the rule's end, 81.06 h at 4.43 from the old range)
+            end0 = problem.s0 + min(span, stretch * span + 2 * np.pi)
+        else:
+            end0 = problem.s0 + stretch * span
         say(f"starting from the given solution's end {init.independent['end']:.6g} scaled by the file's end "
             f"rule ({stretch:.4g} of its range): end = {end0:.6g}")
     else:

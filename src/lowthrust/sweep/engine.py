@@ -143,6 +143,17 @@ def _cluster(workers: int):
                             silence_logs=logging.ERROR, memory_limit=0)
 
 
+def _import_outputs(plots: bool):
+    try:
+        import pyarrow.csv  # noqa: F401
+        import pyarrow.parquet  # noqa: F401
+
+        if plots:
+            from ..plotting import canvas  # noqa: F401
+    except ImportError:  # reported where they are used
+        pass
+
+
 def expected_sizes(sw, budget: float = 2.0) -> dict[str, float] | None:
     """Each case's expected size, the planner's measure of its work (`Planner._behind`): the
     segments of its control grid up to the end its file guesses (a thrust sweep's low-thrust cases
@@ -252,6 +263,9 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 slot_cache[:] = [time.perf_counter(), max(1, sum(client.nthreads().values()))]
             return slot_cache[1]
 
+        # the table's and the plots' libraries load while the cases run (the client waits on
+        # them): at the end only the writing is left (0.13 s + 0.41 s after the last case before)
+        threading.Thread(target=_import_outputs, args=(plots,), daemon=True).start()
         n_slots = slots()
         planner = Planner(sw.cases, chains=chains or sw.chains or n_slots, attempts=attempts, seed_source=seed_source,
                           seed_at=seed_at or sw.seed_at or "middle", sizes=expected_sizes(sw))

@@ -176,13 +176,22 @@ class Planner:
             pend = [s for s in states if s.state == "pending" and not s.tried]
             if not pend:
                 continue
-            pick = {"middle": lambda seq: seq[len(seq) // 2], "first": lambda seq: seq[0],
-                    "last": lambda seq: seq[-1]}[self.seed_at]
+            pick = {"middle": self._middle, "first": lambda seq: seq[0], "last": lambda seq: seq[-1]}[self.seed_at]
             mid = self.cases[pick(names)]
             seed = mid if mid in pend else pick(pend)
             seed.seed = True
             out.append(seed.name)
         return out
+
+    def _middle(self, seq):
+        """The case of ``seq`` (consecutive along the path) whose two sides carry the least work
+        at most (the larger side's): with equal sizes the middle (the upper of two), with the
+        expected sizes of a thrust sweep lower, towards its large low-thrust cases (the GEO sweep's
+        first block 1.5 - 6 N: 3 N, the chain to 1.5 N then 3 + 1.5 N, not 4.5 + 3 + 1.5 N)."""
+        w = [self.sizes.get(getattr(c, "name", c), 1.0) for c in seq]
+        total = sum(w)
+        best = min(range(len(seq)), key=lambda k: (max(sum(w[:k]), total - sum(w[:k + 1])), -k))
+        return seq[best]
 
     def _split_seed(self, taken) -> str | None:
         """The case that splits the longest run (along the snake path) of cases not started, not
