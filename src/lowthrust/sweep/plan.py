@@ -189,8 +189,8 @@ class Planner:
         expected sizes of a thrust sweep lower, towards its large low-thrust cases (the GEO sweep's
         first block 1.5 - 6 N: 3 N, the chain to 1.5 N then 3 + 1.5 N, not 4.5 + 3 + 1.5 N)."""
         w = [self.sizes.get(getattr(c, "name", c), 1.0) for c in seq]
-        total = sum(w)
-        best = min(range(len(seq)), key=lambda k: (max(sum(w[:k]), total - sum(w[:k + 1])), -k))
+        before = [0.0, *itertools.accumulate(w)]  # before[k]: the work ahead of case k
+        best = min(range(len(seq)), key=lambda k: (max(before[k], before[-1] - before[k + 1]), -k))
         return seq[best]
 
     def _split_seed(self, taken) -> str | None:
