@@ -331,31 +331,54 @@ def test_a_warm_start_from_another_thrust_scales_the_free_end_by_the_files_rule(
 
 def test_a_stretched_warm_start_keeps_the_orbit_phase_and_the_fraction_of_the_way():
     """Each new segment takes the old control at the same longitude modulo 2 pi, in the revolution
-    nearest the same fraction of the way; with no stretch the old regridding (midpoints) stands."""
-    from lowthrust.direct.mlm import controls_from_solution
+    nearest the same fraction of the way (counted from each solution's own start), and within the
+    old range up to the start's end (its margin of a revolution included); with no stretch the old
+    regridding (midpoints) stands."""
+    import dataclasses
+
+    from lowthrust.direct.mlm import controls_from_solution, warm_start_end
     from lowthrust.flight import regrid
 
     p = lt.load_problem(PROBLEMS_DIR / "geo_3N_14deg.toml")
     n_old = 400
     old_nodes = p.s0 + p.step * np.arange(n_old + 1)
-    # control values that say where they were taken: the segment's midpoint longitude (as an angle
-    # inside the bounds) is recoverable from the two angles
+    # control values that say where they were taken: the first angle is 0.001 x (the old segment's
+    # midpoint longitude - the old start), inside its bounds
     mid_old = 0.5 * (old_nodes[:-1] + old_nodes[1:])
     values = np.column_stack([0.001 * (mid_old - p.s0), np.zeros(n_old)])
     init = _pretend_solution(p, {**p.constants, "thrust": 1.5}, p.s0, float(old_nodes[-1]), old_nodes, values.tolist())
-    new_nodes = p.s0 + p.step * np.arange(n_old // 2 + 1)
-    V = controls_from_solution(p, init, new_nodes, stretch=0.5)
+    later = dataclasses.replace(p, s0=p.s0 + 2.5)  # this case starts 2.5 rad further on
+    end = warm_start_end(later, init, 0.5)
+    assert end == pytest.approx(later.s0 + 0.5 * (old_nodes[-1] - p.s0) + 2 * np.pi)  # a revolution long
+    new_nodes = np.append(later.s0 + later.step * np.arange(int((end - later.s0) / later.step)), end)
+    V = controls_from_solution(later, init, new_nodes, stretch=0.5)
     taken = p.s0 + V[:, 0] / 0.001  # the old longitude each new segment's control came from
     mid_new = 0.5 * (new_nodes[:-1] + new_nodes[1:])
     phase_err = np.angle(np.exp(1j * (taken - mid_new)))
     assert np.max(np.abs(phase_err)) < p.step  # same place in the orbit, to the old grid's step
-    off = np.abs((taken - p.s0) - 2 * (mid_new - p.s0))
-    inside = 2 * (mid_new - p.s0) < old_nodes[-1] - p.s0 - 2 * np.pi
+    off = np.abs((taken - p.s0) - 2 * (mid_new - later.s0))
+    inside = 2 * (mid_new - later.s0) < old_nodes[-1] - p.s0 - 2 * np.pi
     assert np.max(off[inside]) <= np.pi + p.step  # the nearest revolution
-    assert np.max(off) <= 2 * np.pi + p.step  # near the end: the last revolution inside the old range
-    assert np.all(taken <= old_nodes[-1])
+    assert np.all((taken >= p.s0) & (taken <= old_nodes[-1]))  # the margin's tail: the last revolutions inside
     same = controls_from_solution(p, init, new_nodes)
     np.testing.assert_array_equal(same, regrid(old_nodes, values, new_nodes))
+
+
+def test_a_warm_starts_end():
+    """Its own end with no stretch; scaled from the problem's start otherwise; a revolution longer
+    to a shorter transfer along a longitude, at most the old range; within the file's bounds."""
+    import dataclasses
+
+    from lowthrust.direct.mlm import warm_start_end
+
+    p = lt.load_problem(PROBLEMS_DIR / "geo_3N_14deg.toml")
+    init = _pretend_solution(p, p.constants, p.s0, p.s0 + 100.0, [p.s0, p.s0 + 100.0], [[0.0, 0.0]])
+    assert warm_start_end(p, init, 1.0) == p.s0 + 100.0
+    assert warm_start_end(p, init, 2.0) == pytest.approx(p.s0 + 200.0)
+    assert warm_start_end(p, init, 0.5) == pytest.approx(p.s0 + 50.0 + 2 * np.pi)
+    assert warm_start_end(p, init, 0.99) == pytest.approx(p.s0 + 100.0)  # capped at the old range
+    capped = dataclasses.replace(p, final=dataclasses.replace(p.final, upper=p.s0 + 150.0))
+    assert warm_start_end(capped, init, 2.0) == pytest.approx(p.s0 + 150.0)
 
 
 def test_the_first_stage_is_this_problem_on_the_coarse_files_grid():

@@ -50,6 +50,7 @@ from ..flight import (
     NotFlyable,
     direct_controls,
     end_guess,
+    end_guess_is_a_formula,
     flyable_until,
     initial_controls,
     piecewise_value_at,
@@ -82,7 +83,8 @@ def warm_start_stretch(problem: Problem, init: Solution) -> float:
     Why: a sweep case starts from its neighbour's solution; doubling the thrust of the GEO transfer
     halves its final longitude, and a start at the neighbour's end flew twice as far as the case can
     use (GEO 14 deg: 3 N from the 1.5 N solution took 190 iterations, 203 cold; scaled, 31)."""
-    if not problem.final.free or problem.final.guess is not None or init.model != problem.model.name:
+    if not problem.final.free or problem.final.guess is not None or init.model != problem.model.name \
+            or not end_guess_is_a_formula(problem):
         return 1.0
     x0 = np.asarray(init.initial_state, float)
     if x0.shape != np.shape(problem.x0) or not set(init.constants) >= set(problem.constants):
@@ -94,7 +96,27 @@ def warm_start_stretch(problem: Problem, init: Solution) -> float:
     except (NoEndGuess, ProblemError):
         return 1.0
     ratio = own / old if old > 0 else 1.0
-    return float(ratio) if np.isfinite(ratio) and ratio > 0 else 1.0
+    if not (np.isfinite(ratio) and ratio > 0) or abs(ratio - 1.0) < 1e-9:  # the same rule's end: no stretch
+        return 1.0
+    return float(ratio)
+
+
+def warm_start_end(problem: Problem, init: Solution, stretch: float) -> float:
+    """Where a warm start from ``init`` puts the free end: ``init``'s range times ``stretch`` from
+    this problem's start (``init``'s own end when the stretch is 1), within the file's bounds. Along
+    a longitude, to a shorter transfer, one revolution longer (at most ``init``'s range): a start
+    that flies too few revolutions converges to a transfer of fewer revolutions and a longer time,
+    one that flies too many shortens its end continuously (GEO 14 deg, 10.5 N from a 9 N solution:
+    89.79 h at 3.92 revolutions from the rule's end, 80.98 h from the old range)."""
+    if stretch == 1.0:
+        end = float(init.independent["end"])
+    else:
+        span = float(init.independent["end"]) - float(init.independent["start"])
+        if stretch < 1.0 and problem.model.independent == "l":
+            end = problem.s0 + min(span, stretch * span + 2 * np.pi)
+        else:
+            end = problem.s0 + stretch * span
+    return float(np.clip(end, problem.final.lower, problem.final.upper))
 
 
 def controls_from_solution(problem: Problem, init: Solution, nodes_new, stretch: float = 1.0) -> np.ndarray:
@@ -108,15 +130,17 @@ def controls_from_solution(problem: Problem, init: Solution, nodes_new, stretch:
     ctl = init.control
     nn = np.asarray(nodes_new, float)
     mid = 0.5 * (nn[:-1] + nn[1:])
-    s0 = float(init.independent["start"])
     if stretch != 1.0:
-        along = (mid - s0) / stretch  # the same fraction of the old range
+        start, end = float(init.independent["start"]), float(init.independent["end"])
+        at = start + (mid - problem.s0) / stretch  # the same fraction of the old range
         if problem.model.independent == "l":
-            phase = np.mod(mid - s0, 2 * np.pi)
-            along = phase + 2 * np.pi * np.round((along - phase) / (2 * np.pi))
-            span = float(init.independent["end"]) - s0  # a revolution past either end: the one inside
-            along = np.where(along > span, along - 2 * np.pi, np.where(along < 0, along + 2 * np.pi, along))
-        mid = s0 + along
+            turn = 2 * np.pi
+            at = at + (np.mod(mid - at + np.pi, turn) - np.pi)  # the same longitude mod 2 pi, nearest
+            # revolutions past either end of the old range (the margin of `warm_start_end`): the last
+            # (first) inside it
+            at = at - turn * np.ceil(np.maximum(at - end, 0.0) / turn)
+            at = at + turn * np.ceil(np.maximum(start - at, 0.0) / turn)
+        mid = at
     if ctl["kind"] == "piecewise_constant":
         U = piecewise_value_at(ctl["nodes"], ctl["values"], mid)
     else:
@@ -322,20 +346,11 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         say(f"stage 2: {problem.name}")
 
     stretch = 1.0 if init is None else warm_start_stretch(problem, init)
-    if init is not None and problem.final.free and stretch == 1.0:
-        end0 = float(init.independent["end"])
-    elif init is not None and problem.final.free:
-        span = float(init.independent["end"]) - float(init.independent["start"])
-        if stretch < 1.0 and problem.model.independent == "l":
-            # err long by a revolution (at most the old range): a start that flies too few
-            # revolutions converges to a transfer of fewer revolutions and a longer time, one that
-            # flies too many shortens its end continuously (GEO 14 deg, 10.5 N from a 9 N solution:
-            # 89.79 h at 3.92 revolutions from the rule's end, 81.06 h at 4.43 from the old range)
-            end0 = problem.s0 + min(span, stretch * span + 2 * np.pi)
-        else:
-            end0 = problem.s0 + stretch * span
-        say(f"starting from the given solution's end {init.independent['end']:.6g} scaled by the file's end "
-            f"rule ({stretch:.4g} of its range): end = {end0:.6g}")
+    if init is not None and problem.final.free:
+        end0 = warm_start_end(problem, init, stretch)
+        if stretch != 1.0:
+            say(f"starting from the given solution's end {init.independent['end']:.6g} scaled by the file's end "
+                f"rule ({stretch:.4g} of its range): end = {end0:.6g}")
     else:
         end0 = end_guess(problem)
     disc = Discretisation(problem, n_segments=segment_capacity(problem, end0))

@@ -144,28 +144,31 @@ def _cluster(workers: int):
 
 
 def _import_outputs(plots: bool):
+    """Import what the table and the plots need (run in a thread while the cases run)."""
     try:
         import pyarrow.csv  # noqa: F401
         import pyarrow.parquet  # noqa: F401
 
         if plots:
             from ..plotting import canvas  # noqa: F401
-    except ImportError:  # reported where they are used
+    except Exception:  # noqa: BLE001  (reported where they are used, in the main thread)
         pass
 
 
 def expected_sizes(sw, budget: float = 2.0) -> dict[str, float] | None:
     """Each case's expected size, the planner's measure of its work (`Planner._behind`): the
     segments of its control grid up to the end its file guesses (a thrust sweep's low-thrust cases
-    fly more revolutions). None, every case alike, when a case cannot say or the guesses take more
-    than ``budget`` seconds (a guess found by a flight, many cases)."""
-    from ..flight import end_guess, segment_count
+    fly more revolutions). None, every case alike, when a case cannot say, its guess is a flight
+    (``guess_when``: seconds a case) or the guesses take more than ``budget`` seconds in all."""
+    from ..flight import end_guess, end_guess_is_a_formula, segment_count
     from ..problem import parse_problem
 
     t0, out = time.perf_counter(), {}
     for case in sw.cases:
         try:
             problem = parse_problem(sw.case_data(case), str(sw.problem_path), sw.case_text(case))
+            if not end_guess_is_a_formula(problem):
+                return None
             out[case.name] = float(max(1, segment_count(problem, end_guess(problem))))
         except Exception:  # noqa: BLE001  (a case whose end has no guess: sizes unknown, not an error)
             return None
@@ -238,6 +241,7 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
     stop = threading.Event()
     old_handlers = _interrupts_as_flag(stop)
     records: dict[str, dict] = {}
+    importer = None
     try:
         if scheduler:
             client = Client(scheduler, timeout="60s")
@@ -263,14 +267,17 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 slot_cache[:] = [time.perf_counter(), max(1, sum(client.nthreads().values()))]
             return slot_cache[1]
 
-        # the table's and the plots' libraries load while the cases run (the client waits on
-        # them): at the end only the writing is left (0.13 s + 0.41 s after the last case before)
-        threading.Thread(target=_import_outputs, args=(plots,), daemon=True).start()
         n_slots = slots()
-        planner = Planner(sw.cases, chains=chains or sw.chains or n_slots, attempts=attempts, seed_source=seed_source,
-                          seed_at=seed_at or sw.seed_at or "middle", sizes=expected_sizes(sw))
         if cold:  # no continuation: every case from the problem file's own guess, all at once
             planner = Planner(sw.cases, chains=len(sw.cases), attempts=1, seed_source=seed_source)
+        else:
+            planner = Planner(sw.cases, chains=chains or sw.chains or n_slots, attempts=attempts,
+                              seed_source=seed_source, seed_at=seed_at or sw.seed_at or "middle",
+                              sizes=expected_sizes(sw))
+        # the table's and the plots' libraries load while the cases run (the client waits on
+        # them): at the end only the writing is left (0.13 s + 0.41 s after the last case before)
+        importer = threading.Thread(target=_import_outputs, args=(plots,), daemon=True)
+        importer.start()
         where = scheduler or f"a local cluster of {workers} process worker{'s' * (workers > 1)}"
         progress.log(f"sweep: {len(cases)} cases of {sw.problem_path} by {method} on {where} "
                      f"({n_slots} thread{'s' * (n_slots > 1)}); output {out}")
@@ -387,6 +394,8 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 cluster.close(timeout=30)
         except Exception:  # noqa: BLE001
             pass
+        if importer is not None:
+            importer.join()
         if rows:
             ordered = [rows[c.name] for c in sw.cases if c.name in rows]
             for r in ordered:

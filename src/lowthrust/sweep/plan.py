@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 COLD = "cold"
 SEED_AT = ("middle", "first", "last")  # where in its block a chain's seed sits (along the snake path)
+FRONT_LIMIT = 256  # ready cases beyond which the next case is the latest fed, unweighed (`Planner.next_work`)
 
 
 def snake_order(shape: tuple) -> list[tuple]:
@@ -116,7 +117,7 @@ class Planner:
 
     def _enqueue_neighbours(self, name):
         me = self.cases[name]
-        for other in self.cases.values():
+        for other in self._neighbours(me.index):  # in grid order, as the cases
             if other.state == "pending" and other.name not in self._queued and self._feeds(me.index, other.index):
                 self._queued[other.name] = next(self._ready_order)
 
@@ -139,7 +140,8 @@ class Planner:
 
     def _sources(self, case: CaseState, far: bool) -> list[str]:
         """Solved cases this one has not started from, nearest first (adjacent ones only unless far)."""
-        cands = [s for s in self.cases.values() if s.state == "done" and s.name not in case.tried
+        pool = self.cases.values() if far else self._neighbours(case.index)  # a neighbour's 3^d, not every case
+        cands = [s for s in pool if s.state == "done" and s.name not in case.tried
                  and (far or self._feeds(s.index, case.index))]
         cands.sort(key=lambda s: (_distance(s.index, case.index), s.name))
         return [s.name for s in cands]
@@ -258,8 +260,14 @@ class Planner:
         # the case with the most work behind it first (critical path first): a chain's far end
         # waits on its every case, while a case the other chains also reach can wait; of equals,
         # the latest fed (the chain just extended goes on, depth first, towards its far end)
-        active = {n for n, c in self.cases.items() if c.state in ("done", "running")} | set(queued)
-        queued.sort(key=lambda n: (-self._behind(n, active), -self._queued[n]))
+        # (only when not all of them start now; on a front of more than FRONT_LIMIT ready cases,
+        # the latest fed alone: weighing every ready case on every call would dominate the client)
+        if len(queued) > free:
+            if len(queued) <= FRONT_LIMIT:
+                active = {n for n, c in self.cases.items() if c.state in ("done", "running")} | set(queued)
+                queued.sort(key=lambda n: (-self._behind(n, active), -self._queued[n]))
+            else:
+                queued.sort(key=lambda n: -self._queued[n])
         startable = [(n, src) for n in queued if (src := self._source_for(self.cases[n], stalled=False))]
         for name in self._seeds({n for n, _ in startable}):
             if len(work) < free:
