@@ -82,7 +82,7 @@ def warm_start_stretch(problem: Problem, init: Solution) -> float:
 
     Why: a sweep case starts from its neighbour's solution; doubling the thrust of the GEO transfer
     halves its final longitude, and a start at the neighbour's end flew twice as far as the case can
-    use (GEO 14 deg: 3 N from the 1.5 N solution took 190 iterations, 203 cold; scaled, 31)."""
+    use (GEO 14 deg: 3 N from the 1.5 N solution took 190 iterations, 203 cold; scaled, 39)."""
     if not problem.final.free or problem.final.guess is not None or init.model != problem.model.name \
             or not end_guess_is_a_formula(problem):
         return 1.0
