@@ -146,39 +146,42 @@ class cached_jit:  # noqa: N801  (used like jax.jit)
             return self.jitted, None, None
         digest = hashlib.sha256(repr((_source_hash(), self.name, self.key, sig)).encode()).hexdigest()[:32]
         path = directory / f"{self.name}-{digest}.bin"
-        exported = None
         try:
-            blob = path.read_bytes()
-        except OSError:
-            blob = None
-        if blob is not None:
-            xpath = _executable_path(directory, self.name, blob)
-            if xpath.is_file():
-                try:
-                    return _executable(xpath), xpath, lambda: jax.jit(jax.export.deserialize(bytearray(blob)).call)
-                except Exception:  # noqa: BLE001  (damaged: compiled again below and replaced)
-                    _remove(xpath)
+            blob, exported = path.read_bytes(), None
+        except OSError:  # not traced yet under this source (its executable may still stand: below)
+            blob, exported = self._export(args, path)
+            if blob is None:
+                return self.jitted, None, None
+        xpath = _executable_path(directory, self.name, blob)
+        if xpath.is_file():  # no lowering at all: the program is deserialised only if this fails
+            try:
+                return _executable(xpath), xpath, \
+                    lambda: jax.jit((exported or jax.export.deserialize(bytearray(blob))).call)
+            except Exception:  # noqa: BLE001  (damaged: compiled again below and replaced)
+                _remove(xpath)
+        if exported is None:
             try:
                 exported = jax.export.deserialize(bytearray(blob))
                 _COUNTS["exported_loaded"] += 1
             except Exception:  # noqa: BLE001  (a damaged or foreign entry: trace again and replace it)
-                blob = None
-        if exported is None:
-            try:
-                exported = jax.export.export(self.jitted)(*args)
-                blob = exported.serialize()
-            except Exception:  # a function export cannot express: plain jit
-                _COUNTS["plain_jit"] += 1
-                return self.jitted, None, None
-            _COUNTS["exported_traced"] += 1
-            _atomic_write(path, blob)
-            xpath = _executable_path(directory, self.name, blob)
-            if xpath.is_file():  # lowthrust's source changed, not this program: its executable stands
-                try:
-                    return _executable(xpath), xpath, lambda: jax.jit(exported.call)
-                except Exception:  # noqa: BLE001
-                    _remove(xpath)
+                blob, exported = self._export(args, path)
+                if blob is None:
+                    return self.jitted, None, None
+                xpath = _executable_path(directory, self.name, blob)
         return _compile_and_keep(jax.jit(exported.call), args, xpath), None, None
+
+    def _export(self, args, path: Path):
+        """Trace the function for ``args`` and keep the program at ``path``: (its bytes, the
+        exported program), or (None, None) for a function export cannot express (plain jit)."""
+        try:
+            exported = jax.export.export(self.jitted)(*args)
+            blob = exported.serialize()
+        except Exception:  # noqa: BLE001
+            _COUNTS["plain_jit"] += 1
+            return None, None
+        _COUNTS["exported_traced"] += 1
+        _atomic_write(path, blob)
+        return blob, exported
 
 
 def _atomic_write(path: Path, blob: bytes):

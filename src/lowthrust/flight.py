@@ -60,15 +60,10 @@ def segment_capacity(problem: Problem, end: float) -> int:
     return segment_count(problem, max(top, end))
 
 
-def end_guess_is_a_formula(problem: Problem) -> bool:
-    """Whether `end_guess` is a formula of the problem's numbers (a fixed or given end, paper 001's
-    inverse-acceleration rule, the MEE time scale), not a flight (``guess_when``: seconds each)."""
-    f = problem.final
-    return not f.free or f.guess is not None or f.guess_inverse_acceleration is not None or f.guess_when is None
-
-
-def end_guess(problem: Problem) -> float:
-    """The end of the independent variable to start from (the fixed end, or the free end's guess)."""
+def end_guess(problem: Problem, fly: bool = True) -> float:
+    """The end of the independent variable to start from (the fixed end, or the free end's guess).
+    ``fly=False``: only a guess that is a formula of the problem's numbers; one that needs a flight
+    (``guess_when``: seconds each) raises `NoEndGuess`."""
     f = problem.final
     if not f.free:
         return f.value
@@ -84,6 +79,8 @@ def end_guess(problem: Problem) -> float:
     if f.guess_when is None:
         raise NoEndGuess(f"{problem.path}: final: a free end without a guess: a guidance law gives one "
                          "(lowthrust solve FILE runs it first), or give final.guess")
+    if not fly:
+        raise NoEndGuess(f"{problem.path}: final.guess_when: the end guess needs a flight")
     quantity, value = f.guess_when
     return _first_crossing(problem, quantity, value)
 
@@ -543,5 +540,5 @@ def regrid(nodes_old, values_old, nodes_new) -> np.ndarray:
 
 
 __all__ = ["Discretisation", "NoEndGuess", "NotFlyable", "compiled_functions", "compiled_sets", "direct_controls",
-           "end_guess", "end_guess_is_a_formula", "flyable_until", "initial_controls", "piecewise_value_at", "regrid",
+           "end_guess", "flyable_until", "initial_controls", "piecewise_value_at", "regrid",
            "segment_capacity", "segment_count", "structure_key", "target_names", "target_residuals"]

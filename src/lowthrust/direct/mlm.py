@@ -50,7 +50,6 @@ from ..flight import (
     NotFlyable,
     direct_controls,
     end_guess,
-    end_guess_is_a_formula,
     flyable_until,
     initial_controls,
     piecewise_value_at,
@@ -83,8 +82,7 @@ def warm_start_stretch(problem: Problem, init: Solution) -> float:
     Why: a sweep case starts from its neighbour's solution; doubling the thrust of the GEO transfer
     halves its final longitude, and a start at the neighbour's end flew twice as far as the case can
     use (GEO 14 deg: 3 N from the 1.5 N solution took 190 iterations, 203 cold; scaled, 39)."""
-    if not problem.final.free or problem.final.guess is not None or init.model != problem.model.name \
-            or not end_guess_is_a_formula(problem):
+    if not problem.final.free or problem.final.guess is not None or init.model != problem.model.name:
         return 1.0
     x0 = np.asarray(init.initial_state, float)
     if x0.shape != np.shape(problem.x0) or not set(init.constants) >= set(problem.constants):
@@ -92,7 +90,7 @@ def warm_start_stretch(problem: Problem, init: Solution) -> float:
     theirs = dataclasses.replace(problem, constants={k: float(init.constants[k]) for k in problem.constants}, x0=x0,
                                  s0=float(init.independent["start"]))
     try:
-        own, old = end_guess(problem) - problem.s0, end_guess(theirs) - theirs.s0
+        own, old = end_guess(problem, fly=False) - problem.s0, end_guess(theirs, fly=False) - theirs.s0
     except (NoEndGuess, ProblemError):
         return 1.0
     ratio = own / old if old > 0 else 1.0

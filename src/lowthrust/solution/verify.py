@@ -13,10 +13,10 @@ flown in one go, a linear one sample interval by sample interval, never across a
 
 from __future__ import annotations
 
+import functools
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline, interp1d
@@ -61,6 +61,36 @@ def _piece_rhs(f, pn, pv, interp):
     return fun
 
 
+@functools.cache
+def _rhs(model_name: str):
+    """The jitted augmented rhs of a model, its constants an argument: one program for every
+    solution of that model a process verifies (a sweep's cases), not one per call."""
+    model = get_model(model_name)
+    return jax.jit(lambda s, y, u, k: model.augmented_rhs(s, y, u, k))
+
+
+_END_VALUES: dict = {}
+
+
+def _end_values(model_name: str, objective_name: str, targets: dict):
+    """``(end_values, conditions)``: the objective and the terminal residuals at the end as one
+    jitted program (op by op they were 12 programs to look up), kept per model, objective and
+    targets (the conditions hold the targets' values), the constants an argument."""
+    key = (model_name, objective_name, repr(sorted(targets.items())))
+    if key not in _END_VALUES:
+        model = get_model(model_name)
+        objective = OBJECTIVES[objective_name]()
+        conditions = {q: make_condition(q, target) for q, target in targets.items()}
+
+        @jax.jit
+        def end_values(s0, x0, s1, x, m, k):
+            return (objective.file_value(model, s0, x0, s1, x, m, k),
+                    {q: c.residual(model, x, k) for q, c in conditions.items()})
+
+        _END_VALUES[key] = end_values, conditions
+    return _END_VALUES[key]
+
+
 @float64
 def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     """Re-fly the control of ``sol`` (a `Solution`) with SciPy's adaptive DOP853 at relative
@@ -73,8 +103,11 @@ def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     ``mee``) and ``seconds``; on a failed re-flight only ``ok = False`` and ``message``."""
     t0 = time.perf_counter()
     model = get_model(sol.model)
-    k = jnp.asarray(model.constant_vector(sol.constants))
-    f = jax.jit(lambda s, y, u: model.augmented_rhs(s, y, u, k))
+    k = np.asarray(model.constant_vector(sol.constants), float)
+    rhs = _rhs(sol.model)
+
+    def f(s, y, u):
+        return rhs(s, y, u, k)
     y = np.concatenate([np.asarray(sol.initial_state, float), [0.0]])
     for pn, pv, interp in _pieces(sol.control):
         fun = _piece_rhs(f, pn, pv, interp)
@@ -97,17 +130,9 @@ def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
                 return {"ok": False, "message": f"re-flight failed on [{a}, {b}]: {r.message}"}
             y = r.y[:, -1]
     x = y[:-1]
-    name = sol.objective["name"]
-    objective = OBJECTIVES[name]()
     s0, s1 = float(sol.independent["start"]), float(sol.independent["end"])
-    conditions = {q: make_condition(q, target) for q, target in {**sol.targets, **sol.derived_targets}.items()}
-
-    @jax.jit  # one program for the end's values (op by op they were 12 programs to look up)
-    def end_values(s0, x0, s1, x, m):
-        return (objective.file_value(model, s0, x0, s1, x, m, k),
-                {q: c.residual(model, x, k) for q, c in conditions.items()})
-
-    value, res = end_values(s0, np.asarray(sol.initial_state, float), s1, x, float(y[-1]))
+    end_values, conditions = _end_values(sol.model, sol.objective["name"], {**sol.targets, **sol.derived_targets})
+    value, res = end_values(s0, np.asarray(sol.initial_state, float), s1, x, float(y[-1]), k)
     recomputed = float(value)
     claimed = float(sol.objective["value"])
     fs = np.asarray(sol.final_state, float)

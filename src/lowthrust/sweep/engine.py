@@ -160,16 +160,14 @@ def expected_sizes(sw, budget: float = 2.0) -> dict[str, float] | None:
     segments of its control grid up to the end its file guesses (a thrust sweep's low-thrust cases
     fly more revolutions). None, every case alike, when a case cannot say, its guess is a flight
     (``guess_when``: seconds a case) or the guesses take more than ``budget`` seconds in all."""
-    from ..flight import end_guess, end_guess_is_a_formula, segment_count
+    from ..flight import end_guess, segment_count
     from ..problem import parse_problem
 
     t0, out = time.perf_counter(), {}
     for case in sw.cases:
         try:
             problem = parse_problem(sw.case_data(case), str(sw.problem_path), sw.case_text(case))
-            if not end_guess_is_a_formula(problem):
-                return None
-            out[case.name] = float(max(1, segment_count(problem, end_guess(problem))))
+            out[case.name] = float(max(1, segment_count(problem, end_guess(problem, fly=False))))
         except Exception:  # noqa: BLE001  (a case whose end has no guess: sizes unknown, not an error)
             return None
         if time.perf_counter() - t0 > budget:
