@@ -5,8 +5,10 @@ the exceptions that become one line on stderr. The modules that own them re-expo
 
 from __future__ import annotations
 
-#: every method a file or the command line can name (the solvers register under these names)
-METHODS = ("mlm", "indirect", "qlaw", "fly")
+#: every method a file or the command line can name (the solvers register under these names);
+#: ``auto`` (the default) runs the direct method, then the indirect one where it applies, and
+#: answers with the better verified result (`lowthrust.pipeline.auto`)
+METHODS = ("auto", "mlm", "indirect", "qlaw", "fly")
 #: the fixed-step schemes a file may name, in the order of `lowthrust.integrate.TABLEAUS`
 SCHEMES = ("rk4", "rk8")
 

@@ -61,19 +61,29 @@ def _load_solution(path):
 
 
 def _finish(sol, out: Path, plots=True):
-    """The answer first (the summary), then its re-flight, the files and the plots, each timed:
-    a user reads the result before the checks and figures that follow it."""
+    """The answer first (the summary) and its file, then its re-flight (the file written again with
+    it), the other files and the plots, each timed: a user reads the result before the checks and
+    figures that follow it, and nothing after the answer's first write can lose it."""
     from .reproduce import write_plots
     from .solution import verify_solution
     from .solution.summary import also_wrote_lines, summary_lines, verification_line
 
     for line in summary_lines(sol):
         _say(line)
-    t0 = time.perf_counter()
+    path = out / "solution.json"
     by_solver = bool(sol.verification)  # the solver re-flew it already (the indirect methods do)
     if not by_solver:
-        sol = sol.with_(verification=verify_solution(sol))
-    others = [o if o.verification else o.with_(verification=verify_solution(o)) for o in sol.others]
+        sol.save(path)  # before the re-flight: a converged answer is on disk whatever follows
+    t0 = time.perf_counter()
+    if not by_solver:
+        sol = sol.with_(verification=_reflown(sol, verify_solution))
+    written = [(out / f"solution_{i + 2}.json", o) for i, o in enumerate(sol.others)]  # other answers: beside
+    sol.save(path)
+    for other_path, other in written:
+        other.save(other_path)
+    written = [(p, o if o.verification else o.with_(verification=_reflown(o, verify_solution))) for p, o in written]
+    for other_path, other in written:
+        other.save(other_path)
     here = time.perf_counter() - t0  # this re-flight (and the other extremals')
     timed = f"verification {here:.2f} s"
     if by_solver:
@@ -81,21 +91,29 @@ def _finish(sol, out: Path, plots=True):
         timed = ("verified in the solver" + (f" {inside:.2f} s" if isinstance(inside, (int, float)) else "")
                  + (f"; {timed} here" if here >= 0.01 else ""))
     _say(verification_line(sol) + f" ({timed})")
-    path = out / "solution.json"
-    sol.save(path)
     _say(f"  wrote {path}")
-    written = [(out / f"solution_{i + 2}.json", o) for i, o in enumerate(others)]  # other extremals: beside
-    for other_path, other in written:
-        other.save(other_path)
     for line in also_wrote_lines(sol, written):
         _say(line)
     if not plots:
         _say("  plots: none (--no-plots)")
         return sol
     t0 = time.perf_counter()
-    pngs = [p for target, s in [(path, sol), *written] for p in write_plots(s, target)]
+    try:
+        pngs = [p for target, s in [(path, sol), *written] for p in write_plots(s, target)]
+    except Exception as exc:  # noqa: BLE001 - a figure that fails must not cost the answer written above
+        _say(f"  plots: failed ({type(exc).__name__}: {exc}); the solution files are written")
+        return sol
     _say(f"  plots: {len(pngs)} files in {out} ({time.perf_counter() - t0:.2f} s)")
     return sol
+
+
+def _reflown(sol, verify_solution) -> dict:
+    """The re-flight's report; a re-flight that raises is a failed one (``ok`` False, the error
+    as its message), never a lost answer."""
+    try:
+        return verify_solution(sol)
+    except Exception as exc:  # noqa: BLE001
+        return {"ok": False, "message": f"the re-flight raised {type(exc).__name__}: {exc}"}
 
 
 def cmd_solve(args):
@@ -111,7 +129,7 @@ def cmd_solve(args):
         init = _load_solution(args.init) if args.init else None
         _check_init(init, problem, args.init)
         if not solvers.available(problem, method):
-            raise UserError(f"{args.problem}: method: {method!r} is not implemented for model {problem.model.name}")
+            raise UserError(f"{args.problem}: method: {solvers.unavailable(problem, method)}")
         sol = solvers.solve(problem, method, init=init, progress=_say, verify=False)
         sol = _finish(sol, Path(args.out), plots=not args.no_plots)
     return EXIT_OK if sol.converged else EXIT_NOT_CONVERGED
@@ -264,7 +282,8 @@ def build_parser():
                        "OUT/solution.json (and solution_2.json ... for other extremals) with plots; print a summary. "
                        "Exit 0 converged, 1 not converged (still written, marked), 2 bad input.")
     s.add_argument("problem", help="the problem file (TOML, docs/problem-files.md)")
-    s.add_argument("--method", choices=METHODS, help="default: the problem file's method")
+    s.add_argument("--method", choices=METHODS, help="default: the problem file's method (auto unless it names "
+                   "one: the direct method, then the indirect one where it applies, the better verified answer)")
     s.add_argument("--init", metavar="SOLUTION", help="a solution file to start from (regridded if needed)")
     s.add_argument("--out", default="out", help="output directory (default: out)")
     s.add_argument("--no-plots", action="store_true", help="write no plots (they are drawn after the answer and "

@@ -15,7 +15,7 @@ import numpy as np
 
 from ._jax import float64
 from .flight import Discretisation, NotFlyable, end_guess, initial_controls, segment_capacity
-from .problem import METHODS, Problem
+from .problem import METHODS, Problem, ProblemError
 from .solution import Solution, Status, solution_from_flight, verify_solution
 from .solution.build import truncate_invalid
 
@@ -92,6 +92,8 @@ def _load_builtin():
 def available(problem: Problem, method: str) -> bool:
     if method == "fly":
         return True
+    if method == "auto":  # the direct method, the indirect one, or both (lowthrust.pipeline.auto)
+        return available(problem, "mlm") or available(problem, "indirect")
     _load_builtin()
     fn = SOLVERS.get(method)
     supports = getattr(fn, "supports", None)
@@ -101,17 +103,19 @@ def available(problem: Problem, method: str) -> bool:
 @float64
 def solve(problem: Problem, method: str | None = None, *, init: Solution | None = None,
           progress: Callable[[str], object] | None = print, verify: bool = True, **options: Any) -> Solution:
-    """Solve ``problem`` by ``method`` (default: the problem's ``method``, ``"mlm"`` unless the
-    file says otherwise) and return a `Solution`; raises only for bad input (`ProblemError`,
-    `NotImplementedError` for a method the model has not).
+    """Solve ``problem`` by ``method`` (default: the problem's ``method``, ``"auto"`` unless the
+    file says otherwise) and return a `Solution`; raises only for bad input (`ProblemError`: an
+    unknown method, or one the model has not, named).
 
     Parameters
     ----------
     problem : Problem
         From `lowthrust.load_problem` (a file) or `lowthrust.problem_from_dict` (a dictionary).
     method : str or None
-        ``"mlm"`` (direct), ``"indirect"``, ``"qlaw"`` (guidance, MEE models; never an optimum) or
-        ``"fly"`` (`fly_problem`): `lowthrust.problem.METHODS`.
+        ``"auto"`` (the direct method, then the indirect one where it applies: the better verified
+        answer, the other written beside it; `lowthrust.pipeline.auto`), ``"mlm"`` (direct),
+        ``"indirect"``, ``"qlaw"`` (guidance, MEE models; never an optimum) or ``"fly"``
+        (`fly_problem`): `lowthrust.problem.METHODS`.
     init : Solution or None
         A previous solution to start from (``lowthrust.load_solution(path)`` or the return value
         of an earlier `solve`), regridded onto this problem's grid; for the indirect method its
@@ -142,13 +146,24 @@ def solve(problem: Problem, method: str | None = None, *, init: Solution | None 
     from . import pipeline
 
     method = method or problem.method
+    if method not in METHODS:
+        raise ProblemError(problem.path, "method", f"unknown method {method!r} (known: {', '.join(METHODS)})")
     _load_builtin()
     if not available(problem, method):
-        raise NotImplementedError(f"method {method!r} is not implemented for model {problem.model.name}")
+        raise ProblemError(problem.path, "method", unavailable(problem, method))
     sol = pipeline.run(problem, method, init, progress, _call, **options)
     if verify and not sol.verification:
         sol = sol.with_(verification=verify_solution(sol))
     return sol
+
+
+def unavailable(problem: Problem, method: str) -> str:
+    """Why ``method`` cannot solve ``problem``: the missing piece, named."""
+    if method == "indirect":
+        from .indirect import missing_piece
+
+        return f"'indirect' does not solve this problem: {missing_piece(problem)}"
+    return f"{method!r} is not implemented for model {problem.model.name} with objective {problem.objective.name}"
 
 
 def _call(problem: Problem, method: str, init: Solution | None, progress=None, **options) -> Solution:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import importlib
 
 from .. import solvers
-from ..problem import Problem
+from ..problem import Problem, ProblemError
 
 #: model family -> the modules (relative to this package) with solve(problem, ...) and supports(problem)
 FAMILIES = {
@@ -40,17 +40,41 @@ def supports(problem: Problem) -> bool:
     return mod is not None and mod.supports(problem)
 
 
+def missing_piece(problem: Problem) -> str:
+    """What the indirect method lacks for ``problem`` (empty when it supports it): the piece named,
+    not just the model."""
+    if supports(problem):
+        return ""
+    m, obj = problem.model, problem.objective.name
+    if m.name == "mee":
+        pieces = []
+        if obj == "final_time":
+            if not problem.final.free:
+                pieces.append("minimum time with the final time fixed (nothing left to minimise)")
+            if problem.constants.get("j2"):
+                pieces.append("the J2 terms of the minimum-time costate equations")
+            odd = [q for q in problem.targets if q not in ("p", "ex", "ey", "ix", "iy")]
+            if odd:
+                pieces.append(f"minimum time with a target on {', '.join(odd)} (the transversality conditions of "
+                              "such a target)")
+        elif obj == "fuel" and problem.final.free:
+            pieces.append("minimum fuel with a free final time")
+        if pieces:
+            return "not built: " + "; ".join(pieces)
+    return f"not built for model {m.name} with objective {obj}"
+
+
 @solvers.register("indirect")
 def solve_indirect(problem: Problem, *, init=None, progress=print, **options):
     """Solve ``problem`` by the maximum principle; returns a `Solution` (its ``others`` are the
     other extremals found, ranked by the objective)."""
     mod = _module(problem)
     if mod is None or not mod.supports(problem):
-        raise NotImplementedError(f"the indirect method does not handle model {problem.model.name} "
-                                  f"with objective {problem.objective.name}")
+        raise ProblemError(problem.path, "method", f"'indirect' does not solve this problem: "
+                           f"{missing_piece(problem)}")
     return mod.solve(problem, init=init, progress=progress or (lambda *a: None), **options)
 
 
 solve_indirect.supports = supports
 
-__all__ = ["FAMILIES", "solve_indirect", "supports"]
+__all__ = ["FAMILIES", "missing_piece", "solve_indirect", "supports"]

@@ -646,8 +646,9 @@ class GuidanceChain:
 
     def run(self, ctx: _Run) -> _Family | None:
         opts, revs = ctx.opts, ctx.log["revolutions_guess"]
-        if ctx.init is not None or revs <= opts["cold_start_max_revolutions"] or \
-                opts["many_revolution_start"] != "guidance":
+        # also after a given solution whose costates did not shoot (the starts before this one):
+        # the guidance chain is the robust start of a many-revolution transfer
+        if revs <= opts["cold_start_max_revolutions"] or opts["many_revolution_start"] != "guidance":
             return None
         ctx.say(f"indirect/mee: {revs:.1f} revolutions guessed: the guidance chain starts it (Q-law, then the "
                 "MLM for costates to shoot from; [solver.indirect] many_revolution_start)")

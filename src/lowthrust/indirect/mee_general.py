@@ -76,6 +76,34 @@ def in_mee(sol: Solution, problem: Problem) -> Solution:
     return out.with_(verification=verify_solution(out))
 
 
+def twin_start(init: Solution | None, problem: Problem) -> Solution | None:
+    """A direct ``mee`` solution's costate estimate as a start of the twin's longitude form
+    (``mee_longitude``: state ``(p, ex, ey, ix, iy, t)``, ``l`` independent), or None.
+
+    The elements' costates are the same in every form. The twin has no mass: at full thrust
+    ``m = m0 - (T/c) t``, so its value function is ``W(l; el, t) = V(el, l, m0 - (T/c) t)`` and its
+    time costate ``mu_t = -H_t - (T/c) lam_m``, with ``H_t = lam · f`` the time form's
+    Hamiltonian (mass term included, as in `lowthrust.solution.build.costates_in_time_form`):
+    ``mu_t = -(lam_el · f_el + lam_l f_l)``, the mass terms cancel."""
+    est = init.extra.get("costate_estimate") if init is not None else None
+    if not est or init.model != "mee" or not est.get("values"):
+        return None
+    lam = np.asarray(est["values"][0], float)
+    x0 = np.asarray(init.initial_state, float)
+    u0 = np.asarray(init.control["values"][0], float)
+    f = np.asarray(problem.model.rhs(float(init.independent["start"]), x0, u0, problem.k), float)
+    mu = np.concatenate([lam[:5], [-float(np.dot(lam[:6], f[:6]))]])
+    nu = est.get("constraint_multipliers") or []
+    l_end = float(init.final_state[list(init.state_names).index("l")])
+    estimate = {"s": [float(x0[5])], "values": [mu.tolist()], "objective_multiplier": -1.0, "units": "SI",
+                "source": f"{est.get('source', 'direct')} (in the mee_time twin's longitude form)",
+                "stationarity_residual": est.get("stationarity_residual", float("nan")),
+                **({"constraint_multipliers": list(nu)} if len(nu) == 5 else {})}
+    return dataclasses.replace(init, model="mee_longitude", method="mlm",
+                               independent={"name": "l", "start": float(x0[5]), "end": l_end},
+                               extra={"costate_estimate": estimate}, others=())
+
+
 def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Solution:
     if fuel.supports(problem):
         return fuel.solve(problem, init=init, progress=progress, **overrides)
@@ -85,7 +113,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     say = progress or (lambda *a: None)
     say("indirect/mee: minimum time at full thrust: solved as the mee_time problem (the mass m0 - (T/c) t)")
     twin = time_twin(problem)
-    sol = mee.solve(twin, init=None, progress=progress, **overrides)
+    sol = mee.solve(twin, init=twin_start(init, problem), progress=progress, **overrides)
     best = in_mee(sol, problem)
     others = tuple(in_mee(o, problem) for o in sol.others)
     return best.with_(others=others, wall_time=time.perf_counter() - t0)

@@ -286,8 +286,16 @@ INDIRECT_FAMILY = {
 }
 
 
+AUTO = {
+    "indirect": Option(True, bool, "after the direct method, run the indirect method where it supports the problem "
+                       "(from the direct method's costates) and keep the better verified answer"),
+}
+
+
 def schema(section: str, model) -> dict[str, Option] | None:
     """The options of ``[solver.SECTION]`` for ``model`` (None: no such table)."""
+    if section == "auto":
+        return AUTO
     if section == "mlm":
         return MLM
     if section == "qlaw":
@@ -297,4 +305,4 @@ def schema(section: str, model) -> dict[str, Option] | None:
     return None
 
 
-SECTIONS = ("mlm", "indirect", "qlaw")
+SECTIONS = ("auto", "mlm", "indirect", "qlaw")

@@ -355,7 +355,7 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
     if schema != SCHEMA:
         top.fail("schema", f"expected {SCHEMA!r}, got {schema!r}")
     model = MODELS[model_name]
-    method = top.string("method", "mlm" if model_name != "quaternion" else "indirect", choices=METHODS)
+    method = top.string("method", "auto", choices=METHODS)
     epoch_given = "epoch" in data
     epoch = data.get("epoch", DEFAULT_EPOCH)
     try:  # ISO 8601 UTC, a string or a TOML date-time; an offset other than zero is refused

@@ -103,7 +103,9 @@ def summary_lines(sol, path=None, others=()) -> list[str]:
     kf = key_figures(sol)
     free = ", ".join(f"{k} = {val:.6g}" for k, val in sol.free_parameters.items())
     res = max((abs(r) for r in sol.residuals.values()), default=0.0)
-    lines = [f"{(sol.problem or {}).get('name', '')}: status {sol.status} ({sol.method or 'flight'})"]
+    auto = (sol.extra or {}).get("auto")
+    how = f"auto: the {auto['chosen']} stage, {sol.method}" if auto else (sol.method or "flight")
+    lines = [f"{(sol.problem or {}).get('name', '')}: status {sol.status} ({how})"]
     obj_unit = (getattr(sol, "units", None) or {}).get("objective") or ""
     if not obj_unit:
         from .describe import describe
@@ -151,7 +153,9 @@ def also_wrote_lines(sol, others, obj_unit=None) -> list[str]:
     lines = []
     for other_path, other in others:
         ok = key_figures(other)
-        lines.append(f"  also wrote {other_path}: another extremal ({other.status}), {other.objective['name']} = "
+        stage = other.extra.get("auto_candidate")
+        what = f"the {stage} stage's answer" if stage else "another extremal"
+        lines.append(f"  also wrote {other_path}: {what} ({other.status}), {other.objective['name']} = "
                      f"{other.objective['value']:.10g}" + (f" {obj_unit}" if obj_unit else "")
                      + f", time of flight {ok['time_of_flight_text']}")
     return lines

@@ -91,6 +91,31 @@ def _end_values(model_name: str, objective_name: str, targets: dict):
     return _END_VALUES[key]
 
 
+#: a fixed end is met when the solution ends within this (relative) of the file's value, as the
+#: shared verifier asks (SCHEMA.md: "problem.text")
+END_RTOL = 1e-9
+
+
+def fixed_end(sol: Solution) -> float | None:
+    """The end the solution's own problem file fixes (``[final] value``, in the solution's
+    independent variable), or None: a free end, no problem text, a file of another independent
+    variable (a longitude-form file written in time), or a text that no longer parses."""
+    text = (sol.problem or {}).get("text")
+    if not text:
+        return None
+    import tomllib
+
+    from ..problem import ProblemError, parse_problem
+
+    try:
+        problem = parse_problem(tomllib.loads(text), (sol.problem or {}).get("path") or "<problem>", text)
+    except (ProblemError, tomllib.TOMLDecodeError, ValueError, KeyError, TypeError):
+        return None
+    if problem.final.free or problem.final.value is None or problem.model.independent != sol.independent.get("name"):
+        return None
+    return float(problem.final.value)
+
+
 @float64
 def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     """Re-fly the control of ``sol`` (a `Solution`) with SciPy's adaptive DOP853 at relative
@@ -100,7 +125,9 @@ def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     ``sol.final_state``, relative to ``max(|x|, 1)``), ``target_residuals`` (each terminal
     condition, derived targets included, scaled as the solvers measure them),
     ``max_target_residual``, ``max_control_norm``, ``control_bound_ok`` (``|u| <= 1`` for model
-    ``mee``) and ``seconds``; on a failed re-flight only ``ok = False`` and ``message``."""
+    ``mee``), ``end_ok`` (the solution ends where its problem file fixes the end: `fixed_end`;
+    True for a free end) and ``seconds``; on a failed re-flight only ``ok = False`` and
+    ``message``."""
     t0 = time.perf_counter()
     model = get_model(sol.model)
     k = np.asarray(model.constant_vector(sol.constants), float)
@@ -142,6 +169,8 @@ def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     bound_ok = True
     if model.control_map is not None:  # the control set is the unit ball (model mee)
         bound_ok = umax <= 1.0 + 1e-9
+    fixed = fixed_end(sol)
+    end_ok = fixed is None or abs(s1 - fixed) <= END_RTOL * max(abs(fixed), 1.0)
     return {
         "ok": True,
         "integrator": f"scipy DOP853 rtol={rtol:g}",
@@ -154,5 +183,7 @@ def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
         "max_target_residual": max(residuals.values()) if residuals else 0.0,
         "max_control_norm": umax,
         "control_bound_ok": bool(bound_ok),
+        "end_ok": bool(end_ok),
+        **({"fixed_end": fixed} if fixed is not None else {}),
         "seconds": time.perf_counter() - t0,
     }

@@ -2,6 +2,9 @@
 when the problem is solved in another form. No solver calls another; the chains live here, and
 `lowthrust.solvers.solve` runs every method through `run`.
 
+- **auto** (the default method, `lowthrust.pipeline.auto`): the direct method, then the indirect
+  one from its costates where it applies; the best verified answer, the others beside it.
+
 - **The longitude form.** A problem on the grid ``[control] grid = "longitude"`` (the default of
   model ``mee``) is solved in its longitude form (`lowthrust.problem.forms`: nodes at equal steps
   of true longitude, phase-locked to the orbit) and written back in time
@@ -28,16 +31,20 @@ from __future__ import annotations
 import math
 import time
 
-from .problem import Problem
-from .problem.forms import longitude_problem, mean_motion
-from .solution import Solution
-from .solution.build import extend_with_coast, in_longitude_form, in_time_form
+from ..problem import Problem
+from ..problem.forms import longitude_problem, mean_motion
+from ..solution import Solution
+from ..solution.build import extend_with_coast, in_longitude_form, in_time_form
 
 
 def run(problem: Problem, method: str, init: Solution | None, progress, call, **options) -> Solution:
     """Solve ``problem`` by ``method`` through the chain it needs; ``call(problem, method, init,
     **options)`` runs one method (the registry's function)."""
     say = progress or (lambda *a: None)
+    if method == "auto":
+        from .auto import solve_auto
+
+        return solve_auto(problem, init, progress, lambda p, m, i: run(p, m, i, progress, call), **options)
     if problem.grid == "longitude" and method in ("mlm", "qlaw", "fly"):
         lp = longitude_problem(problem)
         say(f"{method} in the longitude form: nodes every {math.degrees(lp.step):.4g} deg of true longitude "
@@ -89,8 +96,8 @@ def constant_start(problem: Problem, say) -> Problem:
 
     import numpy as np
 
-    from .flight import Discretisation, end_guess, flyable_until, initial_controls, segment_capacity
-    from .problem.forms import time_scale
+    from ..flight import Discretisation, end_guess, flyable_until, initial_controls, segment_capacity
+    from ..problem.forms import time_scale
 
     t_cond = next((c.value for c in problem.conditions if c.quantity == "t"), None)
     tof = (t_cond - float(problem.x0[problem.model.state_names.index("t")])) if t_cond is not None else \
@@ -137,7 +144,7 @@ def needs_guidance(problem: Problem, method: str, init: Solution | None, options
         return False
     if problem.options("mlm", options)["guidance"] == "none":
         return False
-    from . import solvers
+    from .. import solvers
 
     return solvers.available(problem, "qlaw")
 

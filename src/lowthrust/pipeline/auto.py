@@ -1,0 +1,186 @@
+"""``auto``, the default method: the best verified answer that lowthrust's methods find.
+
+The stages, each run through `lowthrust.pipeline.run` (so each keeps its own chain: the guidance
+flight where a direct start is missing, the longitude form, the multi-start of a rendezvous):
+
+1. **direct**: the MLM. It converges from the starts lowthrust builds itself and gives the
+   optimum of its control grid, with the discrete adjoint as a costate estimate.
+2. **indirect**, wherever its family supports the problem (`lowthrust.indirect.supports`), from
+   the direct answer (its costates are handed over as the ``init``; a family that cannot use them
+   takes its own starts), with its revolution / end search. Skipped with ``[solver.auto]
+   indirect = false``.
+
+Every stage's answer is re-flown (`verify_solution`) and kept as a candidate. A candidate is
+*verified* when its re-flight agrees with it (objective within `OBJECTIVE_TOL`, terminal
+conditions within `TARGET_TOL`, the control inside its bounds, a fixed end met). The answer is
+the verified candidate with the best objective among the converged ones (all objectives are
+minimised), else the best verified one, else the direct one; the others are written beside it
+(``solution_2.json``, ...). A stage that raises (anything but bad input) is recorded with its
+error and the earlier candidates stand: nothing converged is lost to a later stage.
+
+``extra["auto"]`` records every stage (status, objective, verified or why not, seconds), which
+won, and the evidence a user can check: the direct grid optimum against the exact extremal
+(their relative difference) and the indirect method's search over the end (the revolutions
+scanned and the minima found).
+"""
+
+from __future__ import annotations
+
+import time
+
+from .._base import ProblemError
+from ..problem import Problem
+from ..solution import Solution, verify_solution
+
+#: a candidate is verified when its re-flight agrees this well (the shared verifier's defaults)
+OBJECTIVE_TOL = 1e-6
+TARGET_TOL = 1e-6
+
+
+def why_not_verified(sol: Solution) -> str:
+    """Empty when ``sol``'s re-flight confirms it (module docstring), else the reason."""
+    v = sol.verification or {}
+    if not v:
+        return "not re-flown"
+    if not v.get("ok"):
+        return f"the re-flight failed: {v.get('message', '')}"
+    if v.get("objective_rel_diff", 1.0) > OBJECTIVE_TOL:
+        return f"the re-flown objective differs by {v['objective_rel_diff']:.1e} (relative)"
+    if v.get("max_target_residual", 1.0) > TARGET_TOL:
+        return f"the re-flown terminal residual is {v['max_target_residual']:.1e}"
+    if not v.get("control_bound_ok", True):
+        return f"the control exceeds its bound (|u| = {v.get('max_control_norm', float('nan')):.6g})"
+    if not v.get("end_ok", True):
+        return f"it ends at {sol.independent['end']:.9g}, not at the file's fixed end {v.get('fixed_end'):.9g}"
+    return ""
+
+
+def _record(stage: str, sol: Solution | None, seconds: float, error: str = "") -> dict:
+    if sol is None:
+        return {"stage": stage, "status": "failed", "error": error, "seconds": seconds, "verified": False}
+    why = why_not_verified(sol)
+    return {"stage": stage, "method": sol.method, "status": str(sol.status), "objective": sol.objective["value"],
+            "verified": not why, **({"not_verified": why} if why else {}), "seconds": seconds,
+            "iterations": sol.iterations, "message": sol.message}
+
+
+def choose(candidates: list[tuple[str, Solution]]) -> int:
+    """Index of the answer among ``(stage, solution)`` candidates (module docstring)."""
+    verified = [i for i, (_, s) in enumerate(candidates) if not why_not_verified(s)]
+    converged = [i for i in verified if candidates[i][1].converged]
+    pool = converged or verified
+    if not pool:
+        return 0
+    return min(pool, key=lambda i: float(candidates[i][1].objective["value"]))
+
+
+def _stage(label, fn, say, records):
+    """Run one stage: ``(solution or None, record)``; a stage's crash is recorded, not raised
+    (bad input is raised: it is the user's, and every stage would meet it)."""
+    t = time.perf_counter()
+    try:
+        sol = fn()
+        if not sol.verification:
+            sol = sol.with_(verification=verify_solution(sol))
+    except (ProblemError, KeyboardInterrupt):
+        raise
+    except Exception as exc:  # noqa: BLE001 - a stage that fails hands back the earlier candidates
+        rec = _record(label, None, time.perf_counter() - t, f"{type(exc).__name__}: {exc}")
+        say(f"auto: the {label} stage failed ({rec['error']}); the earlier candidates stand")
+        records.append(rec)
+        return None
+    rec = _record(label, sol, time.perf_counter() - t)
+    records.append(rec)
+    say(f"auto: {label}: {sol.status}, {sol.objective['name']} = {sol.objective['value']:.10g}, "
+        + ("verified" if rec["verified"] else f"not verified ({rec['not_verified']})")
+        + f", {rec['seconds']:.1f} s")
+    return sol
+
+
+def evidence(candidates: list[tuple[str, Solution]], best: Solution) -> dict:
+    """What a user can check of the answer's optimality: the direct grid optimum against the exact
+    extremal, and the indirect method's search over the end."""
+    out = {}
+    by = dict(candidates)
+    d, i = by.get("direct"), by.get("indirect")
+    if d is not None and i is not None and d.converged and i.converged:
+        jd, ji = float(d.objective["value"]), float(i.objective["value"])
+        out["direct_minus_indirect_relative"] = (jd - ji) / max(abs(ji), 1e-300)
+    search = (i.extra.get("global_search") if i is not None else None) or {}
+    minima = [r for r in search.get("stationary", []) if r.get("kind") == "minimum"]
+    if search.get("stationary"):
+        revs = [r["revolutions"] for r in search["stationary"]]
+        out["end_search"] = {"revolutions_scanned": [min(revs), max(revs)], "minima": len(minima),
+                             "stationary_points": len(search["stationary"])}
+        if search.get("edge"):
+            out["end_search"]["edge"] = search["edge"]
+    return out
+
+
+def solve_auto(problem: Problem, init: Solution | None, progress, run, **options) -> Solution:
+    """The stages of the module docstring; ``run(problem, method, init)`` solves by one method
+    through its chain (`lowthrust.pipeline.run`)."""
+    from .. import solvers
+
+    say = progress or (lambda *a: None)
+    opts = problem.options("auto", options)
+    t0 = time.perf_counter()
+    records: list[dict] = []
+    candidates: list[tuple[str, Solution]] = []
+    direct_ok = solvers.available(problem, "mlm")
+    indirect_ok = solvers.available(problem, "indirect")
+    if direct_ok:
+        say("auto: stage 1, the direct method (MLM)")
+        sol = _stage("direct", lambda: run(problem, "mlm", init), say, records)
+        if sol is not None:
+            candidates.append(("direct", sol))
+    if indirect_ok and opts["indirect"]:
+        start = candidates[0][1] if candidates and "costate_estimate" in candidates[0][1].extra else init
+        say("auto: stage 2, the indirect method" + (" from the direct answer's costates" if start is not None
+                                                      and start is not init else ""))
+        sol = _stage("indirect", lambda: run(problem, "indirect", start), say, records)
+        if sol is not None:
+            candidates.append(("indirect", sol))
+    elif not indirect_ok:
+        records.append({"stage": "indirect", "status": "not run", "verified": False,
+                        "message": indirect_gap(problem)})
+        say(f"auto: no indirect stage: {records[-1]['message']}")
+    if not candidates:
+        raise RuntimeError(f"{problem.path}: every stage failed: "
+                           + "; ".join(f"{r['stage']}: {r.get('error', r.get('message', ''))}" for r in records))
+    k = choose(candidates)
+    stage, best = candidates[k]
+    for r in records:
+        r["chosen"] = r["stage"] == stage
+    note = _answer_line(stage, best, candidates)
+    say(f"auto: {note}")
+    record = {"stages": records, "chosen": stage, "evidence": evidence(candidates, best), "summary": note}
+    # the answer's own other extremals stay with it; the other stages' answers follow them
+    rest = [(s, c) for j, (s, c) in enumerate(candidates) if j != k]
+    more = (tuple(best.others) + tuple(c.with_(others=()).with_extra(auto_candidate=s) for s, c in rest)
+            + tuple(x for _, c in rest for x in c.others))
+    return best.with_extra(auto=record).with_(others=more, wall_time=time.perf_counter() - t0,
+                                              message=f"{best.message}; {note}" if best.message else note)
+
+
+def _answer_line(stage, best, candidates) -> str:
+    rest = [(s, c) for s, c in candidates if c is not best]
+    if not rest:
+        return f"the answer is the {stage} stage's (the only candidate)"
+    parts = []
+    for s, c in rest:
+        why = why_not_verified(c)
+        what = f"{c.objective['value']:.10g}" + (f", {c.status}" if not c.converged else "") + \
+            (f", not verified: {why}" if why else "")
+        parts.append(f"{s} {what}")
+    return f"the answer is the {stage} stage's ({best.objective['value']:.10g}); also: " + "; ".join(parts)
+
+
+def indirect_gap(problem: Problem) -> str:
+    """Why the indirect method does not take ``problem``: the missing piece, named."""
+    from ..indirect import missing_piece
+
+    return missing_piece(problem)
+
+
+__all__ = ["OBJECTIVE_TOL", "TARGET_TOL", "choose", "evidence", "solve_auto", "why_not_verified"]
