@@ -99,7 +99,7 @@ def test_minimal_rendezvous_file_solves_from_the_file_alone(tmp_path, measured):
     longitude grid, written in time; verified by both verifiers, every target met, l included."""
     f = tmp_path / "minimal.toml"
     f.write_text(MINIMAL)
-    rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o")])
+    rc = cli_main(["solve", str(f), "--method", "mlm", "--out", str(tmp_path / "o")])
     assert rc == 0
     d = json.loads((tmp_path / "o" / "solution.json").read_text())
     assert d["model"] == "mee" and d["independent"]["name"] == "t" and d["status"] == "converged"

@@ -220,7 +220,7 @@ def test_bad_option_names_the_key(key, value, fault):
 def test_unknown_solver_table_is_refused():
     data = tomllib.loads(GEO60.read_text())
     data["solver"]["qlow"] = {}
-    with pytest.raises(ProblemError, match=r"solver\.qlow: unknown solver \(known: mlm, indirect, qlaw\)"):
+    with pytest.raises(ProblemError, match=r"solver\.qlow: unknown solver \(known: auto, mlm, indirect, qlaw\)"):
         parse_problem(data, "geo.toml")
 
 

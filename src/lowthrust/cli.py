@@ -132,7 +132,7 @@ def cmd_solve(args):
             raise UserError(f"{args.problem}: method: {solvers.unavailable(problem, method)}")
         sol = solvers.solve(problem, method, init=init, progress=_say, verify=False)
         sol = _finish(sol, Path(args.out), plots=not args.no_plots)
-    return EXIT_OK if sol.converged else EXIT_NOT_CONVERGED
+    return EXIT_OK if sol.converged and sol.verification.get("ok") else EXIT_NOT_CONVERGED
 
 
 def cmd_fly(args):
@@ -246,6 +246,8 @@ def cmd_sweep(args):
     except ProblemError as exc:
         raise UserError(str(exc)) from None
     method = args.method or sw.method or first.method
+    if method == "auto":  # a sweep's cases are warm-started along the direct method (docs/scale.md)
+        method = "mlm"
     if not solvers.available(first, method):
         raise UserError(f"{args.file}: method: {method!r} is not implemented for model {first.model.name}")
     if args.pin_cores == "yes" and args.scheduler:

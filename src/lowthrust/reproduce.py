@@ -58,13 +58,17 @@ def run_case(path: Path, out: Path, say=print, exact=True, full=False) -> dict:
     row.update(name=problem.name, method=problem.method, label=pub.get("objective_label", problem.objective.name),
                published=pub.get("objective"), published_free=pub.get("free_parameter"),
                published_iterations=pub.get("iterations"))
-    if not solvers.available(problem, problem.method):
+    # auto (a file that names no method) runs both methods; --quick skips the indirect stage, as it
+    # skips every indirect column: the direct method alone
+    method = "mlm" if problem.method == "auto" and not exact else problem.method
+    row["method"] = method
+    if not solvers.available(problem, method):
         row["verdict"] = "solver not implemented"
         return row
-    say(f"== {path.stem}: {problem.name} ({problem.method})")
+    say(f"== {path.stem}: {problem.name} ({method})")
     t0 = time.perf_counter()
     try:
-        sol = solvers.solve(problem, problem.method, progress=lambda m: say(f"   {m}"))
+        sol = solvers.solve(problem, method, progress=lambda m: say(f"   {m}"))
     except Exception as exc:  # a crash in one case must not hide the others
         row["verdict"] = f"error: {type(exc).__name__}: {exc}"
         say(traceback.format_exc())
@@ -103,7 +107,19 @@ def run_case(path: Path, out: Path, say=print, exact=True, full=False) -> dict:
     row["revolutions"] = revolutions(sol)
     for extra_row in sol.extra.get("report_rows", []):
         row.setdefault("extra_rows", []).append(extra_row)
-    if problem.method == "mlm" and exact and solvers.available(problem, "indirect"):
+    if method == "auto":  # the stages, and the indirect one's optimum as the exact column
+        scale = _scale(problem) if problem.objective.name == "final_time" else 1.0
+        for st in sol.extra.get("auto", {}).get("stages", []):
+            got = (f"{row['label']} = {st['objective'] * scale:.10g}" if "objective" in st
+                   else st.get("error") or st.get("message", ""))
+            row.setdefault("extra_rows", []).append(
+                f"auto stage {st['stage']}: {st['status']}, {got}"
+                + (", verified" if st.get("verified") else "") + (" (the answer)" if st.get("chosen") else "")
+                + (f", {st['seconds']:.1f} s" if "seconds" in st else ""))
+            if st["stage"] == "indirect" and st.get("verified") and st["status"] == "converged":
+                row.update(exact=st["objective"] * scale, gap=value - st["objective"] * scale,
+                           exact_status=st["status"])
+    if method == "mlm" and exact and solvers.available(problem, "indirect"):
         if pub.get("exact_slow", False) and not full:
             row.setdefault("extra_rows", []).append("exact optimum (indirect): not run by default for this "
                                                     "file ([published] exact_slow); `lowthrust reproduce "

@@ -33,6 +33,7 @@ from ..integrate.fixed import integrate_fixed
 from ..integrate.tableau import TABLEAUS
 from ..models import get_model
 from ..models.conversions import mee_to_cartesian, quaternion_state_to_cartesian
+from ..solution.control import sample_pieces
 from ..solution.describe import DIMENSIONAL, PLANAR, unit_of
 
 #: RK8 steps per flown piece (a piece is at most one stored interval); measured agreement with
@@ -77,14 +78,8 @@ def _control_pieces(sol):
         coef[:, 3, :] = vals
         return nodes, nodes[:-1].copy(), coef
     linear = sol.control.get("interpolation") == "linear"
-    cuts = np.flatnonzero(np.diff(nodes) == 0)  # a node twice in a row: a jump (SCHEMA.md)
-    starts = np.concatenate([[0], cuts + 1])
-    ends = np.concatenate([cuts + 1, [len(nodes)]])
     xs, bases, coefs = [], [], []
-    for a, b in zip(starts, ends):
-        x, y = nodes[a:b], vals[a:b]
-        if len(x) < 2:
-            continue
+    for x, y in sample_pieces(nodes, vals):  # a node twice in a row: a jump (SCHEMA.md)
         c = np.zeros((len(x) - 1, 4, m))
         if linear or len(x) < 4:
             c[:, 2, :] = np.diff(y, axis=0) / np.diff(x)[:, None]

@@ -830,7 +830,9 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     n = 7
     z = np.asarray(exact.z)
     times = z[n:]
-    edges = np.concatenate([[tr.s0], times, [tr.end]])
+    # switch times that cross by a rounding error (two switches at one time: an arc of zero length)
+    # would make the written nodes run backwards: held monotone, inside the time of flight
+    edges = np.clip(np.maximum.accumulate(np.concatenate([[tr.s0], times, [tr.end]])), tr.s0, tr.end)
     model = tr.smodel(0.0)
     rho_fn = switching_function(model, tr.kappa)
     S, D = tr.S, tr.D

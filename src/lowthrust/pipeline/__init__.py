@@ -44,7 +44,7 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
     if method == "auto":
         from .auto import solve_auto
 
-        return solve_auto(problem, init, progress, lambda p, m, i: run(p, m, i, progress, call), **options)
+        return solve_auto(problem, init, progress, lambda p, m, i, **o: run(p, m, i, progress, call, **o), **options)
     if problem.grid == "longitude" and method in ("mlm", "qlaw", "fly"):
         lp = longitude_problem(problem)
         say(f"{method} in the longitude form: nodes every {math.degrees(lp.step):.4g} deg of true longitude "
@@ -172,6 +172,43 @@ def guidance_start(problem: Problem, say, call, progress=None):
             say(f"stage 1: the flight reaches the target at t = {t_q:.6g} s, before the fixed {t_cond:.6g} s: "
                 f"coasting on to l = {float(guess.independent['end']):.6g}")
         else:
-            say(f"stage 1: the guidance needs t = {t_q:.6g} s, longer than the fixed {t_cond:.6g} s")
-    say("stage 2: MLM from the guidance flight")
+            say(f"stage 1: the guidance needs t = {t_q:.6g} s, longer than the fixed {t_cond:.6g} s: the minimum "
+                "time first, for a start that arrives in time")
+            guess, stage["minimum_time"] = fixed_time_start(problem, guess, t_cond, say, call)
+    say("stage 2: MLM from the guidance flight" if "minimum_time" not in stage else "stage 2: MLM from that start")
     return guess, stage
+
+
+def fixed_time_start(problem: Problem, flight: Solution, t_fixed: float, say, call):
+    """``(start, record)`` for a fixed final time shorter than the guidance flight's (longitude
+    form: the time is the condition ``t = T``, the end free): the problem is never changed, the
+    start is. The MLM solves the same transfer for minimum time from the flight; when that time is
+    at most ``T`` its answer, coasted on the orbit reached until ``T``, starts the fixed-time
+    problem (it meets ``t = T`` and the orbit). A minimum time above ``T`` is said: no transfer
+    exists in the fixed time (the start stays the flight, and the MLM reports what it reaches)."""
+    import dataclasses
+
+    from ..problem.objectives import make_objective
+
+    t0 = time.perf_counter()
+    names = problem.model.state_names
+    i_t = names.index("t")
+    fastest = dataclasses.replace(problem, name=f"{problem.name} (minimum time, for a start)",
+                                  objective=make_objective("final_time"),
+                                  conditions=tuple(c for c in problem.conditions if c.quantity != "t"))
+    sol = call(fastest, "mlm", flight, None)
+    t_min = float(sol.final_state[i_t])
+    record = {"status": str(sol.status), "final_time": t_min, "seconds": time.perf_counter() - t0}
+    if t_min > t_fixed * (1 + 1e-9):
+        say(f"stage 1: the minimum time found is t = {t_min:.6g} s ({sol.status}), above the fixed {t_fixed:.6g} s: "
+            "no transfer reaches the target in the fixed time from this start; the MLM goes on from the guidance "
+            "flight")
+        return flight, record
+    tg = problem.targets
+    xf = sol.final_state
+    n_T = mean_motion(problem.constants["mu"], tg.get("p", xf[0]), math.hypot(tg.get("ex", xf[1]), tg.get("ey", xf[2])))
+    end = float(sol.independent["end"])
+    start = extend_with_coast(sol, end + n_T * (t_fixed - t_min))
+    say(f"stage 1: minimum time {t_min:.6g} s ({sol.status}, {time.perf_counter() - t0:.1f} s), at most the fixed "
+        f"{t_fixed:.6g} s: its answer coasted on to l = {float(start.independent['end']):.6g} starts the MLM")
+    return start, record

@@ -44,14 +44,14 @@ def why_not_verified(sol: Solution) -> str:
         return "not re-flown"
     if not v.get("ok"):
         return f"the re-flight failed: {v.get('message', '')}"
+    if not v.get("end_ok", True):
+        return f"it ends at {sol.independent['end']:.9g}, not at the file's fixed end {v.get('fixed_end'):.9g}"
     if v.get("objective_rel_diff", 1.0) > OBJECTIVE_TOL:
         return f"the re-flown objective differs by {v['objective_rel_diff']:.1e} (relative)"
     if v.get("max_target_residual", 1.0) > TARGET_TOL:
         return f"the re-flown terminal residual is {v['max_target_residual']:.1e}"
     if not v.get("control_bound_ok", True):
         return f"the control exceeds its bound (|u| = {v.get('max_control_norm', float('nan')):.6g})"
-    if not v.get("end_ok", True):
-        return f"it ends at {sol.independent['end']:.9g}, not at the file's fixed end {v.get('fixed_end'):.9g}"
     return ""
 
 
@@ -123,7 +123,8 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
     from .. import solvers
 
     say = progress or (lambda *a: None)
-    opts = problem.options("auto", options)
+    own, by_stage = split_options(problem, options)
+    opts = problem.options("auto", own)
     t0 = time.perf_counter()
     records: list[dict] = []
     candidates: list[tuple[str, Solution]] = []
@@ -131,14 +132,14 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
     indirect_ok = solvers.available(problem, "indirect")
     if direct_ok:
         say("auto: stage 1, the direct method (MLM)")
-        sol = _stage("direct", lambda: run(problem, "mlm", init), say, records)
+        sol = _stage("direct", lambda: run(problem, "mlm", init, **by_stage["mlm"]), say, records)
         if sol is not None:
             candidates.append(("direct", sol))
     if indirect_ok and opts["indirect"]:
         start = candidates[0][1] if candidates and "costate_estimate" in candidates[0][1].extra else init
         say("auto: stage 2, the indirect method" + (" from the direct answer's costates" if start is not None
                                                       and start is not init else ""))
-        sol = _stage("indirect", lambda: run(problem, "indirect", start), say, records)
+        sol = _stage("indirect", lambda: run(problem, "indirect", start, **by_stage["indirect"]), say, records)
         if sol is not None:
             candidates.append(("indirect", sol))
     elif not indirect_ok:
@@ -161,6 +162,26 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
             + tuple(x for _, c in rest for x in c.others))
     return best.with_extra(auto=record).with_(others=more, wall_time=time.perf_counter() - t0,
                                               message=f"{best.message}; {note}" if best.message else note)
+
+
+def split_options(problem: Problem, options: dict) -> tuple[dict, dict]:
+    """Keyword options of ``solve(problem, "auto", **options)``: ``(auto's own, {"mlm": ...,
+    "indirect": ...})``, each stage taking the names its ``[solver.*]`` table declares (a name both
+    declare goes to both); a name no stage knows raises `ProblemError` naming it."""
+    from ..problem import options as options_mod
+
+    own, by_stage = {}, {"mlm": {}, "indirect": {}}
+    for key, value in options.items():
+        taken = False
+        if key in options_mod.AUTO:
+            own[key], taken = value, True
+        for stage in by_stage:
+            if key in (options_mod.schema(stage, problem.model) or {}):
+                by_stage[stage][key], taken = value, True
+        if not taken:
+            raise ProblemError(f"{problem.path} (keyword option)", f"solver.auto.{key}",
+                               "no stage of auto has this option (solver.auto, solver.mlm, solver.indirect)")
+    return own, by_stage
 
 
 def _answer_line(stage, best, candidates) -> str:

@@ -523,6 +523,7 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
             raise ProblemError(path, f"solver.{k}.{exc.key}", str(exc)) from None
 
     published = top.table_of("published", {})
+    _finite_everywhere(path, "published", published)
     problem = Problem(
         path=str(path), name=top.string("name"), model=model, method=method,
         source=top.string("source"), description=top.string("description", ""),
@@ -541,6 +542,21 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
 
         problem = dataclasses.replace(problem, warnings=tuple(warns))
     return problem
+
+
+def _finite_everywhere(path, key, value):
+    """A free-form table (``[published]``) holds only finite numbers: NaN or infinity anywhere in it
+    is bad input (a solution file refuses non-finite numbers, so it would be lost at the save)."""
+    if isinstance(value, bool):
+        return
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ProblemError(path, key, f"expected a finite number, got {value}")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _finite_everywhere(path, f"{key}.{k}", v)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _finite_everywhere(path, f"{key}[{i}]", v)
 
 
 def _default_direct_guess(model):

@@ -25,6 +25,7 @@ from .._jax import float64
 from ..models import get_model
 from ..problem.objectives import OBJECTIVES
 from ..problem.terminal import make_condition
+from .control import sample_pieces
 from .solution import Solution
 
 
@@ -34,12 +35,8 @@ def _pieces(ctl):
     values = np.asarray(ctl["values"], float).reshape(len(ctl["values"]), -1)
     if ctl["kind"] == "piecewise_constant":
         return [(nodes[i:i + 2], values[i], None) for i in range(len(nodes) - 1)]
-    cuts = [0, *[i + 1 for i in np.flatnonzero(np.diff(nodes) == 0)], len(nodes)]
     out = []
-    for lo, hi in zip(cuts[:-1], cuts[1:]):
-        pn, pv = nodes[lo:hi], values[lo:hi]
-        if len(pn) < 2:
-            continue
+    for pn, pv in sample_pieces(nodes, values):  # jumps, and switch times that cross by an ulp
         linear = ctl.get("interpolation", "cubic") == "linear" or len(pn) < 4
         out.append((pn, pv, interp1d(pn, pv, axis=0) if linear else CubicSpline(pn, pv, axis=0)))
     return out

@@ -1,0 +1,259 @@
+"""``auto`` (the default method) and the guarantees around it: the best verified answer of the
+stages, the others written beside it, a stage that fails costs nothing earlier, a fixed end stays
+fixed, a converged answer is written before anything that can fail after it.
+
+The problems are held-back-style cases written here (not shipped files): a one-revolution
+circularisation of an elliptic LEO at 50 N (minimum time; minimum fuel at a fixed time shorter than
+the guidance flight), and the shipped power-limited family at another duration.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from conftest import PROBLEMS_DIR, shared_verifier
+from lowthrust import load_problem, solve
+from lowthrust.cli import main as cli_main
+from lowthrust.pipeline import auto
+from lowthrust.problem import ProblemError, parse_problem
+from lowthrust.solution import Solution, Status, verify_solution
+from lowthrust.solution.control import sample_pieces
+
+CIRCULARISE = """schema = "lowthrust.problem/1"
+name = "one-revolution circularisation"
+model = "mee"
+source = "tests/test_auto.py: an elliptic LEO (7000 x 9000 km) circularised at 9000 km, 50 N"
+[constants]
+body = "earth"
+thrust = 50.0
+isp = 3000.0
+[initial]
+t = 0.0
+rp_km = 7000.0
+ra_km = 9000.0
+i_deg = 0.0
+nu_deg = 0.0
+m_kg = 1000.0
+[target]
+a_km = 9000.0
+e = 0.0
+i_deg = 0.0
+[objective]
+name = "{objective}"
+[final]
+{final}
+[control]
+step = 120.0
+"""
+
+
+def _circularise(tmp_path, objective="final_time", final="free = true"):
+    f = tmp_path / f"circ_{objective}.toml"
+    f.write_text(CIRCULARISE.format(objective=objective, final=final))
+    return f
+
+
+def _fake(objective, status="converged", verification=None, **extra):
+    """A candidate: only what `auto.choose` reads."""
+    v = {"ok": True, "objective_rel_diff": 0.0, "max_target_residual": 0.0, "control_bound_ok": True,
+         "end_ok": True} if verification is None else verification
+    return Solution(model="polar_power", constants={}, independent={"name": "t", "start": 0.0, "end": 1.0},
+                    state_names=[], control_names=[], initial_state=[], final_state=[], control={},
+                    objective={"name": "energy", "value": objective}, targets={}, status=Status(status),
+                    verification=v, extra=extra)
+
+
+def test_choose_takes_the_best_verified_converged_candidate():
+    good, better = _fake(1.0), _fake(0.9)
+    unverified = _fake(0.5, verification={"ok": True, "objective_rel_diff": 0.0, "max_target_residual": 1e-3})
+    late = _fake(0.8, verification={"ok": True, "objective_rel_diff": 0.0, "max_target_residual": 0.0,
+                                    "end_ok": False, "fixed_end": 1.0})
+    stalled = _fake(0.7, status="not_stationary")
+    assert auto.choose([("direct", good), ("indirect", better)]) == 1
+    # a lower objective that the re-flight does not confirm, or that ends elsewhere, never wins
+    assert auto.choose([("direct", good), ("indirect", unverified)]) == 0
+    assert auto.choose([("direct", good), ("indirect", late)]) == 0
+    assert "not at the file's fixed end" in auto.why_not_verified(late)
+    # converged before not converged; with none converged, the best verified one
+    assert auto.choose([("direct", good), ("indirect", stalled)]) == 0
+    assert auto.choose([("direct", _fake(2.0, status="not_stationary")), ("indirect", stalled)]) == 1
+
+
+def test_auto_on_the_power_family_answers_the_exact_optimum_and_keeps_the_direct_one(tmp_path):
+    """The shipped power-limited file at T = 1.741 without its method: auto's answer is the indirect
+    extremal (below the MLM's grid optimum by the grid's error), the direct answer written beside it;
+    both pass the shared verifier; the evidence names the difference."""
+    text = (PROBLEMS_DIR / "power_T1.741.toml").read_text().replace('method = "mlm"', "")
+    f = tmp_path / "power.toml"
+    f.write_text(text)
+    rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o"), "--no-plots"])
+    assert rc == 0
+    best = json.loads((tmp_path / "o" / "solution.json").read_text())
+    direct = json.loads((tmp_path / "o" / "solution_2.json").read_text())
+    assert best["method"] == "indirect" and direct["method"] == "mlm"
+    rec = best["extra"]["auto"]
+    assert rec["chosen"] == "indirect" and [s["stage"] for s in rec["stages"]] == ["direct", "indirect"]
+    assert all(s["verified"] for s in rec["stages"])
+    jd, ji = direct["objective"]["value"], best["objective"]["value"]
+    # the 174-segment grid's optimum lies above the exact one by its discretisation error (4.3e-5
+    # relative here; the README's table): positive, and well below 1e-3
+    gap = rec["evidence"]["direct_minus_indirect_relative"]
+    assert gap == pytest.approx((jd - ji) / ji) and 0 < gap < 1e-3
+    for d in (best, direct):
+        rep = shared_verifier().check(d, 1e-12)
+        assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-8
+
+
+def test_auto_one_revolution_minimum_time_is_the_exact_optimum(tmp_path):
+    """Minimum time, one-revolution class (1.9 revolutions at 50 N): auto's answer is no worse than
+    either method alone, the indirect stage starts from the direct answer's costates (no cold start
+    needed), and the answer passes the shared verifier."""
+    problem = load_problem(_circularise(tmp_path))
+    sol = solve(problem, progress=None)
+    assert sol.converged, sol.message
+    rec = sol.extra["auto"]
+    assert rec["chosen"] == "indirect"
+    direct = next(o for o in sol.others if o.extra.get("auto_candidate") == "direct")
+    assert direct.converged and sol.objective["value"] <= direct.objective["value"]
+    assert "costate estimate of the given solution" in str(sol.extra.get("chain", {}).get("chain", ""))
+    # the direct grid optimum is within 1e-3 of the exact minimum time (120 s steps)
+    assert 0 <= rec["evidence"]["direct_minus_indirect_relative"] < 1e-3
+    rep = shared_verifier().check(json.loads(json.dumps(sol.to_dict())), 1e-12)
+    assert rep["max_target_residual"] < 1e-7
+
+
+def test_a_fixed_time_shorter_than_the_guidance_flight_ends_at_that_time(tmp_path):
+    """Minimum fuel in 4.17 h: less than the Q-law's flight (4.23 h), more than the minimum time
+    (4.12 h). The start is adapted (minimum time first, then a coast to the fixed end), never the
+    problem; the MLM's answer converges and ends at the fixed time exactly. (From the guidance flight
+    itself the MLM stopped not_stationary at 24.5936 kg.)"""
+    f = _circularise(tmp_path, "fuel", "value_h = 4.17")
+    problem = load_problem(f)
+    sol = solve(problem, "mlm", progress=None)
+    assert sol.converged, sol.message
+    assert sol.independent["end"] == pytest.approx(4.17 * 3600.0, rel=1e-12, abs=0)
+    assert sol.verification["end_ok"] and sol.verification["max_target_residual"] < 1e-8
+    stage = sol.extra["chain"][0]
+    assert stage["end"] and stage["minimum_time"]["final_time"] <= 4.17 * 3600.0
+    assert sol.objective["value"] < 24.5936
+    rep = shared_verifier().check(json.loads(json.dumps(sol.to_dict())), 1e-12)
+    assert rep["max_target_residual"] < 1e-7
+
+
+def test_the_verifier_fails_a_solution_that_ends_elsewhere_than_its_fixed_end(tmp_path):
+    f = tmp_path / "power.toml"
+    f.write_text((PROBLEMS_DIR / "power_T1.741.toml").read_text())
+    sol = solve(load_problem(f), "mlm", progress=None)
+    assert sol.verification["end_ok"] and sol.verification["fixed_end"] == pytest.approx(1.741)
+    moved = sol.with_(independent={**sol.independent, "end": 1.741 * (1 + 1e-6)},
+                      control={**sol.control, "nodes": [*sol.control["nodes"][:-1], 1.741 * (1 + 1e-6)]})
+    rep = verify_solution(moved)
+    assert rep["ok"] and not rep["end_ok"]
+    assert "not at the file's fixed end" in auto.why_not_verified(moved.with_(verification=rep))
+
+
+def test_a_stage_that_raises_hands_back_the_earlier_candidate(tmp_path, monkeypatch):
+    """The indirect stage raising (as the re-flight of an extremal once did) costs the direct answer
+    nothing: it is the answer, the failure recorded."""
+    from lowthrust.indirect import mee_general
+
+    def broken(*a, **k):
+        raise ValueError("`x` must be strictly increasing sequence.")
+
+    monkeypatch.setattr(mee_general, "solve", broken)
+    problem = load_problem(_circularise(tmp_path))
+    sol = solve(problem, progress=None)
+    assert sol.converged and sol.method == "mlm"
+    failed = [s for s in sol.extra["auto"]["stages"] if s["stage"] == "indirect"][0]
+    assert failed["status"] == "failed" and "strictly increasing" in failed["error"]
+
+
+def test_the_answer_is_written_before_its_re_flight(tmp_path, monkeypatch):
+    """A re-flight that raises after the solve (a bug in any later step) leaves the answer on disk,
+    its status kept and the failed re-flight recorded, exit 1 (not a traceback)."""
+    import lowthrust.solution as solution_pkg
+
+    def broken(sol, rtol=1e-12):
+        raise RuntimeError("re-flight bug")
+
+    monkeypatch.setattr(solution_pkg, "verify_solution", broken)
+    f = tmp_path / "power.toml"
+    f.write_text((PROBLEMS_DIR / "power_T1.741.toml").read_text())
+    rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o"), "--no-plots"])
+    d = json.loads((tmp_path / "o" / "solution.json").read_text())
+    assert d["status"] == "converged" and d["objective"]["value"] == pytest.approx(0.5404, abs=1e-4)
+    assert d["verification"]["ok"] is False and "re-flight bug" in d["verification"]["message"]
+    assert rc == 1  # the solver converged, but the check failed: said by the exit status, the file kept
+
+
+def test_sample_pieces_accept_repeated_and_crossing_switch_nodes():
+    """A node three times (an arc of zero length) and a switch node an ulp before the previous one
+    cut the samples; every piece is strictly increasing, so the re-flight's splines take it."""
+    t = [0.0, 1.0, 2.0, 3.0, 3.0, 3.0, 4.0, 5.0, 6.0, 7.0, 7.0 - 1e-15, 8.0, 9.0, 10.0]
+    u = np.arange(len(t), dtype=float)[:, None]
+    pieces = sample_pieces(t, u)
+    assert [list(x) for x, _ in pieces] == [[0, 1, 2, 3], [3, 4, 5, 6, 7], [7 - 1e-15, 8, 9, 10]]
+    assert all(np.all(np.diff(x) > 0) for x, _ in pieces)
+
+
+def test_a_bang_bang_control_with_a_zero_length_arc_is_re_flown(tmp_path):
+    """The power-limited MLM answer written as samples with a jump at every node, one node three
+    times (a zero-length arc): the re-flight accepts it and agrees with the piecewise-constant one."""
+    f = tmp_path / "power.toml"
+    f.write_text((PROBLEMS_DIR / "power_T1.741.toml").read_text())
+    sol = solve(load_problem(f), "mlm", progress=None)
+    nodes, vals = np.asarray(sol.control["nodes"]), np.asarray(sol.control["values"])
+    sn, sv = [], []
+    for k in range(len(vals)):
+        sn += [nodes[k], nodes[k + 1]]
+        sv += [vals[k], vals[k]]
+    sn.insert(10, sn[9])
+    sv.insert(10, sv[9])
+    samples = sol.with_(control={"kind": "samples", "interpolation": "linear", "nodes": sn,
+                                 "values": np.asarray(sv).tolist()})
+    rep = verify_solution(samples)
+    assert rep["ok"] and rep["objective_rel_diff"] < 1e-9 and rep["max_target_residual"] < 1e-9
+
+
+def test_non_finite_numbers_anywhere_in_a_file_are_bad_input(tmp_path, capsys):
+    text = CIRCULARISE.format(objective="final_time", final="free = true")
+    for where, bad in (("published", text + "[published]\nobjective = inf\n"),
+                       ("constants.thrust", text.replace("thrust = 50.0", "thrust = nan"))):
+        f = tmp_path / "bad.toml"
+        f.write_text(bad)
+        rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o")])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and where in err[0] and "finite" in err[0], err
+
+
+def test_an_unknown_method_and_a_missing_piece_are_named():
+    problem = load_problem(PROBLEMS_DIR / "power_T1.741.toml")
+    with pytest.raises(ProblemError, match="method: unknown method 'mlmm'"):
+        solve(problem, "mlmm", progress=None)
+    text = CIRCULARISE.format(objective="final_time", final="free = true").replace('body = "earth"',
+                                                                                 'body = "earth"\nj2 = true')
+    j2 = parse_problem(tomllib.loads(text), "j2.toml", text)
+    with pytest.raises(ProblemError, match="J2 terms of the minimum-time costate equations"):
+        solve(j2, "indirect", progress=None)
+
+
+def test_a_cross_check_is_accepted_by_its_residual_not_its_stop():
+    from lowthrust.indirect.mee import CROSS_CHECK_ACCEPT, MeeTransfer
+    from lowthrust.indirect.shooting import ShootingResult
+
+    z = np.array([1, 0, 0, 0, 0, 0, 5.0, -1.0])
+    r = ShootingResult(z, np.zeros(7), 1.5e-12, "stalled", "", 10, 10)
+
+    class T:
+        s0 = 0.0
+
+    assert not MeeTransfer.admissible(T, r)
+    assert MeeTransfer.admissible(T, r, accept=CROSS_CHECK_ACCEPT)
+    assert not MeeTransfer.admissible(T, ShootingResult(z, np.zeros(7), 1e-6, "stalled", "", 1, 1),
+                                      accept=CROSS_CHECK_ACCEPT)
+    assert math.isclose(CROSS_CHECK_ACCEPT, 1e-9)
