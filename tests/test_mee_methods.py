@@ -148,12 +148,16 @@ def test_qlaw_steers_a_derived_target():
     assert sol.verification["target_residuals"]["e"] < 0.01
 
 
-@pytest.mark.slow
 def test_geo_60N_mee_chain_gives_the_indirect_time():
-    """One command from a cold start (Q-law -> MLM on the longitude grid): within 0.3 % above the
-    exact minimum time of this transfer (14.8004 h, the indirect method on geo_60N.toml: the same
-    orbits, engine and mass) and not below it (piecewise-constant controls are a subset)."""
-    sol = solve(_problem(GEO60), "mlm", progress=None)
+    """One command from a cold start (plain solve: auto): the exact minimum time of this transfer
+    (14.800364 h, the indirect method on geo_60N.toml: the same orbits, engine and mass). The
+    direct stage alone lands in a two-revolution basin from the Q-law's flight (21.68 h,
+    not_stationary); the indirect stage starts from its costates, and its end search finds the
+    one-revolution minimum."""
+    sol = solve(_problem(GEO60), progress=None)
     hours = sol.objective["value"] / 3600
-    assert sol.converged and [c["stage"] for c in sol.extra["chain"]] == ["qlaw", "mlm"], sol.message
-    assert 14.8004 - 1e-3 <= hours <= 14.8004 * 1.003, hours
+    assert sol.converged and sol.extra["auto"]["chosen"] == "indirect", sol.message
+    assert abs(hours - 14.800364) < 1e-6, hours
+    assert sol.verification["max_target_residual"] < 1e-8
+    search = sol.extra["auto"]["evidence"]["end_search"]
+    assert search["minima"] >= 1 and search["revolutions_scanned"][0] < 1.1
