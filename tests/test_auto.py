@@ -257,3 +257,28 @@ def test_a_cross_check_is_accepted_by_its_residual_not_its_stop():
     assert not MeeTransfer.admissible(T, ShootingResult(z, np.zeros(7), 1e-6, "stalled", "", 1, 1),
                                       accept=CROSS_CHECK_ACCEPT)
     assert math.isclose(CROSS_CHECK_ACCEPT, 1e-9)
+
+
+def test_minimum_time_with_the_node_free_is_solved_by_the_indirect_method(tmp_path):
+    """An inclination target without its node (a derived target ``i``): the indirect method takes
+    it (the transversality condition from the projection onto the end manifold, not typed), auto's
+    answer is its extremal, below the direct grid optimum, the node left free and the target met in
+    the shared verifier's re-flight."""
+    f = tmp_path / "leo.toml"
+    f.write_text(CIRCULARISE.replace('rp_km = 7000.0\nra_km = 9000.0\ni_deg = 0.0',
+                                     'a_km = 7000.0\ne = 0.001\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0')
+                 .replace('a_km = 9000.0\ne = 0.0\ni_deg = 0.0', 'a_km = 8000.0\ne = 0.0\ni_deg = 27.5')
+                 .format(objective="final_time", final="free = true"))
+    problem = load_problem(f)
+    assert "i" in problem.targets and "ix" not in problem.targets
+    sol = solve(problem, progress=None)
+    assert sol.converged and sol.extra["auto"]["chosen"] == "indirect", sol.message
+    direct = next(o for o in sol.others if o.extra.get("auto_candidate") == "direct")
+    assert sol.objective["value"] < direct.objective["value"]
+    d = json.loads(json.dumps(sol.to_dict()))
+    assert d["derived_targets"]["i"] == pytest.approx(math.radians(27.5))
+    rep = shared_verifier().check(d, 1e-12)
+    assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9
+    # the node is free: the final node differs from the initial one
+    ix, iy = sol.final_state[3], sol.final_state[4]
+    assert abs(math.atan2(iy, ix)) > 1e-4

@@ -28,7 +28,14 @@ def supports(problem: Problem) -> bool:
     if fuel.supports(problem):
         return True
     return (problem.model.name == "mee" and problem.objective.name == "final_time" and problem.final.free
-            and not problem.constants.get("j2") and all(q in ("p", "ex", "ey", "ix", "iy") for q in problem.targets))
+            and not problem.constants.get("j2") and all(q in TIME_TARGETS for q in problem.targets))
+
+
+#: the targets of minimum time at full thrust: the orbit's elements, or derived ones (an
+#: eccentricity without its apse line, an inclination without its node, a semi-major axis), whose
+#: transversality conditions the projection onto the end manifold gives (`pmp`: the costate at the
+#: end is normal to the manifold the conditions leave free)
+TIME_TARGETS = ("p", "ex", "ey", "ix", "iy", "e", "i", "a")
 
 
 def time_twin(problem: Problem) -> Problem:
@@ -98,7 +105,7 @@ def twin_start(init: Solution | None, problem: Problem) -> Solution | None:
     estimate = {"s": [float(x0[5])], "values": [mu.tolist()], "objective_multiplier": -1.0, "units": "SI",
                 "source": f"{est.get('source', 'direct')} (in the mee_time twin's longitude form)",
                 "stationarity_residual": est.get("stationarity_residual", float("nan")),
-                **({"constraint_multipliers": list(nu)} if len(nu) == 5 else {})}
+                **({"constraint_multipliers": list(nu)} if len(nu) == len(problem.conditions) else {})}
     return dataclasses.replace(init, model="mee_longitude", method="mlm",
                                independent={"name": "l", "start": float(x0[5]), "end": l_end},
                                extra={"costate_estimate": estimate}, others=())

@@ -99,7 +99,11 @@ def mee_longitude_rhs(l, x, u, k):
 
 
 def _quantities(x, k):
-    return {name: x[i] for i, name in enumerate(ELEMENTS)}
+    el = x[:5]
+    e = jnp.hypot(el[1], el[2])
+    return {**{name: x[i] for i, name in enumerate(ELEMENTS)},
+            # derived (targets given as Keplerian elements with a free apse line or node)
+            "e": e, "i": 2.0 * jnp.arctan(jnp.hypot(el[3], el[4])), "a": el[0] / (1.0 - e**2)}
 
 
 def direction_angles(d, throttle=1.0):
