@@ -13,7 +13,6 @@ import math
 import tomllib
 
 import numpy as np
-import pytest
 
 from conftest import shared_verifier
 from lowthrust import solve
