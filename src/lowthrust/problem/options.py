@@ -156,8 +156,11 @@ MLM = {
                            "the residuals are below 1e-6 and no control has been at a bound for 3 accepted "
                            "iterations; kept only at a KKT point where the LP with the initial box predicts no "
                            "change (below 1e-9); 0: only after the LP iteration", 0),
-    "newton_max_variables": Option(600, int, "the Newton phase runs only up to this many control variables (the "
-                                   "dense Hessian costs N (N m)^2)", 0),
+    # 600 before: the LP iteration of a smooth problem above it could only stop at the box resets
+    # (the power-limited family at T = 4 - 10 on its 0.01 grid: not_stationary), where the Newton
+    # phase reaches the grid's KKT point in 2 - 6 steps (2000 variables: 5 s in all; docs/mlm.md)
+    "newton_max_variables": Option(2500, int, "the Newton phase runs only up to this many control variables "
+                                   "(the dense Hessian costs N (N m)^2 in time, N m (N m) q in memory)", 0),
     "guidance": Option("auto", str, "the start when there is no --init and no [control] guess: 'auto' (model "
                        "mee: the Q-law flight for an orbit target, a constant control for a rendezvous), "
                        "'qlaw' or 'none' (the constant [control] guess)", choices=("auto", "qlaw", "none")),
