@@ -110,7 +110,8 @@ def main(argv=None):
     ]
     for case, m, au, r, ds, dv, as_, av, chosen, gap in rows:
         g = f"{gap:.2e}" if isinstance(gap, float) else "—"
-        lines.append(f"| {case} | {m:.2f} | {au:.2f} | {r:.2f} | {dv:.10g} ({ds}) | {av:.10g} ({as_}) | {chosen} | {g} |")
+        lines.append(f"| {case} | {m:.2f} | {au:.2f} | {r:.2f} | {dv:.10g} ({ds}) | {av:.10g} ({as_}) | {chosen} "
+                     f"| {g} |")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
