@@ -22,7 +22,9 @@ from ..flight import target_names, target_residuals
 from ..solution import Solution, Status
 from ..solution.build import free_parameters, problem_record, targets_of
 
-CHUNK = 64
+#: nodes per call of the jitted sampler (zero-length padding costs nothing; fewer calls, fewer dispatches:
+#: the sail's extremal sampled in 0.085 s against 0.115 s with 64)
+CHUNK = 256
 #: rows of the stored trajectory (states, costates, H) at most: every k-th control sample, the
 #: first, the last and both sides of every jump. The control samples themselves are all written
 #: (the verifiers fly them); the trajectory is for plots and exports, which fly between its rows
@@ -62,13 +64,15 @@ def sample_extremal(bp, z, nodes):
     run = _chunk_sampler(bp)
     nodes = np.asarray(nodes, float)
     z0 = np.asarray(bp.initial(lam))
+    lam0 = np.asarray(lam0, float)
     Z, U, H = [z0[None, :]], [], []
     ok = True
     i = 0
     while i < len(nodes) - 1:
         chunk = nodes[i:i + CHUNK + 1]
         pad = np.concatenate([chunk, np.full(CHUNK + 1 - len(chunk), chunk[-1])])
-        zs, us, hs, status = run(jnp.asarray(Z[-1][-1]), jnp.asarray(pad), jnp.asarray(lam0, float))
+        # NumPy straight into the jitted sampler: a jnp.asarray per argument is an eager dispatch
+        zs, us, hs, status = run(Z[-1][-1], pad, lam0)
         zs, us, hs = np.asarray(zs), np.asarray(us), np.asarray(hs)
         ok = ok and int(status) == 0
         m = len(chunk)
@@ -99,6 +103,7 @@ def choose_samples(bp, z, s_f, *, tol=1e-10, n0=64, n_max=2 ** 16, angle_control
     grid would exceed ``n_max`` nodes."""
     s0 = float(bp.s0)
     nodes = np.linspace(s0, float(s_f), n0 + 1)
+    rounds = 0
     while True:
         mids = 0.5 * (nodes[:-1] + nodes[1:])
         both = np.empty(2 * len(nodes) - 1)
@@ -115,7 +120,21 @@ def choose_samples(bp, z, s_f, *, tol=1e-10, n0=64, n_max=2 ** 16, angle_control
             keep = np.ones(len(both), bool)
             keep[1::2] = bad  # midpoints already computed are kept where they were needed
             return both[keep], zs[keep], us[keep], hs[keep], ok, float(np.max(e))
-        nodes = np.sort(np.concatenate([nodes, mids[bad]]))
+        # each bad interval split into as many parts as its error asks for at once (the cubic's
+        # error falls as h^4: k parts for e / (tol / 2) = k^4, at least 2, at most 8), not halved
+        # round after round: every round flies the whole extremal again (power-limited T = 1.741:
+        # 12 rounds of bisection, 0.1 s; the direct method's whole solve takes 0.1 s)
+        # From the third round on every bad interval is split in 8: what is still bad then is no
+        # smooth arc but a corner or a jump of the control (the sail's cone angle flips from +pi/2
+        # to -pi/2 where lam_vphi changes sign with lam_vr < 0), which only narrowing locates; at
+        # 2 parts a round that took 17 rounds of whole flights (sail: 0.14 s).
+        rounds += 1
+        parts = np.clip(np.ceil((e[bad] / (0.5 * tol)) ** 0.25 * 1.1), 2 if rounds < 3 else 8, 8).astype(int)
+        left, width = nodes[:-1][bad], np.diff(nodes)[bad]
+        new = [lo + w * np.arange(1, k) / k for lo, w, k in zip(left, width, parts)]
+        if len(nodes) + sum(len(x) for x in new) > n_max:
+            new = [mids[bad]]
+        nodes = np.sort(np.concatenate([nodes, *new]))
 
 
 def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, objective_scale=1.0, control_tol=1e-10,

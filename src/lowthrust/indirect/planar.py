@@ -253,10 +253,27 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides):
     t0 = time.perf_counter()
     say = progress or (lambda *a: None)
     opts = read_options(problem, overrides)
-    bp = boundary_problem(problem, opts)
-    ctx = _Run(problem, opts, bp, bp.residual_and_jacobian(), bp.residual_function(), starts(problem, bp, opts),
-               init, say, t0)
+    bp, rj, res = _compiled(problem, opts)
+    ctx = _Run(problem, opts, bp, rj, res, starts(problem, bp, opts), init, say, t0)
     return run_chain(STARTS, [Explore()], BestExtremal(), ctx, say)
+
+
+_COMPILED: dict = {}
+
+
+def _compiled(problem: Problem, opts) -> tuple:
+    """``(bp, rj, res)``: the BVP and its jitted residual (with the Jacobian) for this problem's
+    numbers and options, kept for the process: the same problem solved again (auto after the MLM
+    in a loop, a benchmark, a notebook) neither traces nor compiles them again (0.6 s a solve for
+    the power-limited problem, against 0.1 s for the whole MLM)."""
+    key = repr((problem.model.name, problem.objective, np.asarray(problem.x0).tolist(), problem.k.tolist(),
+                problem.s0, problem.final, problem.conditions, sorted(dict(opts).items())))
+    if key not in _COMPILED:
+        if len(_COMPILED) >= 32:  # a sweep over many constants: keep the memory bounded
+            _COMPILED.pop(next(iter(_COMPILED)))
+        bp = boundary_problem(problem, opts)
+        _COMPILED[key] = (bp, bp.residual_and_jacobian(), bp.residual_function())
+    return _COMPILED[key]
 
 
 def _admissible(bp: BoundaryProblem, r) -> bool:
