@@ -282,3 +282,24 @@ def test_minimum_time_with_the_node_free_is_solved_by_the_indirect_method(tmp_pa
     # the node is free: the final node differs from the initial one
     ix, iy = sol.final_state[3], sol.final_state[4]
     assert abs(math.atan2(iy, ix)) > 1e-4
+
+
+def test_the_indirect_stage_stops_at_its_time_budget_and_the_direct_answer_stands(tmp_path):
+    f = tmp_path / "power.toml"
+    f.write_text((PROBLEMS_DIR / "power_T1.741.toml").read_text())
+    sol = solve(load_problem(f), "auto", progress=None, indirect_time_factor=1e-9, indirect_min_seconds=0.0)
+    assert sol.converged and sol.method == "mlm"
+    stopped = sol.extra["auto"]["stages"][1]
+    assert stopped["stage"] == "indirect" and stopped["status"] == "stopped" and "time budget" in stopped["error"]
+    with pytest.raises(ProblemError, match="solver.auto.no_such_option"):
+        solve(load_problem(f), "auto", progress=None, no_such_option=1)
+
+
+def test_every_layer_word_maps_to_a_status_through_one_table():
+    from lowthrust.solution import status_of
+
+    assert status_of("converged") is Status.CONVERGED and status_of("reached") is Status.CONVERGED
+    assert status_of("stalled") is Status.NOT_CONVERGED and status_of("fold") is Status.NOT_CONVERGED
+    assert status_of("integration_failed") is Status.INTEGRATION_FAILED
+    assert status_of("box_collapsed") is Status.BOX_COLLAPSED
+    assert status_of("a word nobody wrote") is Status.NOT_CONVERGED  # never silently converged

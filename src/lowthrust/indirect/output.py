@@ -19,7 +19,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ..flight import target_names, target_residuals
-from ..solution import Solution, Status
+from ..solution import Solution, status_of
 from ..solution.build import free_parameters, problem_record, targets_of
 
 #: nodes per call of the jitted sampler (zero-length padding costs nothing; fewer calls, fewer dispatches:
@@ -181,7 +181,7 @@ def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, object
         objective={"name": objective.name, "value": obj},
         targets=targets,
         derived_targets=derived,
-        status=Status(status) if status in Status._value2member_map_ else Status.NOT_CONVERGED,
+        status=status_of(status),
         message=message or result.message,
         method="indirect",
         problem=problem_record(problem),

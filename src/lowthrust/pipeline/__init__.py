@@ -44,7 +44,7 @@ def run(problem: Problem, method: str, init: Solution | None, progress, call, **
     if method == "auto":
         from .auto import solve_auto
 
-        return solve_auto(problem, init, progress, lambda p, m, i, **o: run(p, m, i, progress, call, **o), **options)
+        return solve_auto(problem, init, progress, lambda p, m, i, say, **o: run(p, m, i, say, call, **o), **options)
     if problem.grid == "longitude" and method in ("mlm", "qlaw", "fly"):
         lp = longitude_problem(problem)
         say(f"{method} in the longitude form: nodes every {math.degrees(lp.step):.4g} deg of true longitude "

@@ -8,7 +8,9 @@ flight where a direct start is missing, the longitude form, the multi-start of a
 2. **indirect**, wherever its family supports the problem (`lowthrust.indirect.supports`), from
    the direct answer (its costates are handed over as the ``init``; a family that cannot use them
    takes its own starts), with its revolution / end search. Skipped with ``[solver.auto]
-   indirect = false``.
+   indirect = false``. It has a time budget (``indirect_time_factor`` times the direct stage's
+   wall time, at least ``indirect_min_seconds``): a stage that runs past it is stopped where it
+   next reports progress (`budgeted`), and the direct answer stands.
 
 Every stage's answer is re-flown (`verify_solution`) and kept as a candidate. A candidate is
 *verified* when its re-flight agrees with it (objective within `OBJECTIVE_TOL`, terminal
@@ -26,6 +28,7 @@ scanned and the minima found).
 
 from __future__ import annotations
 
+import math
 import time
 
 from .._base import ProblemError
@@ -74,6 +77,26 @@ def choose(candidates: list[tuple[str, Solution]]) -> int:
     return min(pool, key=lambda i: float(candidates[i][1].objective["value"]))
 
 
+class StageBudgetSpent(Exception):
+    """Raised from a stage's own progress callback once its time budget is spent: the stage stops
+    where it next reports progress (every iteration, continuation step and shooting), and the
+    earlier candidates stand."""
+
+
+def budgeted(progress, seconds: float):
+    """``progress`` that raises `StageBudgetSpent` after ``seconds`` (inf: never)."""
+    deadline = time.perf_counter() + seconds
+
+    def say(*a):
+        if progress is not None:
+            progress(*a)
+        if time.perf_counter() > deadline:
+            raise StageBudgetSpent(f"its time budget of {seconds:.0f} s is spent ([solver.auto] "
+                                   "indirect_time_factor, indirect_min_seconds)")
+
+    return say
+
+
 def _stage(label, fn, say, records):
     """Run one stage: ``(solution or None, record)``; a stage's crash is recorded, not raised
     (bad input is raised: it is the user's, and every stage would meet it)."""
@@ -84,6 +107,12 @@ def _stage(label, fn, say, records):
             sol = sol.with_(verification=verify_solution(sol))
     except (ProblemError, KeyboardInterrupt):
         raise
+    except StageBudgetSpent as exc:
+        rec = _record(label, None, time.perf_counter() - t, str(exc))
+        rec["status"] = "stopped"
+        say(f"auto: the {label} stage stopped: {exc}; the earlier candidates stand")
+        records.append(rec)
+        return None
     except Exception as exc:  # noqa: BLE001 - a stage that fails hands back the earlier candidates
         rec = _record(label, None, time.perf_counter() - t, f"{type(exc).__name__}: {exc}")
         say(f"auto: the {label} stage failed ({rec['error']}); the earlier candidates stand")
@@ -118,8 +147,8 @@ def evidence(candidates: list[tuple[str, Solution]], best: Solution) -> dict:
 
 
 def solve_auto(problem: Problem, init: Solution | None, progress, run, **options) -> Solution:
-    """The stages of the module docstring; ``run(problem, method, init)`` solves by one method
-    through its chain (`lowthrust.pipeline.run`)."""
+    """The stages of the module docstring; ``run(problem, method, init, progress, **options)``
+    solves by one method through its chain (`lowthrust.pipeline.run`)."""
     from .. import solvers
 
     say = progress or (lambda *a: None)
@@ -132,14 +161,17 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
     indirect_ok = solvers.available(problem, "indirect")
     if direct_ok:
         say("auto: stage 1, the direct method (MLM)")
-        sol = _stage("direct", lambda: run(problem, "mlm", init, **by_stage["mlm"]), say, records)
+        sol = _stage("direct", lambda: run(problem, "mlm", init, progress, **by_stage["mlm"]), say, records)
         if sol is not None:
             candidates.append(("direct", sol))
     if indirect_ok and opts["indirect"]:
         start = candidates[0][1] if candidates and "costate_estimate" in candidates[0][1].extra else init
         say("auto: stage 2, the indirect method" + (" from the direct answer's costates" if start is not None
                                                       and start is not init else ""))
-        sol = _stage("indirect", lambda: run(problem, "indirect", start, **by_stage["indirect"]), say, records)
+        spent = sum(r["seconds"] for r in records)
+        budget = max(opts["indirect_min_seconds"], opts["indirect_time_factor"] * spent) if direct_ok else math.inf
+        sol = _stage("indirect", lambda: run(problem, "indirect", start, budgeted(progress, budget),
+                                             **by_stage["indirect"]), say, records)
         if sol is not None:
             candidates.append(("indirect", sol))
     elif not indirect_ok:

@@ -2,8 +2,8 @@
 
 from .build import solution_from_flight
 from .io import SolutionError, load_solution, solution_from_dict
-from .solution import SCHEMA, Solution, Status
+from .solution import LAYER_STATUS, SCHEMA, Solution, Status, status_of
 from .verify import verify_solution
 
-__all__ = ["SCHEMA", "Solution", "SolutionError", "Status", "load_solution", "solution_from_dict",
-           "solution_from_flight", "verify_solution"]
+__all__ = ["LAYER_STATUS", "SCHEMA", "Solution", "SolutionError", "Status", "load_solution", "solution_from_dict",
+           "solution_from_flight", "status_of", "verify_solution"]

@@ -68,6 +68,26 @@ _ADVICE = {
 }
 
 
+#: The one table from the words of the layers below a `Solution` to its `Status`: the MLM's stops
+#: (already `Status` words), the shooting's (`lowthrust.indirect.shooting.ShootingResult.status`),
+#: the continuation's (`lowthrust.indirect.continuation`), the Q-law's. A word not here is not
+#: converged (never silently converged).
+LAYER_STATUS = {
+    **{s.value: s for s in Status},
+    # shooting (Newton + gradient descent, Broyden)
+    "max_iterations": Status.MAX_ITERATIONS, "stalled": Status.NOT_CONVERGED,
+    "integration_failed": Status.INTEGRATION_FAILED,
+    # continuation
+    "reached": Status.CONVERGED, "fold": Status.NOT_CONVERGED, "max_steps": Status.NOT_CONVERGED,
+    "stopped": Status.NOT_CONVERGED,
+}
+
+
+def status_of(word: str) -> Status:
+    """The `Status` of a layer's word (`LAYER_STATUS`; anything else is ``not_converged``)."""
+    return LAYER_STATUS.get(str(word), Status.NOT_CONVERGED)
+
+
 @dataclass(frozen=True)
 class Solution:
     """A solution of one problem by one method: the fields of ``lowthrust.solution/1`` that the
