@@ -121,7 +121,8 @@ def choose_samples(bp, z, s_f, *, tol=1e-10, n0=64, n_max=2 ** 16, angle_control
             keep[1::2] = bad  # midpoints already computed are kept where they were needed
             return both[keep], zs[keep], us[keep], hs[keep], ok, float(np.max(e))
         # each bad interval split into as many parts as its error asks for at once (the cubic's
-        # error falls as h^4: k parts for e / (tol / 2) = k^4, at least 2, at most 8), not halved
+        # error falls as h^4: k parts for e / (tol / 10) = k^4, a margin below the tol / 2 asked at
+        # the midpoints, as halving gave; at least 2, at most 8), not halved
         # round after round: every round flies the whole extremal again (power-limited T = 1.741:
         # 12 rounds of bisection, 0.1 s; the direct method's whole solve takes 0.1 s)
         # From the third round on every bad interval is split in 8: what is still bad then is no
@@ -129,7 +130,7 @@ def choose_samples(bp, z, s_f, *, tol=1e-10, n0=64, n_max=2 ** 16, angle_control
         # to -pi/2 where lam_vphi changes sign with lam_vr < 0), which only narrowing locates; at
         # 2 parts a round that took 17 rounds of whole flights (sail: 0.14 s).
         rounds += 1
-        parts = np.clip(np.ceil((e[bad] / (0.5 * tol)) ** 0.25 * 1.1), 2 if rounds < 3 else 8, 8).astype(int)
+        parts = np.clip(np.ceil((e[bad] / (0.1 * tol)) ** 0.25), 2 if rounds < 3 else 8, 8).astype(int)
         left, width = nodes[:-1][bad], np.diff(nodes)[bad]
         new = [lo + w * np.arange(1, k) / k for lo, w, k in zip(left, width, parts)]
         if len(nodes) + sum(len(x) for x in new) > n_max:
