@@ -303,3 +303,16 @@ def test_every_layer_word_maps_to_a_status_through_one_table():
     assert status_of("integration_failed") is Status.INTEGRATION_FAILED
     assert status_of("box_collapsed") is Status.BOX_COLLAPSED
     assert status_of("a word nobody wrote") is Status.NOT_CONVERGED  # never silently converged
+
+
+def test_every_stage_failing_is_one_line_and_exit_1(tmp_path, monkeypatch, capsys):
+    from lowthrust.pipeline import auto as auto_mod
+
+    monkeypatch.setattr(auto_mod, "_stage", lambda label, fn, say, records: (
+        records.append({"stage": label, "status": "failed", "error": "FloatingPointError: a stage that breaks",
+                        "seconds": 0.0, "verified": False}), None)[1])
+    f = tmp_path / "power.toml"
+    f.write_text((PROBLEMS_DIR / "power_T1.741.toml").read_text().replace('method = "mlm"', ""))
+    rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o"), "--no-plots"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and "every stage of auto failed" in err[0] and "a stage that breaks" in err[0]

@@ -29,3 +29,8 @@ class NoEndGuess(ValueError):
 class NotFlyable(RuntimeError):
     """A control that cannot be flown to the end (the state becomes non-finite on the way, e.g. an
     MEE orbit escaping with ``xi = 1 + ex cos l + ey sin l`` reaching zero)."""
+
+
+class NoAnswer(RuntimeError):
+    """Every stage of a chain failed before it had anything to write (``auto``: the direct and the
+    indirect stage both raised): the message says what each stage met; exit status 1."""

@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._base import METHODS, NoEndGuess, NotFlyable, ProblemError
+from ._base import METHODS, NoAnswer, NoEndGuess, NotFlyable, ProblemError
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -374,7 +374,7 @@ def _main(argv=None) -> int:
     except (UserError, NoEndGuess, ProblemError) as exc:
         print(f"lowthrust: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except NotFlyable as exc:  # a guess or a given control that escapes: nothing finite to write
+    except (NotFlyable, NoAnswer) as exc:  # a guess that escapes, every stage failed: nothing to write
         print(f"lowthrust: {exc}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     except KeyboardInterrupt:

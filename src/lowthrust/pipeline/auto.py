@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import time
 
-from .._base import ProblemError
+from .._base import NoAnswer, ProblemError
 from ..problem import Problem
 from ..solution import Solution, verify_solution
 
@@ -179,8 +179,8 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
                         "message": indirect_gap(problem)})
         say(f"auto: no indirect stage: {records[-1]['message']}")
     if not candidates:
-        raise RuntimeError(f"{problem.path}: every stage failed: "
-                           + "; ".join(f"{r['stage']}: {r.get('error', r.get('message', ''))}" for r in records))
+        raise NoAnswer(f"{problem.path}: every stage of auto failed: "
+                       + "; ".join(f"{r['stage']}: {r.get('error', r.get('message', ''))}" for r in records))
     k = choose(candidates)
     stage, best = candidates[k]
     for r in records:

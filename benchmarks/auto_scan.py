@@ -1,0 +1,136 @@
+"""Plain ``lowthrust solve FILE`` (``auto``) over families of problems nobody tuned: what a user gets.
+
+Each case is a problem file written here from a shipped one with one number changed (the thrust
+of the GEO transfer in model ``mee``, the duration of the power-limited transfer) or from a
+held-back-style file (a circularisation of an elliptic LEO at 50 N: minimum fuel at fixed times
+down to just above its minimum time). Each is solved by ``lowthrust solve FILE --no-plots`` in a
+fresh process; the table gives the exit status, the answer's status and objective, the stage that
+won and what the direct stage alone gave, the shared verifier's verdict where ``../shared`` is
+there, and the wall time of the whole command. Written to ``docs/results/auto_scan.md``.
+
+    python benchmarks/auto_scan.py [--families geo_thrust power_duration circularise_fuel] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+VERIFIER = ROOT.parent / "shared" / "verify" / "verify_solution.py"
+
+CIRCULARISE_FUEL = """schema = "lowthrust.problem/1"
+name = "circularisation, minimum fuel in {hours} h"
+model = "mee"
+source = "benchmarks/auto_scan.py: an elliptic LEO (7000 x 9000 km) circularised at 9000 km, 50 N"
+[constants]
+body = "earth"
+thrust = 50.0
+isp = 3000.0
+[initial]
+t = 0.0
+rp_km = 7000.0
+ra_km = 9000.0
+i_deg = 0.0
+nu_deg = 0.0
+m_kg = 1000.0
+[target]
+a_km = 9000.0
+e = 0.0
+i_deg = 0.0
+[objective]
+name = "fuel"
+[final]
+value_h = {hours}
+[control]
+step = 60.0
+"""
+
+
+def geo_thrust(thrust: float) -> str:
+    text = (ROOT / "problems" / "geo_3N_mee.toml").read_text()
+    text = re.sub(r"^thrust = 3\.0.*$", f"thrust = {thrust}", text, flags=re.M)
+    # the file's guess is for 3 N: scaled with the thrust, as a user would write it
+    return re.sub(r"^guess = 1\.0e6.*$", f"guess = {1.0e6 * 3.0 / thrust:.6g}", text, flags=re.M)
+
+
+def power_duration(T: float) -> str:
+    text = (ROOT / "problems" / "power_T1.741.toml").read_text().replace('method = "mlm"', "")
+    return re.sub(r"(\[final\][^\n]*\nvalue\s*=\s*)[0-9.]+", lambda m: m.group(1) + repr(T), text)
+
+
+FAMILIES = {
+    "geo_thrust": [(f"GEO mee {t:g} N, minimum time", geo_thrust(t)) for t in (24.0, 12.0, 6.0, 3.0, 1.5)],
+    "power_duration": [(f"power-limited T = {T:g}", power_duration(T)) for T in (1.0, 2.5, 4.0, 6.0, 8.0, 10.0)],
+    "circularise_fuel": [(f"circularisation 50 N, fuel in {h:g} h", CIRCULARISE_FUEL.format(hours=h))
+                         for h in (4.17, 4.5, 5.35, 6.0)],
+}
+
+
+def run_case(label, text, work: Path) -> dict:
+    f = work / (re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_") + ".toml")
+    f.write_text(text)
+    out = work / f.stem
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "lowthrust.cli", "solve", str(f), "--no-plots", "--out", str(out)],
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    row = {"case": label, "exit": proc.returncode, "wall": wall}
+    sol_path = out / "solution.json"
+    if not sol_path.is_file():
+        row["status"] = "no file: " + (proc.stderr.strip().splitlines() or ["?"])[-1]
+        return row
+    d = json.loads(sol_path.read_text())
+    auto = d.get("extra", {}).get("auto", {})
+    direct = next((s for s in auto.get("stages", []) if s["stage"] == "direct"), {})
+    row.update(status=d["status"], objective=d["objective"]["value"], name=d["objective"]["name"],
+               chosen=auto.get("chosen", d.get("method")), direct_status=direct.get("status"),
+               direct_objective=direct.get("objective"))
+    if VERIFIER.is_file():
+        v = subprocess.run([sys.executable, str(VERIFIER), str(sol_path)], capture_output=True, text=True)
+        row["shared_verifier"] = "OK" if v.returncode == 0 else "FAILS"
+    return row
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--families", nargs="*", default=list(FAMILIES), choices=list(FAMILIES))
+    ap.add_argument("--out", default=str(ROOT / "docs" / "results" / "auto_scan.md"))
+    args = ap.parse_args(argv)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for fam in args.families:
+            for label, text in FAMILIES[fam]:
+                row = run_case(label, text, Path(tmp))
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+    lines = ["# Plain `lowthrust solve FILE` (auto) over families of problems", "",
+             f"Written by `python benchmarks/auto_scan.py --families {' '.join(args.families)}` on "
+             f"{datetime.date.today().isoformat()} ({platform.machine()}, Python {platform.python_version()}): "
+             "each case a fresh `lowthrust solve FILE --no-plots`; wall time of the whole command (compile cache "
+             "as the machine had it). Objectives in the file's units (s, kg, AU^2/TU^3).", "",
+             "| case | exit | status | objective | answer from | direct stage alone | shared verifier | wall [s] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        obj = f"{r['objective']:.10g}" if "objective" in r else "—"
+        direct = (f"{r['direct_objective']:.10g} ({r['direct_status']})" if r.get("direct_objective") is not None
+                  else (r.get("direct_status") or "—"))
+        lines.append(f"| {r['case']} | {r['exit']} | {r.get('status')} | {obj} | {r.get('chosen', '—')} | {direct} | "
+                     f"{r.get('shared_verifier', 'not run')} | {r['wall']:.1f} |")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
