@@ -316,3 +316,12 @@ def test_every_stage_failing_is_one_line_and_exit_1(tmp_path, monkeypatch, capsy
     rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o"), "--no-plots"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1 and len(err) == 1 and "every stage of auto failed" in err[0] and "a stage that breaks" in err[0]
+
+
+def test_problem_from_dict_of_something_else_is_a_problem_error():
+    from lowthrust import problem_from_dict
+
+    with pytest.raises(ProblemError, match="data: expected a dictionary of tables"):
+        problem_from_dict(None)
+    with pytest.raises(ProblemError, match="got list"):
+        problem_from_dict([1, 2])

@@ -24,10 +24,11 @@ import pytest
 
 from conftest import PROBLEM_FILES, PROBLEMS_DIR, REPO, require_verifier
 from lowthrust.cli import main
+from lowthrust.problem.toml_text import dump_toml
 from lowthrust.sweep import SweepError, load_sweep
 from lowthrust.sweep.plan import COLD, Planner
 from lowthrust.sweep.results import pareto_front
-from lowthrust.sweep.spec import Case, dump_toml, parse_vary
+from lowthrust.sweep.spec import Case, parse_vary
 
 POWER = PROBLEMS_DIR / "power_T1.741.toml"
 GEO = PROBLEMS_DIR / "geo_3N_14deg.toml"

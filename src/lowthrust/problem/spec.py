@@ -287,6 +287,9 @@ def problem_from_dict(data: Mapping, name: str | None = None, *, source: str | N
     The problem's TOML text (what a solution records of its problem) is written from ``data``.
     ``data`` itself is not changed.
     """
+    if not isinstance(data, Mapping):
+        raise ProblemError(f"<{name or 'problem'}>", "data", f"expected a dictionary of tables (as tomllib reads a "
+                           f"problem file), got {type(data).__name__}")
     given = _plain_table(data)
     table = {"schema": given.pop("schema", SCHEMA),
              "name": name if name is not None else given.pop("name", "problem"),
@@ -294,7 +297,7 @@ def problem_from_dict(data: Mapping, name: str | None = None, *, source: str | N
     given.pop("name", None)
     given.pop("source", None)
     table.update(given)
-    from ..sweep.spec import dump_toml  # the writer the sweep records its cases with
+    from .toml_text import dump_toml  # the writer the sweep records its cases with too
 
     try:
         text = dump_toml(table)
