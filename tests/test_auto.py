@@ -271,6 +271,26 @@ def test_minimum_time_with_the_node_free_is_solved_by_the_indirect_method(tmp_pa
                  .format(objective="final_time", final="free = true"))
     problem = load_problem(f)
     assert "i" in problem.targets and "ix" not in problem.targets
+    _exact_and_verified(problem)
+
+
+def test_minimum_time_with_j2_is_solved_by_the_indirect_method(tmp_path):
+    """The same transfer with J2: the indirect method's twin carries the same J2 term (its costate
+    equations by differentiation), and the shared verifier re-flies it with its own J2."""
+    f = tmp_path / "leo_j2.toml"
+    f.write_text(CIRCULARISE.replace('body = "earth"', 'body = "earth"\nj2 = true')
+                 .replace('rp_km = 7000.0\nra_km = 9000.0\ni_deg = 0.0',
+                          'a_km = 7000.0\ne = 0.001\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0')
+                 .replace('a_km = 9000.0\ne = 0.0\ni_deg = 0.0', 'a_km = 8000.0\ne = 0.0\ni_deg = 27.5')
+                 .format(objective="final_time", final="free = true"))
+    problem = load_problem(f)
+    assert problem.constants["j2"] > 1e-3
+    sol = _exact_and_verified(problem)
+    assert sol.to_dict()["constants"]["j2"] == problem.constants["j2"]
+
+
+def _exact_and_verified(problem):
+    """auto on a node-free LEO raise: the indirect extremal, below the direct one, verified."""
     sol = solve(problem, progress=None)
     assert sol.converged and sol.extra["auto"]["chosen"] == "indirect", sol.message
     direct = next(o for o in sol.others if o.extra.get("auto_candidate") == "direct")
@@ -282,6 +302,7 @@ def test_minimum_time_with_the_node_free_is_solved_by_the_indirect_method(tmp_pa
     # the node is free: the final node differs from the initial one
     ix, iy = sol.final_state[3], sol.final_state[4]
     assert abs(math.atan2(iy, ix)) > 1e-4
+    return sol
 
 
 def test_the_indirect_stage_stops_at_its_time_budget_and_the_direct_answer_stands(tmp_path):

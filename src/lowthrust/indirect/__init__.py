@@ -51,8 +51,6 @@ def missing_piece(problem: Problem) -> str:
         if obj == "final_time":
             if not problem.final.free:
                 pieces.append("minimum time with the final time fixed (nothing left to minimise)")
-            if problem.constants.get("j2"):
-                pieces.append("the J2 terms of the minimum-time costate equations")
             odd = [q for q in problem.targets if q not in ("p", "ex", "ey", "ix", "iy", "e", "i", "a")]
             if odd:
                 pieces.append(f"minimum time with a target on {', '.join(odd)} (the transversality conditions of "

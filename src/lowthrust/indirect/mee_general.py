@@ -3,11 +3,11 @@ minimum time.
 
 Minimum time at full thrust is the problem of ``mee_time`` exactly: with ``|u| = 1`` the mass is
 ``m0 - (T/c) t`` and the thrust direction is paper 001's angles (`models.mee`: the same Gauss
-equations; `tests/test_mee_model.py` checks the flights agree). So a minimum-time ``mee`` problem
-without J2 is solved as its ``mee_time`` twin by the MEE chain (`lowthrust.indirect.mee`: cold
-start or thrust continuation, the global search over revolutions, the longitude form) and the
-answer written back in ``mee``: the mass as a state, the control as the thrust vector at full
-throttle. Two models, one answer.
+equations and the same J2 term; `tests/test_mee_model.py` checks the flights agree). So a
+minimum-time ``mee`` problem (J2 included) is solved as its ``mee_time`` twin by the MEE chain
+(`lowthrust.indirect.mee`: cold start or thrust continuation, the global search over
+revolutions, the longitude form) and the answer written back in ``mee``: the mass as a state, the
+control as the thrust vector at full throttle. Two models, one answer.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ def supports(problem: Problem) -> bool:
     if fuel.supports(problem):
         return True
     return (problem.model.name == "mee" and problem.objective.name == "final_time" and problem.final.free
-            and not problem.constants.get("j2") and all(q in TIME_TARGETS for q in problem.targets))
+            and all(q in TIME_TARGETS for q in problem.targets))
 
 
 #: the targets of minimum time at full thrust: the orbit's elements, or derived ones (an
@@ -42,7 +42,8 @@ def time_twin(problem: Problem) -> Problem:
     """The ``mee_time`` problem of a minimum-time ``mee`` problem: the initial mass a constant."""
     c = problem.constants
     x0 = np.asarray(problem.x0, float)
-    constants = {"mu": c["mu"], "mass": float(x0[6]), "thrust": c["thrust"], "exhaust_velocity": c["exhaust_velocity"]}
+    constants = {"mu": c["mu"], "mass": float(x0[6]), "thrust": c["thrust"], "exhaust_velocity": c["exhaust_velocity"],
+                 **{n: c[n] for n in ("j2", "radius") if n in c}}  # J2: the same term (models.mee.mee_rates)
     final = problem.final
     if not final.has_guess:
         from ..problem.forms import time_scale

@@ -4,7 +4,8 @@ State (time form, ``mee_time``): ``x = (p, ex, ey, ix, iy, l)``, independent ``t
 State (longitude form, ``mee_longitude``): ``x = (p, ex, ey, ix, iy, t)``, independent ``l`` [rad].
 Control ``u = (theta, psi)``: theta is the in-plane angle of the thrust from the transverse
 direction (toward the radius), psi the angle out of the osculating plane.
-Constants ``k = (mu, mass, thrust, exhaust_velocity)`` in SI (m^3/s^2, kg, N, m/s).
+Constants ``k = (mu, mass, thrust, exhaust_velocity)`` in SI (m^3/s^2, kg, N, m/s), optionally
+``j2, radius`` (the J2 term of the general model, `j2_acceleration`; off when absent).
 
 Gauss equations (12), with the misprint of the fifth line fixed (``d iy``, printed ``d ix``)::
 
@@ -82,8 +83,11 @@ def angles_to_rtn(theta, psi):
 
 
 def mee_rates(elements, l, t, u, k):
-    """d(p, ex, ey, ix, iy)/dt and dl/dt at true longitude l and time t (eq. 12), control angles."""
-    return gauss_rates(elements, l, thrust_acceleration(t, k) * angles_to_rtn(u[0], u[1]), k[0])
+    """d(p, ex, ey, ix, iy)/dt and dl/dt at true longitude l and time t (eq. 12), control angles;
+    with the optional J2 term of the general model (``k[4], k[5] = j2, radius``; off at ``j2 = 0``),
+    so that a minimum-time problem of ``mee`` with J2 has its full-thrust twin here too."""
+    a = thrust_acceleration(t, k) * angles_to_rtn(u[0], u[1]) + j2_acceleration(elements, l, k[0], k[4], k[5])
+    return gauss_rates(elements, l, a, k[0])
 
 
 def mee_time_rhs(t, x, u, k):
@@ -127,9 +131,12 @@ def _angle_model_reason(l, x, k, t):
 
 
 _BOX = dict(control_lower=(-math.inf, -math.pi / 2), control_upper=(math.inf, math.pi / 2))
+#: J2 is off when absent (j2 = 0; the radius then plays no part)
+MEE_OPTIONAL = {"j2": 0.0, "radius": 0.0}
 _ANGLE_MODELS = dict(family="mee", direction_control=direction_angles, dimensional=True,
                      units="SI: m, s, rad, kg, N", objectives=("final_time",), quantities=_quantities,
-                     control_names=("theta", "psi"), constant_names=CONSTANTS, **_BOX)
+                     control_names=("theta", "psi"), constant_names=CONSTANTS, optional_constants=MEE_OPTIONAL,
+                     **_BOX)
 
 MEE_TIME = Model(
     name="mee_time",
@@ -160,8 +167,6 @@ MEE_LONGITUDE = Model(
 
 MEE_STATES = (*ELEMENTS, "l", "m")
 MEE_CONSTANTS = ("mu", "thrust", "exhaust_velocity")
-#: J2 is off when absent (j2 = 0; the radius then plays no part)
-MEE_OPTIONAL = {"j2": 0.0, "radius": 0.0}
 
 
 def equinoctial_frame_z(el, l):

@@ -369,7 +369,9 @@ def parse_problem(data: dict, path="<problem>", text="") -> Problem:
         epoch = format_epoch(parsed)
 
     # constants
-    names = model.all_constant_names
+    # the angle models carry J2 for the indirect method's full-thrust twin of a `mee` problem only:
+    # their solution files have no J2 (the schema's mee_time / mee_longitude), so a file may not
+    names = model.all_constant_names if model.name not in ("mee_time", "mee_longitude") else model.constant_names
     cr = _Reader(path, top.table_of("constants", {}), "constants.", known=names)
     constants = {}
     for n in model.constant_names:
