@@ -86,7 +86,9 @@ def mee_rates(elements, l, t, u, k):
     """d(p, ex, ey, ix, iy)/dt and dl/dt at true longitude l and time t (eq. 12), control angles;
     with the optional J2 term of the general model (``k[4], k[5] = j2, radius``; off at ``j2 = 0``),
     so that a minimum-time problem of ``mee`` with J2 has its full-thrust twin here too."""
-    a = thrust_acceleration(t, k) * angles_to_rtn(u[0], u[1]) + j2_acceleration(elements, l, k[0], k[4], k[5])
+    a = thrust_acceleration(t, k) * angles_to_rtn(u[0], u[1])
+    if jnp.shape(k)[0] > 4:  # static: a constant vector of the four required constants has no J2
+        a = a + j2_acceleration(elements, l, k[0], k[4], k[5])
     return gauss_rates(elements, l, a, k[0])
 
 
