@@ -15,7 +15,9 @@ elements at their target values (``Q`` a fixed weighted distance). ``auto`` (def
 gravity ``mu / p_T^2`` at the target ``p``: measured on GEO, the osculating ``Q`` has a false
 minimum with ``p`` about 30 % above the target at 60 N (ratio 0.18; the law stalls there, even on
 a 0.9 deg grid) and reaches 3 N (ratio 0.009) in 299.7 h, while the target ``Q`` takes 3 N to the
-target in 316.3 h but brings 60 N within 1.5e-2.
+target in 316.3 h but brings 60 N within 1.5e-2. Near the switch neither wins everywhere (24 N,
+ratio 0.071: the osculating ``Q`` arrives in 48.3 h, the target one in 125.1 h), so there (half to
+ten times the switch) ``auto`` flies both and keeps the better flight (`_better_of_both`).
 
 The element rates are affine in the thrust direction ``d`` (a unit vector in the tau, r, n
 frame), ``d oe/dt = b + B d``, so the maximum over directions at one
@@ -145,12 +147,19 @@ class QLaw:
         gravity mu / p_T^2 at the target p (p stands in for the radius; only p is compared)."""
         if opts["normalisation"] != "auto":
             return opts["normalisation"]
-        if self.p_slot is None:
+        ratio = self.acceleration_ratio(problem)
+        if ratio is None:
             return "osculating"
+        return "target" if ratio > opts["target_normalisation_ratio"] else "osculating"
+
+    def acceleration_ratio(self, problem) -> float | None:
+        """The thrust acceleration at the start over the gravity ``mu / p_T^2`` at the target p
+        (None without a target on p)."""
+        if self.p_slot is None:
+            return None
         k = problem.constants
         acc = k["thrust"] / float(self.model.mass(problem.s0, problem.x0, problem.k))
-        ratio = acc / (k["mu"] / float(self.target[self.p_slot]) ** 2)
-        return "target" if ratio > opts["target_normalisation_ratio"] else "osculating"
+        return acc / (k["mu"] / float(self.target[self.p_slot]) ** 2)
 
     def state(self, el, lon, x=None):
         """``(s, x)`` with the elements ``el`` at true longitude ``lon`` (the rest of ``x``, or of the
@@ -346,6 +355,10 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
     say = progress or (lambda *a: None)
     opts = read_options(problem, overrides)
     law = QLaw(problem, opts)
+    ratio = law.acceleration_ratio(problem)
+    switch = opts["target_normalisation_ratio"]
+    if opts["normalisation"] == "auto" and ratio is not None and 0.5 * switch < ratio < 10.0 * switch:
+        return _better_of_both(problem, progress, overrides, ratio, t_start)
     name = problem.model.independent
     s_end = budget_end(problem, opts)
     tol = opts["tolerance"]
@@ -408,6 +421,31 @@ def solve_qlaw(problem: Problem, *, init=None, progress=print, **overrides) -> S
                     extra={**sol.extra, "qlaw": {**sol.extra["qlaw"], "worst_residual": worst,
                                                  "final_time_hours": t_h}})
     return sol.with_(verification=verify_solution(sol), wall_time=time.perf_counter() - t_start)
+
+
+def _better_of_both(problem, progress, overrides, ratio, t_start) -> Solution:
+    """'auto' near its switch (the acceleration ratio within a factor 2 below to 10 above
+    ``target_normalisation_ratio``): the law flown with both normalisations and the better flight
+    kept, the one near the target in the shorter time (else the closer one). Neither wins
+    everywhere in that band: GEO at 60 N (ratio 0.18) needs the target one (the osculating Q has a
+    false minimum there), at 24 N (0.071) the osculating one arrives in 48.3 h against 125.1 h."""
+    say = progress or (lambda *a: None)
+    say(f"qlaw: thrust acceleration {ratio:.3g} times the gravity at the target: both normalisations flown, "
+        "the better kept")
+    flights = [solve_qlaw(problem, progress=progress, **{**overrides, "normalisation": n})
+               for n in ("osculating", "target")]
+
+    def rank(sol):
+        worst = sol.extra["qlaw"]["worst_residual"]
+        return (0, sol.extra["qlaw"]["final_time_hours"]) if sol.status == Status.NEAR_TARGET else (1, worst)
+
+    best = min(flights, key=rank)
+    tried = {f.extra["qlaw"]["normalisation"]: {"status": str(f.status), "final_time_hours":
+                                                f.extra["qlaw"]["final_time_hours"],
+                                                "worst_residual": f.extra["qlaw"]["worst_residual"]}
+             for f in flights}
+    say(f"qlaw: kept the {best.extra['qlaw']['normalisation']} normalisation's flight")
+    return best.with_extra(qlaw={**best.extra["qlaw"], "tried": tried}).with_(wall_time=time.perf_counter() - t_start)
 
 
 def supports(problem: Problem) -> bool:
