@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import PROBLEMS_DIR, shared_verifier
-from lowthrust import load_problem
+from lowthrust import load_problem, solve
 from lowthrust.cli import main as cli_main
 from lowthrust.flight import end_guess
 from lowthrust.guidance import qlaw
@@ -248,3 +248,19 @@ def test_qlaw_guess_seeds_the_indirect_method_through_one_mlm_pass():
     q_hours = guess.objective["value"] / 3600
     assert ind.extra["final_time_hours"] < q_hours  # the optimum beats the guidance law
     assert ind.extra["shooting_residual_norm"] < 1e-10
+
+
+def test_auto_normalisation_near_its_switch_flies_both_and_keeps_the_better(tmp_path):
+    """GEO in mee at 24 N (acceleration 0.071 of the gravity at the target, above the 0.05 switch):
+    the target normalisation alone arrives in 125.1 h, the osculating one in 48.3 h (the minimum
+    time is 34.7 h); 'auto' flies both there and keeps the osculating flight, saying so."""
+    text = (PROBLEMS_DIR / "geo_3N_mee.toml").read_text().replace("thrust = 3.0 ", "thrust = 24.0 ")
+    problem = parse_problem(tomllib.loads(text), "geo24.toml", text)
+    assert problem.constants["thrust"] == 24.0
+    sol = solve(problem, "qlaw", progress=None)
+    rec = sol.extra["qlaw"]
+    assert sol.status == "near_target" and rec["normalisation"] == "osculating"
+    tried = rec["tried"]
+    assert set(tried) == {"osculating", "target"}
+    assert tried["osculating"]["final_time_hours"] < 0.5 * tried["target"]["final_time_hours"]
+    assert rec["final_time_hours"] == pytest.approx(tried["osculating"]["final_time_hours"])
