@@ -235,11 +235,11 @@ def test_an_unknown_method_and_a_missing_piece_are_named():
     problem = load_problem(PROBLEMS_DIR / "power_T1.741.toml")
     with pytest.raises(ProblemError, match="method: unknown method 'mlmm'"):
         solve(problem, "mlmm", progress=None)
-    text = CIRCULARISE.format(objective="final_time", final="free = true").replace('body = "earth"',
-                                                                                 'body = "earth"\nj2 = true')
-    j2 = parse_problem(tomllib.loads(text), "j2.toml", text)
-    with pytest.raises(ProblemError, match="J2 terms of the minimum-time costate equations"):
-        solve(j2, "indirect", progress=None)
+    text = CIRCULARISE.format(objective="fuel", final="free = true\nupper_h = 8.0")
+    free_fuel = parse_problem(tomllib.loads(text), "fuel_free.toml", text)
+    with pytest.raises(ProblemError, match="method: 'indirect' does not solve this problem: not built: minimum fuel "
+                                           "with a free final time"):
+        solve(free_fuel, "indirect", progress=None)
 
 
 def test_a_cross_check_is_accepted_by_its_residual_not_its_stop():
@@ -346,3 +346,15 @@ def test_problem_from_dict_of_something_else_is_a_problem_error():
         problem_from_dict(None)
     with pytest.raises(ProblemError, match="got list"):
         problem_from_dict([1, 2])
+
+
+def test_a_newton_phase_that_ends_worse_is_not_kept(tmp_path):
+    """Minimum fuel in 5.35 h on a 60 s grid (1068 control variables, inside the Newton phase's
+    reach): the LP iteration stops feasible at 20.3621 kg with a KKT residual of 4.4e-3; the Newton
+    phase ends at no KKT point, 20.4804 kg and residuals of 2.7e-6 (which were written, not_feasible);
+    the LP's point stands, converged."""
+    f = _circularise(tmp_path, "fuel", "value_h = 5.35")
+    f.write_text(f.read_text().replace("step = 120.0", "step = 60.0"))
+    sol = solve(load_problem(f), "mlm", progress=None)
+    assert sol.converged, sol.message
+    assert sol.objective["value"] < 20.3622 and sol.verification["max_target_residual"] < 1e-9

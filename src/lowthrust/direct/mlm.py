@@ -545,12 +545,22 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
     if (not newton and (near or status == "not_stationary") and opts.newton_steps
             and n_act * m <= opts.newton_max_variables):
         t0 = time.perf_counter()
+        before = z, vals, jac
         z, vals, jac, newton = _newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M)
         times["newton"] = time.perf_counter() - t0
         if newton["steps"]:
             say(f"Newton phase: {len(newton['steps'])} steps, J = {vals[0]:.12g} (LP iteration "
                 f"{newton['objective_before']:.12g}), KKT residual {newton['kkt_before']:.1e} -> "
                 f"{newton['kkt_after']:.1e}, {times['newton']:.2f} s")
+        if newton["steps"] and _newton_lost(before[1], vals, newton, opts):
+            # a Newton phase that ends at no KKT point, above the LP's objective or outside its
+            # feasibility, is not kept (circularisation at 50 N, fuel in 5.35 h, 1068 variables:
+            # 20.3621 kg feasible -> 20.4804 kg at residual 2.7e-6, KKT 2.3e-5): the LP's point stands
+            z, vals, jac = before
+            nlp.value_and_jac(z, n_act)  # the node adjoints of the point kept
+            newton = {**newton, "kept": False}
+            say("Newton phase: not kept (no KKT point reached, and the objective or the residuals worse than the "
+                "LP iteration's); the LP iteration's point stands")
         stationarity = _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp)
         if status == "not_stationary" and newton["kkt_after"] <= max(opts.constraint_tolerance, 1e-12):
             # the LP iteration stalled, but Newton's method reached a KKT point of the grid's problem
@@ -667,6 +677,17 @@ def _kkt(jac, vals, sJ, F):
     gJ, A = jac[0] / sJ, jac[1:]
     nu = np.linalg.lstsq(A[:, F].T, -gJ[F], rcond=None)[0]
     return nu, float(max(np.max(np.abs(gJ[F] + A[:, F].T @ nu), initial=0.0), np.max(np.abs(vals[1:]))))
+
+
+def _newton_lost(vals_before, vals, newton, opts) -> bool:
+    """Whether the Newton phase's end is worse than its start: no KKT point (residual above the
+    constraint tolerance), and a higher objective (beyond 1e-9 relative) or larger residuals."""
+    if newton["kkt_after"] <= max(opts.constraint_tolerance, 1e-12):
+        return False
+    worst_before = float(np.max(np.abs(vals_before[1:]))) if len(vals_before) > 1 else 0.0
+    worst = float(np.max(np.abs(vals[1:]))) if len(vals) > 1 else 0.0
+    higher = vals[0] > vals_before[0] + 1e-9 * max(abs(vals_before[0]), 1e-300)
+    return bool(higher or worst > max(opts.constraint_tolerance, worst_before))
 
 
 def _newton(nlp: _Problem, z, vals, jac, sJ, lower, upper, n_act, opts, M):
