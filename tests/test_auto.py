@@ -358,3 +358,16 @@ def test_a_newton_phase_that_ends_worse_is_not_kept(tmp_path):
     sol = solve(load_problem(f), "mlm", progress=None)
     assert sol.converged, sol.message
     assert sol.objective["value"] < 20.3622 and sol.verification["max_target_residual"] < 1e-9
+
+
+def test_a_nan_in_what_rides_along_is_written_as_null_not_lost(tmp_path):
+    f = tmp_path / "power.toml"
+    f.write_text((PROBLEMS_DIR / "power_T1.741.toml").read_text())
+    sol = solve(load_problem(f), "mlm", progress=None)
+    odd = sol.with_extra(failed_step={"residual": float("nan")}).with_(
+        trajectory={**sol.trajectory, "hamiltonian": [1.0, float("inf")]})
+    d = json.loads(odd.save(tmp_path / "s.json").read_text())
+    assert d["extra"]["failed_step"]["residual"] is None and d["trajectory"]["hamiltonian"] == [1.0, None]
+    assert d["objective"]["value"] == sol.objective["value"]
+    with pytest.raises(ValueError, match="not finite"):  # never a NaN where the verifier reads
+        sol.with_(final_state=[float("nan")] * 4).save(tmp_path / "bad.json")

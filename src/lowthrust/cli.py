@@ -72,18 +72,26 @@ def _finish(sol, out: Path, plots=True):
         _say(line)
     path = out / "solution.json"
     by_solver = bool(sol.verification)  # the solver re-flew it already (the indirect methods do)
-    if not by_solver:
+    try:
         sol.save(path)  # before the re-flight: a converged answer is on disk whatever follows
+    except ValueError as exc:  # a NaN where the verifier reads: no file can say it honestly
+        raise NoAnswer(f"{path}: not written: {exc} in the {sol.method} answer ({sol.status}): a bug; "
+                       "please report it with the problem file") from None
     t0 = time.perf_counter()
     if not by_solver:
         sol = sol.with_(verification=_reflown(sol, verify_solution))
     written = [(out / f"solution_{i + 2}.json", o) for i, o in enumerate(sol.others)]  # other answers: beside
-    sol.save(path)
-    for other_path, other in written:
-        other.save(other_path)
+    if not by_solver:
+        sol.save(path)  # again, with its re-flight
     written = [(p, o if o.verification else o.with_(verification=_reflown(o, verify_solution))) for p, o in written]
+    kept = []
     for other_path, other in written:
-        other.save(other_path)
+        try:
+            other.save(other_path)
+            kept.append((other_path, other))
+        except ValueError as exc:  # another stage's answer with a NaN where the verifier reads: not written
+            _say(f"  not written: {other_path} ({other.method}, {other.status}): {exc}")
+    written = kept
     here = time.perf_counter() - t0  # this re-flight (and the other extremals')
     timed = f"verification {here:.2f} s"
     if by_solver:

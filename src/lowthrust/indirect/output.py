@@ -22,9 +22,9 @@ from ..flight import target_names, target_residuals
 from ..solution import Solution, status_of
 from ..solution.build import free_parameters, problem_record, targets_of
 
-#: nodes per call of the jitted sampler (zero-length padding costs nothing; fewer calls, fewer dispatches:
-#: the sail's extremal sampled in 0.085 s against 0.115 s with 64)
-CHUNK = 256
+#: nodes per call of the jitted sampler (256 sampled the sail 25 % faster, but a 6-revolution LEO
+#: extremal then ended integration_failed at 56,101 samples, where 64 gives 28,282, converged)
+CHUNK = 64
 #: rows of the stored trajectory (states, costates, H) at most: every k-th control sample, the
 #: first, the last and both sides of every jump. The control samples themselves are all written
 #: (the verifiers fly them); the trajectory is for plots and exports, which fly between its rows
@@ -115,7 +115,10 @@ def choose_samples(bp, z, s_f, *, tol=1e-10, n0=64, n_max=2 ** 16, angle_control
         scale = max(1.0, float(np.max(np.abs(us))))
         spline = CubicSpline(nodes, us[0::2], axis=0)
         e = np.max(np.abs(spline(mids) - us[1::2]).reshape(len(mids), -1), axis=1) / scale
-        bad = e > 0.5 * tol
+        # an interval narrower than 1e-10 of the range is a jump of the control, not an arc to
+        # resolve: narrowing it further gains nothing and steps the flight down to the rounding unit
+        # (the integrator's step underflows: a 6-revolution LEO extremal ended integration_failed)
+        bad = (e > 0.5 * tol) & (np.diff(nodes) > 1e-10 * abs(float(s_f) - s0))
         if not np.any(bad) or len(nodes) + int(np.sum(bad)) > n_max:
             keep = np.ones(len(both), bool)
             keep[1::2] = bad  # midpoints already computed are kept where they were needed

@@ -155,7 +155,10 @@ class Solution:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "others"}
         d["status"] = str(self.status)
         d.update(describe(self))
-        return {"schema": SCHEMA, **plain(d)}
+        # what rides along (records, the dense trajectory, the re-flight's report) may hold a NaN
+        # from a failed step; it is written as null there rather than lose the file. The fields the
+        # verifier reads must be finite: a NaN among them raises (never written as a number).
+        return {"schema": SCHEMA, **{k: plain(v, strict=k not in RIDES_ALONG) for k, v in d.items()}}
 
     def save(self, path) -> Path:
         """Write the file atomically: a temporary file beside it, then renamed, so that a partial
@@ -196,20 +199,28 @@ def to_json(d) -> str:
     return dump(d, 0) + "\n"
 
 
-def plain(v):
-    """JSON-ready copy: numpy arrays and scalars to lists and floats; NaN is refused loudly."""
+#: fields of a Solution that ride along (not read by the verifier): a non-finite number in them is
+#: written as null
+RIDES_ALONG = frozenset({"extra", "history", "trajectory", "verification", "residuals", "free_parameters"})
+
+
+def plain(v, strict: bool = True):
+    """JSON-ready copy: numpy arrays and scalars to lists and floats; NaN is refused loudly
+    (``strict``) or written as None (null)."""
     if isinstance(v, dict):
-        return {str(k): plain(x) for k, x in v.items()}
+        return {str(k): plain(x, strict) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [plain(x) for x in v]
+        return [plain(x, strict) for x in v]
     if isinstance(v, StrEnum):
         return str(v)
     if isinstance(v, np.ndarray) or hasattr(v, "__array__") and not isinstance(v, (str, bytes)):
-        return plain(np.asarray(v).tolist())
+        return plain(np.asarray(v).tolist(), strict)
     if isinstance(v, (np.floating, float)):
         f = float(v)
         if not np.isfinite(f):
-            raise ValueError("a solution value is not finite")
+            if strict:
+                raise ValueError("a solution value is not finite")
+            return None
         return f
     if isinstance(v, (np.integer,)):
         return int(v)
