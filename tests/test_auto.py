@@ -371,3 +371,21 @@ def test_a_nan_in_what_rides_along_is_written_as_null_not_lost(tmp_path):
     assert d["objective"]["value"] == sol.objective["value"]
     with pytest.raises(ValueError, match="not finite"):  # never a NaN where the verifier reads
         sol.with_(final_state=[float("nan")] * 4).save(tmp_path / "bad.json")
+
+
+def test_a_leo_raise_with_a_10_degree_plane_change_at_50_newton(tmp_path):
+    """6878 -> 7878 km circular with 10 deg of inclination at 50 N (6.1 revolutions): the direct
+    stage stops not_stationary (residual 4.9e-3) from the Q-law's flight; the indirect stage from its
+    costates reaches the minimum (10.879448 h, 2 % below Edelbaum's averaged 11.1 h), verified."""
+    f = tmp_path / "leo10.toml"
+    f.write_text(CIRCULARISE.replace("thrust = 50.0", "thrust = 50.0")
+                 .replace('rp_km = 7000.0\nra_km = 9000.0\ni_deg = 0.0',
+                          'a_km = 6878.0\ne = 0.0\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0')
+                 .replace('a_km = 9000.0\ne = 0.0\ni_deg = 0.0', 'a_km = 7878.0\ne = 0.0\ni_deg = 38.5\nraan_deg = 0.0')
+                 .format(objective="final_time", final="free = true"))
+    rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o"), "--no-plots"])
+    d = json.loads((tmp_path / "o" / "solution.json").read_text())
+    assert rc == 0 and d["status"] == "converged" and d["extra"]["auto"]["chosen"] == "indirect"
+    assert abs(d["objective"]["value"] / 3600 - 10.879448) < 1e-5
+    rep = shared_verifier().check(d, 1e-12)
+    assert rep["max_target_residual"] < 1e-8
