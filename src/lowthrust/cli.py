@@ -257,7 +257,7 @@ def cmd_sweep(args):
     if method == "auto":  # a sweep's cases are warm-started along the direct method (docs/scale.md)
         method = "mlm"
     if not solvers.available(first, method):
-        raise UserError(f"{args.file}: method: {method!r} is not implemented for model {first.model.name}")
+        raise UserError(f"{args.file}: method: {solvers.unavailable(first, method)}")
     if args.pin_cores == "yes" and args.scheduler:
         raise UserError("sweep: --pin-cores yes: only for the embedded cluster (a cluster's workers are placed "
                         "by whoever starts them: dask worker --nworkers K --nthreads 1)")
