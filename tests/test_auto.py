@@ -389,3 +389,18 @@ def test_a_leo_raise_with_a_10_degree_plane_change_at_50_newton(tmp_path):
     assert abs(d["objective"]["value"] / 3600 - 10.879448) < 1e-5
     rep = shared_verifier().check(d, 1e-12)
     assert rep["max_target_residual"] < 1e-8
+
+
+def test_a_problem_variant_is_validated_again_and_a_solution_reprs_in_one_line():
+    """Issue 25's rough edges: ``Problem.with_`` (a variant without editing a dict) and a one-line
+    ``repr`` of a Solution (its fields hold the whole trajectory)."""
+    p = load_problem(PROBLEMS_DIR / "power_T1.741.toml")
+    q = p.with_({"final.value": 2.0})
+    assert q.final.value == 2.0 and p.final.value == 1.741 and q.text != p.text
+    with pytest.raises(ProblemError, match="constants.nope: unknown key"):
+        p.with_(**{"constants.nope": 1.0})
+    with pytest.raises(ProblemError, match="final.value"):
+        p.with_({"final.value": "soon"})
+    sol = solve(q, "mlm", progress=None)
+    text = repr(sol)
+    assert "\n" not in text and len(text) < 300 and "converged" in text and "energy=" in text

@@ -144,6 +144,32 @@ class Problem:
     def solver_options(self, method: str) -> dict:
         return dict(self.solver.get(method, {}))
 
+    def with_(self, changes: Mapping | None = None, **dotted) -> Problem:
+        """A variant of this problem: its file's keys changed, by dotted name as a sweep's
+        ``--vary`` names them (``problem.with_({"constants.thrust": 2.0})`` or
+        ``problem.with_(**{"final.value_h": 900.0})``), and validated again as a file is (a bad
+        key or value raises `ProblemError` naming it). The problem itself is not changed."""
+        import tomllib
+
+        from .toml_text import dump_toml
+
+        if not self.text:
+            raise ProblemError(self.path, "with_", "this problem has no file text to change")
+        data = tomllib.loads(self.text)
+        for key, value in {**(changes or {}), **dotted}.items():
+            parts = str(key).split(".")
+            table = data
+            for i, part in enumerate(parts[:-1]):
+                table = table.setdefault(part, {})
+                if not isinstance(table, dict):
+                    raise ProblemError(self.path, key, f"{'.'.join(parts[:i + 1])} is not a table")
+            table[parts[-1]] = value.tolist() if hasattr(value, "tolist") else value
+        try:
+            text = dump_toml(data)
+        except (TypeError, AssertionError):  # a value TOML cannot hold: the parser names it
+            text = ""
+        return parse_problem(data, self.path, text)
+
 
 class _Reader:
     """Typed access to one TOML table. ``known``: the keys the table may hold; any other key is

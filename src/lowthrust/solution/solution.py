@@ -88,7 +88,7 @@ def status_of(word: str) -> Status:
     return LAYER_STATUS.get(str(word), Status.NOT_CONVERGED)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Solution:
     """A solution of one problem by one method: the fields of ``lowthrust.solution/1`` that the
     independent verifier reads (model, constants, independent, names, states, control, objective,
@@ -143,6 +143,16 @@ class Solution:
     def with_(self, **changes) -> Solution:
         """A copy with some fields changed."""
         return dataclasses.replace(self, **changes)
+
+    def __repr__(self) -> str:
+        """One line (the fields hold the whole trajectory: megabytes of text)."""
+        obj = self.objective or {}
+        value = obj.get("value")
+        shown = f"{value:.10g}" if isinstance(value, (int, float)) else repr(value)
+        ind = self.independent or {}
+        return (f"Solution(model={self.model!r}, method={self.method!r}, status={str(self.status)!r}, "
+                f"{obj.get('name', 'objective')}={shown}, "
+                f"{ind.get('name', 's')}=[{ind.get('start')}, {ind.get('end')}], {len(self.others)} other(s))")
 
     def with_extra(self, **entries) -> Solution:
         """A copy with entries added to ``extra``."""
