@@ -27,32 +27,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 VERIFIER = ROOT.parent / "shared" / "verify" / "verify_solution.py"
 
-CIRCULARISE_FUEL = """schema = "lowthrust.problem/1"
-name = "circularisation, minimum fuel in {hours} h"
-model = "mee"
-source = "benchmarks/auto_scan.py: an elliptic LEO (7000 x 9000 km) circularised at 9000 km, 50 N"
-[constants]
-body = "earth"
-thrust = 50.0
-isp = 3000.0
-[initial]
-t = 0.0
-rp_km = 7000.0
-ra_km = 9000.0
-i_deg = 0.0
-nu_deg = 0.0
-m_kg = 1000.0
-[target]
-a_km = 9000.0
-e = 0.0
-i_deg = 0.0
-[objective]
-name = "fuel"
-[final]
-value_h = {hours}
-[control]
-step = 60.0
-"""
+CIRCULARISE_FUEL = ((ROOT / "problems" / "circularise_50N.toml").read_text()
+                    .replace('name = "final_time"', 'name = "fuel"').replace("free = true", "value_h = {hours}")
+                    .replace("step = 120.0", "step = 60.0"))
 
 
 def geo_thrust(thrust: float) -> str:

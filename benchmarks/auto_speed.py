@@ -33,32 +33,7 @@ from lowthrust.problem import parse_problem
 jax.config.update("jax_enable_x64", True)
 
 ROOT = Path(__file__).resolve().parents[1]
-CIRCULARISE = """schema = "lowthrust.problem/1"
-name = "one-revolution circularisation, 50 N"
-model = "mee"
-source = "benchmarks/auto_speed.py"
-[constants]
-body = "earth"
-thrust = 50.0
-isp = 3000.0
-[initial]
-t = 0.0
-rp_km = 7000.0
-ra_km = 9000.0
-i_deg = 0.0
-nu_deg = 0.0
-m_kg = 1000.0
-[target]
-a_km = 9000.0
-e = 0.0
-i_deg = 0.0
-[objective]
-name = "final_time"
-[final]
-free = true
-[control]
-step = 120.0
-"""
+CIRCULARISE = (ROOT / "problems" / "circularise_50N.toml").read_text()
 
 
 def problem_of(case: str):

@@ -24,32 +24,9 @@ from lowthrust.problem import ProblemError, parse_problem
 from lowthrust.solution import Solution, Status, verify_solution
 from lowthrust.solution.control import sample_pieces
 
-CIRCULARISE = """schema = "lowthrust.problem/1"
-name = "one-revolution circularisation"
-model = "mee"
-source = "tests/test_auto.py: an elliptic LEO (7000 x 9000 km) circularised at 9000 km, 50 N"
-[constants]
-body = "earth"
-thrust = 50.0
-isp = 3000.0
-[initial]
-t = 0.0
-rp_km = 7000.0
-ra_km = 9000.0
-i_deg = 0.0
-nu_deg = 0.0
-m_kg = 1000.0
-[target]
-a_km = 9000.0
-e = 0.0
-i_deg = 0.0
-[objective]
-name = "{objective}"
-[final]
-{final}
-[control]
-step = 120.0
-"""
+#: the shipped circularisation with its objective and end as fields to fill (the variants below)
+CIRCULARISE = ((PROBLEMS_DIR / "circularise_50N.toml").read_text()
+               .replace('name = "final_time"', 'name = "{objective}"').replace("free = true", "{final}"))
 
 
 def _circularise(tmp_path, objective="final_time", final="free = true"):
