@@ -98,8 +98,9 @@ def budgeted(progress, seconds: float):
 
 
 def _stage(label, fn, say, records):
-    """Run one stage: ``(solution or None, record)``; a stage's crash is recorded, not raised
-    (bad input is raised: it is the user's, and every stage would meet it)."""
+    """Run one stage and append its record to ``records``: its verified solution, or None when it
+    failed (a crash is recorded, not raised; bad input is raised: it is the user's, and every stage
+    would meet it)."""
     t = time.perf_counter()
     try:
         sol = fn()
@@ -126,7 +127,7 @@ def _stage(label, fn, say, records):
     return sol
 
 
-def evidence(candidates: list[tuple[str, Solution]], best: Solution) -> dict:
+def evidence(candidates: list[tuple[str, Solution]]) -> dict:
     """What a user can check of the answer's optimality: the direct grid optimum against the exact
     extremal, and the indirect method's search over the end."""
     out = {}
@@ -187,7 +188,7 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
         r["chosen"] = r["stage"] == stage
     note = _answer_line(stage, best, candidates)
     say(f"auto: {note}")
-    record = {"stages": records, "chosen": stage, "evidence": evidence(candidates, best), "summary": note}
+    record = {"stages": records, "chosen": stage, "evidence": evidence(candidates), "summary": note}
     # the answer's own other extremals stay with it; the other stages' answers follow them
     rest = [(s, c) for j, (s, c) in enumerate(candidates) if j != k]
     more = (tuple(best.others) + tuple(c.with_(others=()).with_extra(auto_candidate=s) for s, c in rest)
