@@ -3,12 +3,14 @@
 Each case is a problem file written here from a shipped one with one number changed (the thrust
 of the GEO transfer in model ``mee``, the duration of the power-limited transfer) or from a
 held-back-style file (a circularisation of an elliptic LEO at 50 N: minimum fuel at fixed times
-down to just above its minimum time). Each is solved by ``lowthrust solve FILE --no-plots`` in a
+down to just above its minimum time; the shipped Earth -> Venus rendezvous of 2 to 5 revolutions
+without their method). Each is solved by ``lowthrust solve FILE --no-plots`` in a
 fresh process; the table gives the exit status, the answer's status and objective, the stage that
 won and what the direct stage alone gave, the shared verifier's verdict where ``../shared`` is
 there, and the wall time of the whole command. Written to ``docs/results/auto_scan.md``.
 
-    python benchmarks/auto_scan.py [--families geo_thrust power_duration circularise_fuel] [--out FILE]
+    python benchmarks/auto_scan.py [--families geo_thrust power_duration circularise_fuel venus_revolutions]
+                                   [--out FILE]
 """
 
 from __future__ import annotations
@@ -44,11 +46,18 @@ def power_duration(T: float) -> str:
     return re.sub(r"(\[final\][^\n]*\nvalue\s*=\s*)[0-9.]+", lambda m: m.group(1) + repr(T), text)
 
 
+def venus_revolutions(n: int) -> str:
+    """The shipped Earth -> Venus minimum-fuel rendezvous of ``n`` revolutions without its method."""
+    return (ROOT / "problems" / f"earth_venus_fuel_{n}rev.toml").read_text().replace('method = "indirect"', "")
+
+
 FAMILIES = {
     "geo_thrust": [(f"GEO mee {t:g} N, minimum time", geo_thrust(t)) for t in (24.0, 12.0, 6.0, 3.0, 1.5)],
     "power_duration": [(f"power-limited T = {T:g}", power_duration(T)) for T in (1.0, 2.5, 4.0, 6.0, 8.0, 10.0)],
     "circularise_fuel": [(f"circularisation 50 N, fuel in {h:g} h", CIRCULARISE_FUEL.format(hours=h))
                          for h in (4.17, 4.5, 5.35, 6.0)],
+    "venus_revolutions": [(f"Earth -> Venus rendezvous, {n} revolutions, minimum fuel", venus_revolutions(n))
+                          for n in (2, 3, 4, 5)],
 }
 
 
@@ -79,7 +88,8 @@ def run_case(label, text, work: Path) -> dict:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--families", nargs="*", default=list(FAMILIES), choices=list(FAMILIES))
+    ap.add_argument("--families", nargs="*", default=["geo_thrust", "power_duration", "circularise_fuel"],
+                    choices=list(FAMILIES))
     ap.add_argument("--out", default=str(ROOT / "docs" / "results" / "auto_scan.md"))
     args = ap.parse_args(argv)
     rows = []
