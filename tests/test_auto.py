@@ -381,3 +381,16 @@ def test_a_problem_variant_is_validated_again_and_a_solution_reprs_in_one_line()
     sol = solve(q, "mlm", progress=None)
     text = repr(sol)
     assert "\n" not in text and len(text) < 300 and "converged" in text and "energy=" in text
+
+
+def test_a_direct_answer_outside_the_unit_ball_is_not_verified_and_not_chosen():
+    """Quaternion minimum time with |p| <= 1: the MLM's box is the ball's bounding cube, where it
+    reaches |p| = sqrt(3) and a time of 0.3824 (paper 000's T is 0.4513 at |p| <= 1). The re-flight
+    flags the bound, auto answers the indirect extremal."""
+    problem = load_problem(PROBLEMS_DIR / "quaternion_variant1_min_time.toml")
+    sol = solve(problem, "auto", progress=None)
+    assert sol.converged and sol.extra["auto"]["chosen"] == "indirect"
+    assert sol.objective["value"] == pytest.approx(0.4512876821, rel=1e-9)
+    direct = sol.extra["auto"]["stages"][0]
+    assert not direct["verified"] and "exceeds its bound" in direct["not_verified"]
+    assert sol.verification["control_bound_ok"] and sol.verification["max_control_norm"] <= 1 + 1e-9

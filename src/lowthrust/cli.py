@@ -140,7 +140,9 @@ def cmd_solve(args):
             raise UserError(f"{args.problem}: method: {solvers.unavailable(problem, method)}")
         sol = solvers.solve(problem, method, init=init, progress=_say, verify=False)
         sol = _finish(sol, Path(args.out), plots=not args.no_plots)
-    return EXIT_OK if sol.converged and sol.verification.get("ok") else EXIT_NOT_CONVERGED
+    v = sol.verification
+    checked = v.get("ok") and v.get("control_bound_ok", True) and v.get("end_ok", True)
+    return EXIT_OK if sol.converged and checked else EXIT_NOT_CONVERGED
 
 
 def cmd_fly(args):

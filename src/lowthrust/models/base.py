@@ -95,6 +95,9 @@ class Model:
     valid: Callable | None = None
     invalid_reason: Callable | None = None
     control_map: ControlMap | None = None
+    #: the admissible controls are the unit ball ``|u| <= 1`` (the quaternion model's thrust
+    #: ``|p| <= 1``; model mee's thrust fraction), not only the box: the verifier checks the norm
+    unit_ball_control: bool = False
     direction_control: Callable | None = None
     schema_quantities: tuple[str, ...] | None = None
     dimensional: bool = False

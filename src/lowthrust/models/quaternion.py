@@ -70,6 +70,9 @@ QUATERNION = Model(
     quantities=_quantities,
     control_lower=(-1.0, -1.0, -1.0),
     control_upper=(1.0, 1.0, 1.0),
+    # |p| <= 1 (paper 000): the box above is only its bounding cube, where a direct method on the box
+    # reaches |p| = sqrt(3) (minimum time 0.3824 against 0.4513): the verifier checks the ball
+    unit_ball_control=True,
     units="dimensionless: R, V = sqrt(mu/R), C = R V, T = R/V (paper 000 section 3)",
     family="quaternion",
 )

@@ -91,8 +91,15 @@ def verification_line(sol, res=None) -> str:
     v = sol.verification or {}
     nan = float("nan")
     solver = f"{res:.2e} (solver), " if res is not None else ""
+    if v and not v.get("ok", True):
+        return f"  re-flight FAILED: {v.get('message', '')}"
+    faults = ([f"the control exceeds its bound: |u| = {v.get('max_control_norm', nan):.6g} > 1"]
+              if not v.get("control_bound_ok", True) else [])
+    if not v.get("end_ok", True):
+        faults.append(f"it ends elsewhere than the file's fixed end {v.get('fixed_end', nan):.9g}")
     return (f"  worst terminal residual {solver}{v.get('max_target_residual', nan):.2e} "
-            f"(re-flown with DOP853); objective re-flown rel. diff {v.get('objective_rel_diff', nan):.1e}")
+            f"(re-flown with DOP853); objective re-flown rel. diff {v.get('objective_rel_diff', nan):.1e}"
+            + "".join(f"; FAILS: {f}" for f in faults))
 
 
 def summary_lines(sol, path=None, others=()) -> list[str]:

@@ -164,7 +164,7 @@ def verify_solution(sol: Solution, rtol: float = 1e-12) -> dict:
     umax = float(np.max(np.linalg.norm(np.asarray(sol.control["values"], float).reshape(len(sol.control["values"]),
                                                                                         -1), axis=1)))
     bound_ok = True
-    if model.control_map is not None:  # the control set is the unit ball (model mee)
+    if model.control_map is not None or model.unit_ball_control:  # the control set is the unit ball
         bound_ok = umax <= 1.0 + 1e-9
     fixed = fixed_end(sol)
     end_ok = fixed is None or abs(s1 - fixed) <= END_RTOL * max(abs(fixed), 1.0)
