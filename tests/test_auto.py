@@ -29,6 +29,21 @@ CIRCULARISE = ((PROBLEMS_DIR / "circularise_50N.toml").read_text()
                .replace('name = "final_time"', 'name = "{objective}"').replace("free = true", "{final}"))
 
 
+def _orbit_change(tmp_path, name, initial, target, constants=""):
+    """A minimum-time variant of the circularisation: its initial and target orbits replaced (TOML
+    lines), more constants added (e.g. ``j2 = true``)."""
+    f = tmp_path / f"{name}.toml"
+    f.write_text(CIRCULARISE.replace('body = "earth"', 'body = "earth"' + constants)
+                 .replace('rp_km = 7000.0\nra_km = 9000.0\ni_deg = 0.0', initial)
+                 .replace('a_km = 9000.0\ne = 0.0\ni_deg = 0.0', target)
+                 .format(objective="final_time", final="free = true"))
+    return f
+
+
+LEO = 'a_km = 7000.0\ne = 0.001\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0'
+LEO_TARGET = 'a_km = 8000.0\ne = 0.0\ni_deg = 27.5'
+
+
 def _circularise(tmp_path, objective="final_time", final="free = true"):
     f = tmp_path / f"circ_{objective}.toml"
     f.write_text(CIRCULARISE.format(objective=objective, final=final))
@@ -241,11 +256,7 @@ def test_minimum_time_with_the_node_free_is_solved_by_the_indirect_method(tmp_pa
     it (the transversality condition from the projection onto the end manifold, not typed), auto's
     answer is its extremal, below the direct grid optimum, the node left free and the target met in
     the shared verifier's re-flight."""
-    f = tmp_path / "leo.toml"
-    f.write_text(CIRCULARISE.replace('rp_km = 7000.0\nra_km = 9000.0\ni_deg = 0.0',
-                                     'a_km = 7000.0\ne = 0.001\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0')
-                 .replace('a_km = 9000.0\ne = 0.0\ni_deg = 0.0', 'a_km = 8000.0\ne = 0.0\ni_deg = 27.5')
-                 .format(objective="final_time", final="free = true"))
+    f = _orbit_change(tmp_path, "leo", LEO, LEO_TARGET)
     problem = load_problem(f)
     assert "i" in problem.targets and "ix" not in problem.targets
     _exact_and_verified(problem)
@@ -254,12 +265,7 @@ def test_minimum_time_with_the_node_free_is_solved_by_the_indirect_method(tmp_pa
 def test_minimum_time_with_j2_is_solved_by_the_indirect_method(tmp_path):
     """The same transfer with J2: the indirect method's twin carries the same J2 term (its costate
     equations by differentiation), and the shared verifier re-flies it with its own J2."""
-    f = tmp_path / "leo_j2.toml"
-    f.write_text(CIRCULARISE.replace('body = "earth"', 'body = "earth"\nj2 = true')
-                 .replace('rp_km = 7000.0\nra_km = 9000.0\ni_deg = 0.0',
-                          'a_km = 7000.0\ne = 0.001\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0')
-                 .replace('a_km = 9000.0\ne = 0.0\ni_deg = 0.0', 'a_km = 8000.0\ne = 0.0\ni_deg = 27.5')
-                 .format(objective="final_time", final="free = true"))
+    f = _orbit_change(tmp_path, "leo_j2", LEO, LEO_TARGET, constants="\nj2 = true")
     problem = load_problem(f)
     assert problem.constants["j2"] > 1e-3
     sol = _exact_and_verified(problem)
@@ -354,12 +360,8 @@ def test_a_leo_raise_with_a_10_degree_plane_change_at_50_newton(tmp_path):
     """6878 -> 7878 km circular with 10 deg of inclination at 50 N (6.1 revolutions): the direct
     stage stops not_stationary (residual 4.9e-3) from the Q-law's flight; the indirect stage from its
     costates reaches the minimum (10.879448 h, 2 % below Edelbaum's averaged 11.1 h), verified."""
-    f = tmp_path / "leo10.toml"
-    f.write_text(CIRCULARISE.replace("thrust = 50.0", "thrust = 50.0")
-                 .replace('rp_km = 7000.0\nra_km = 9000.0\ni_deg = 0.0',
-                          'a_km = 6878.0\ne = 0.0\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0')
-                 .replace('a_km = 9000.0\ne = 0.0\ni_deg = 0.0', 'a_km = 7878.0\ne = 0.0\ni_deg = 38.5\nraan_deg = 0.0')
-                 .format(objective="final_time", final="free = true"))
+    f = _orbit_change(tmp_path, "leo10", "a_km = 6878.0\ne = 0.0\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0",
+                      "a_km = 7878.0\ne = 0.0\ni_deg = 38.5\nraan_deg = 0.0")
     rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o"), "--no-plots"])
     d = json.loads((tmp_path / "o" / "solution.json").read_text())
     assert rc == 0 and d["status"] == "converged" and d["extra"]["auto"]["chosen"] == "indirect"
