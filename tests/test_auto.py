@@ -370,6 +370,54 @@ def test_a_leo_raise_with_a_10_degree_plane_change_at_50_newton(tmp_path):
     assert rep["max_target_residual"] < 1e-8
 
 
+def test_a_leo_raise_at_5_newton_starts_the_mlm_from_guidance_flown_closer(tmp_path):
+    """6878 -> 7878 km circular with 10 deg of inclination at 5 N (~62 revolutions, 600 s steps):
+    the Q-law's stop at its tolerance 1e-2 leaves ~0.8 deg of inclination (196 m/s, 10 % of the
+    flight), and the MLM from that flight stopped not_stationary at residual 7.7e-3 (its box
+    collapsed). The guidance now flies on to 1e-3 (0.9 % left) and the MLM converges, within 3 %
+    of the exact minimum the indirect stage finds (109.797910 h; `auto` measured 2 min)."""
+    f = _orbit_change(tmp_path, "leo5", "a_km = 6878.0\ne = 0.0\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0",
+                      "a_km = 7878.0\ne = 0.0\ni_deg = 38.5\nraan_deg = 0.0")
+    f.write_text(f.read_text().replace("thrust = 50.0", "thrust = 5.0").replace("step = 120.0", "step = 600.0"))
+    rc = cli_main(["solve", str(f), "--method", "mlm", "--out", str(tmp_path / "o"), "--no-plots"])
+    d = json.loads((tmp_path / "o" / "solution.json").read_text())
+    assert rc == 0 and d["status"] == "converged"
+    guidance = next(c for c in d["extra"]["chain"] if c["stage"] == "qlaw")
+    first, second = guidance["tolerance_refined"][:2]
+    assert first["tolerance"] == 1e-2 and first["kept"] and first["hours_left_estimate"] > 0.05 * first["hours"]
+    assert second["tolerance"] == 1e-3 and second["hours_left_estimate"] < 0.05 * second["hours"]
+    assert 109.797910 <= d["objective"]["value"] / 3600 < 1.03 * 109.797910
+    rep = shared_verifier().check(d, 1e-12)
+    assert rep["max_target_residual"] < 1e-8
+
+
+def test_the_delta_v_left_is_edelbaums_for_small_differences(tmp_path):
+    """`forms.remaining_delta_v`: a size change alone is the difference of circular speeds, a plane
+    change alone pi/2 v per radian (the node's direction counts: a node moved at fixed inclination
+    is a plane change too), an eccentricity change half the circular speed per unit."""
+    from lowthrust.problem.forms import remaining_delta_v
+
+    p = load_problem(_orbit_change(tmp_path, "leo",
+                                   "a_km = 7000.0\ne = 0.0\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0",
+                                   "a_km = 7000.0\ne = 0.0\ni_deg = 28.5\nraan_deg = 0.0"))
+    mu, names = p.constants["mu"], p.model.state_names
+    v = math.sqrt(mu / 7.0e6)
+
+    def state(a=7.0e6, ex=0.0, i_deg=28.5, raan_deg=0.0):
+        t = math.tan(math.radians(i_deg) / 2)
+        st = {"p": a * (1 - ex * ex), "ex": ex, "ey": 0.0, "ix": t * math.cos(math.radians(raan_deg)),
+              "iy": t * math.sin(math.radians(raan_deg)), "l": 0.0, "m": 1000.0, "t": 0.0}
+        return [st[n] for n in names]
+
+    assert remaining_delta_v(p, state()) == pytest.approx(0.0, abs=1e-9)
+    assert remaining_delta_v(p, state(a=7.1e6)) == pytest.approx(v - math.sqrt(mu / 7.1e6), rel=1e-12)
+    assert remaining_delta_v(p, state(i_deg=29.5)) == pytest.approx(0.5 * math.pi * v * math.radians(1.0), rel=1e-9)
+    assert remaining_delta_v(p, state(ex=0.01)) == pytest.approx(0.5 * v * 0.01, rel=1e-12)  # same a
+    # the node moved by 2 deg at 28.5 deg: the angle between the planes is 2 asin(sin(i) sin(1 deg))
+    angle = 2 * math.asin(math.sin(math.radians(28.5)) * math.sin(math.radians(1.0)))
+    assert remaining_delta_v(p, state(raan_deg=2.0)) == pytest.approx(0.5 * math.pi * v * angle, rel=1e-9)
+
+
 def test_a_problem_variant_is_validated_again_and_a_solution_reprs_in_one_line():
     """Issue 25's rough edges: ``Problem.with_`` (a variant without editing a dict) and a one-line
     ``repr`` of a Solution (its fields hold the whole trajectory)."""

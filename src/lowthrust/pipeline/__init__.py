@@ -181,12 +181,15 @@ def guidance_start(problem: Problem, say, call, progress=None):
     t0 = time.perf_counter()
     say("stage 1: guidance (Q-law) for a start: the file has no [control] guess")
     guess = call(problem, "qlaw", None, progress)
+    guess, refined = closer_guidance(problem, guess, say, call, progress)
     seconds = time.perf_counter() - t0
     end = float(guess.independent["end"])
     worst = guess.extra["qlaw"]["worst_residual"]
     say(f"stage 1: {guess.status} at {problem.model.independent} = {end:.6g}, worst scaled residual "
         f"{worst:.2e}, {seconds:.1f} s")
     stage = {"stage": "qlaw", "status": str(guess.status), "end": end, "seconds": seconds, "worst_residual": worst}
+    if refined:
+        stage["tolerance_refined"] = refined
     t_cond = next((c.value for c in problem.conditions if c.quantity == "t"), None)
     if t_cond is not None and problem.final.free:
         # a fixed final time in the longitude form: coast on the orbit reached until then
@@ -204,6 +207,54 @@ def guidance_start(problem: Problem, say, call, progress=None):
             guess, stage["minimum_time"] = fixed_time_start(problem, guess, t_cond, say, call)
     say("stage 2: MLM from the guidance flight" if "minimum_time" not in stage else "stage 2: MLM from that start")
     return guess, stage
+
+
+GUIDANCE_LEFT_FRACTION = 0.05  # of the flight's time: more left than this, and the law flies on
+GUIDANCE_TOLERANCE_MIN = 1e-4
+
+
+def closer_guidance(problem: Problem, guess: Solution, say, call, progress):
+    """``(flight, record)``: the Q-law's flight, flown again to a tenth of its tolerance while its
+    stop leaves much of the transfer unflown (``record``: the tolerances tried, what each left).
+
+    The law stops when every scaled residual is below ``tolerance`` (1e-2); on a plane change that
+    leaves a degree of inclination. Measured on a LEO raise 6878 -> 7878 km with 10 deg at 0.5 N
+    (1000 kg, Isp 3000 s, 600 s steps): the stop at 1e-2 is at 1044.7 h with 201 m/s left
+    (`forms.remaining_delta_v`: 104 h at the final acceleration, 10 % of the flight), and the MLM
+    from it stalls at residual 7e-3 (1128 LP iterations, 1340 s, its per-variable box collapsed);
+    at 1e-4 (1150.2 h) the MLM converges to 1128.47 h in 280 iterations. On the shipped GEO and
+    GTO transfers the stop leaves 1 - 2 % (circularisation 50 N: 4.6 %), and a tighter tolerance
+    costs the law more than it gains (GEO 3 N: 301 h at 1e-2, 364 h at 1e-3, 1137 h at 1e-4: it
+    chatters about the target). So: fly on to tolerance/10 (not below ``GUIDANCE_TOLERANCE_MIN``)
+    while the time left exceeds ``GUIDANCE_LEFT_FRACTION`` of the flight, and keep the new flight
+    only if it stops near the target within twice the time estimated left. A file's own
+    ``[solver.qlaw] tolerance`` is flown as given."""
+    from ..problem.forms import remaining_delta_v
+    from ..solution import Status
+
+    if "tolerance" in problem.solver_options("qlaw") or "thrust" not in problem.constants:
+        return guess, None
+    record = []
+    tol = problem.options("qlaw").tolerance
+    while guess.status == Status.NEAR_TARGET and tol / 10 >= GUIDANCE_TOLERANCE_MIN * (1 - 1e-9):
+        x = guess.final_state
+        mass = float(problem.model.mass(guess.independent["end"], x, problem.k))
+        hours = float(guess.extra["qlaw"]["final_time_hours"])
+        left = remaining_delta_v(problem, x) * mass / problem.constants["thrust"] / 3600.0
+        record.append({"tolerance": tol, "hours": hours, "hours_left_estimate": left})
+        if not left > GUIDANCE_LEFT_FRACTION * hours:
+            break
+        say(f"stage 1: the guidance stopped at {hours:.6g} h with about {left:.3g} h of thrust left "
+            f"({100 * left / hours:.1f} % of the flight): flying it on to the tolerance {tol / 10:g}")
+        closer = call(problem, "qlaw", None, progress, tolerance=tol / 10)
+        more = float(closer.extra["qlaw"]["final_time_hours"]) - hours
+        if closer.status != Status.NEAR_TARGET or more > 2.0 * left:
+            say(f"stage 1: not kept ({closer.status}, {more:+.4g} h): the first stop stands")
+            record[-1]["kept"] = False
+            break
+        record[-1]["kept"] = True
+        guess, tol = closer, tol / 10
+    return guess, record if any("kept" in r for r in record) else None
 
 
 def fixed_time_start(problem: Problem, flight: Solution, t_fixed: float, say, call):

@@ -76,6 +76,47 @@ def time_scale(problem: Problem) -> float:
     return max(dv / acc, 2 * math.pi * math.sqrt(a0**3 / mu))
 
 
+def _plane_normal(ix, iy):
+    # the orbit normal of the equinoctial (ix, iy) = tan(i/2) (cos raan, sin raan)
+    d = 1.0 + ix * ix + iy * iy
+    return np.array([2.0 * iy, -2.0 * ix, 1.0 - ix * ix - iy * iy]) / d
+
+
+def remaining_delta_v(problem: Problem, x) -> float:
+    """The delta-v [m/s] still needed from the MEE state ``x`` (state names of ``problem``'s model)
+    to ``problem``'s orbit targets, for small differences: the circular speeds' difference of the
+    sizes (Edelbaum's coplanar term), half the circular speed per unit of eccentricity-vector
+    change, and Edelbaum's ``pi/2 v`` per radian of plane change, root-sum-squared. Targets
+    other than the orbit's elements (time, mass, longitude) add nothing."""
+    mu = problem.constants["mu"]
+    st = dict(zip(problem.model.state_names, np.asarray(x, float)))
+    tg = problem.targets
+    e_vec = np.array([st["ex"], st["ey"]])
+    e = float(np.hypot(*e_vec))
+    a = st["p"] / (1.0 - e * e)
+    v = math.sqrt(mu / a)
+    dv_a = dv_e = dv_i = 0.0
+    if "ex" in tg or "ey" in tg:
+        de = np.hypot(tg.get("ex", st["ex"]) - st["ex"], tg.get("ey", st["ey"]) - st["ey"])
+        dv_e = 0.5 * v * float(de)
+        eT = float(np.hypot(tg.get("ex", st["ex"]), tg.get("ey", st["ey"])))
+    elif "e" in tg:
+        dv_e = 0.5 * v * abs(tg["e"] - e)
+        eT = tg["e"]
+    else:
+        eT = e
+    aT = tg["a"] if "a" in tg else (tg["p"] / (1.0 - eT * eT) if "p" in tg else None)
+    if aT is not None:
+        dv_a = abs(v - math.sqrt(mu / aT))
+    if "ix" in tg or "iy" in tg:
+        n_now = _plane_normal(st["ix"], st["iy"])
+        n_T = _plane_normal(tg.get("ix", st["ix"]), tg.get("iy", st["iy"]))
+        dv_i = 0.5 * math.pi * v * math.atan2(float(np.linalg.norm(np.cross(n_now, n_T))), float(n_now @ n_T))
+    elif "i" in tg:
+        dv_i = 0.5 * math.pi * v * abs(tg["i"] - 2.0 * math.atan(math.hypot(st["ix"], st["iy"])))
+    return math.sqrt(dv_a**2 + dv_e**2 + dv_i**2)
+
+
 def longitude_problem(problem: Problem) -> Problem:
     """The longitude form of ``problem`` (module docstring)."""
     model = problem.model
