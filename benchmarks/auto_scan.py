@@ -10,7 +10,7 @@ won and what the direct stage alone gave, the shared verifier's verdict where ``
 there, and the wall time of the whole command. Written to ``docs/results/auto_scan.md``.
 
     python benchmarks/auto_scan.py [--families geo_thrust power_duration circularise_fuel venus_revolutions
-                                               earth_mars_dates]
+                                               earth_mars_dates leo_plane_change leo_0.5N]
                                    [--out FILE]
 """
 
@@ -61,6 +61,21 @@ def earth_mars_dates(departure: str, tof: float, thrust: float) -> str:
     return re.sub(r"^thrust = 0\.5.*$", f"thrust = {thrust}", text, flags=re.M)
 
 
+def leo_raise(thrust: float, plane_change_deg: float) -> str:
+    """A circular LEO raise 6878 -> 7878 km from 28.5 deg with a plane change (node fixed), minimum
+    time, 600 s steps: the many-revolution plane-change class (Edelbaum's), written from the shipped
+    circularisation as a user would."""
+    text = (ROOT / "problems" / "circularise_50N.toml").read_text()
+    text = re.sub(r"^thrust = 50\.0.*$", f"thrust = {thrust}", text, flags=re.M)
+    text = text.replace("rp_km = 7000.0\nra_km = 9000.0\ni_deg = 0.0",
+                        "a_km = 6878.0\ne = 0.0\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0")
+    text = text.replace("a_km = 9000.0\ne = 0.0\ni_deg = 0.0",
+                        f"a_km = 7878.0\ne = 0.0\ni_deg = {28.5 + plane_change_deg}\nraan_deg = 0.0")
+    text = re.sub(r"^name = .*$", f'name = "LEO raise 6878 -> 7878 km, {plane_change_deg:g} deg, {thrust:g} N"', text,
+                  count=1, flags=re.M)
+    return text.replace("step = 120.0", "step = 600.0")
+
+
 FAMILIES = {
     "geo_thrust": [(f"GEO mee {t:g} N, minimum time", geo_thrust(t)) for t in (24.0, 12.0, 6.0, 3.0, 1.5)],
     "power_duration": [(f"power-limited T = {T:g}", power_duration(T)) for T in (1.0, 2.5, 4.0, 6.0, 8.0, 10.0)],
@@ -71,6 +86,10 @@ FAMILIES = {
                          for d, tof, T in (("2030-09-01", 400.0, 0.5), ("2031-01-15", 450.0, 0.25),
                                            ("2032-11-01", 330.0, 0.5), ("2033-03-01", 500.0, 1.0),
                                            ("2035-04-01", 420.0, 0.5), ("2035-08-01", 600.0, 0.25))],
+    "leo_plane_change": [(f"LEO raise 6878 -> 7878 km, {di:g} deg, {T:g} N, minimum time", leo_raise(T, di))
+                         for T, di in ((20.0, 10.0), (10.0, 10.0), (5.0, 10.0), (2.0, 10.0), (1.0, 10.0),
+                                       (5.0, 0.0), (5.0, 5.0), (5.0, 20.0))],
+    "leo_0.5N": [("LEO raise 6878 -> 7878 km, 10 deg, 0.5 N, minimum time", leo_raise(0.5, 10.0))],
     "venus_revolutions": [(f"Earth -> Venus rendezvous, {n} revolutions, minimum fuel", venus_revolutions(n))
                           for n in (2, 3, 4, 5)],
 }

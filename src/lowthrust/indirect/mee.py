@@ -206,7 +206,8 @@ class MeeTransfer:
             return res(jnp.asarray(z), p, gstar)
 
         return newton_gd(rj, z0, residual=res_, tol=tol or self.opts["tolerance"],
-                         max_iter=max_iter or self.opts["max_iterations"], progress=progress)
+                         max_iter=max_iter or self.opts["max_iterations"], progress=progress,
+                         floor=None if tol else CROSS_CHECK_ACCEPT)
 
     def continuation(self, z0, path, dpath, free, gstar=None, *, step, label, stop_at_fold=False, record=None,
                      progress=None, max_step=None, tol=None, thrust=None) -> ContinuationResult:
@@ -850,7 +851,8 @@ def guidance_start(lprob: Problem, opts, say, own_grid: bool):
 
 
 #: the time-form shooting from a longitude-form extremal is accepted at this residual (its own
-#: tolerance is the file's, 1e-12 by default: a stop just above it still holds the extremal)
+#: tolerance is the file's, 1e-12 by default: a stop just above it still holds the extremal); every
+#: shooting at the file's tolerance accepts a stall this close (`shooting.newton_gd`'s ``floor``)
 CROSS_CHECK_ACCEPT = 1e-9
 
 

@@ -65,7 +65,7 @@ def _merit(r):
 
 
 def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6, gd_max_steps=30,
-              progress=None, max_step=None, patience=None):
+              progress=None, max_step=None, patience=None, floor=None):
     """Damped Newton + gradient descent on ``|r|^2/2`` (see the module docstring).
 
     ``rj(z) -> (r, J, aux)``; ``residual(z) -> (r, aux)`` (optional, cheaper: used for the trial
@@ -73,7 +73,17 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
     (optional) caps the max-norm of a Newton step (a trust region in its simplest form).
     ``patience`` (optional): stop as ``stalled`` when the smallest ``|r|`` has not halved in that many
     iterations (a residual at its noise floor, where more iterations only move in the noise).
+    ``floor`` (optional): a stop that is not ``tol``'s (stalled, out of iterations) with ``|r|`` at
+    most this is ``converged`` all the same, its message saying so: the residual at the flight's
+    rounding floor (a 620-revolution minimum-time LEO raise stalls at 3.8e-12 against ``tol``
+    1e-12; the answer is verified by its re-flight either way).
     """
+
+    def stop(z, r, rn, status, message, *rest):
+        if status in ("stalled", "max_iterations") and floor is not None and rn <= floor:
+            status, message = "converged", f"{message}; |r| = {rn:.2e} <= {floor:g}: at the flight's rounding floor"
+        return ShootingResult(z, r, rn, status, message, *rest)
+
     if residual is None:
         def residual(z):
             r, _, aux = rj(z)
@@ -84,7 +94,7 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
     evals = 1
     history = []
     if not np.all(np.isfinite(r)):
-        return ShootingResult(z, r, np.inf, "integration_failed",
+        return stop(z, r, np.inf, "integration_failed",
                               "the starting point's flight failed (non-finite or the integrator gave up): "
                               "try smaller costates or another start", 0, evals, history, aux, "newton_gd")
     phi = _merit(r)
@@ -95,14 +105,14 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
         if progress:
             progress(f"  shooting it {it - 1:3d}  |r| = {rn:.3e}")
         if rn <= tol:
-            return ShootingResult(z, r, rn, "converged", f"|r| = {rn:.2e} <= {tol:g}", it - 1, evals, history,
+            return stop(z, r, rn, "converged", f"|r| = {rn:.2e} <= {tol:g}", it - 1, evals, history,
                                   aux, "newton_gd")
         if patience and it > patience and min(h["residual"] for h in history[-patience:]) > 0.5 * min(
                 h["residual"] for h in history[:-patience]):
-            return ShootingResult(z, r, rn, "stalled", f"|r| = {rn:.2e}: not halved in {patience} iterations "
+            return stop(z, r, rn, "stalled", f"|r| = {rn:.2e}: not halved in {patience} iterations "
                                   f"(tolerance {tol:g})", it - 1, evals, history, aux, "newton_gd")
         if not np.all(np.isfinite(J)):
-            return ShootingResult(z, r, rn, "stalled", "the Jacobian is not finite", it - 1, evals, history, aux,
+            return stop(z, r, rn, "stalled", "the Jacobian is not finite", it - 1, evals, history, aux,
                                   "newton_gd")
         dz = np.linalg.lstsq(J, -r, rcond=None)[0]
         if max_step is not None:
@@ -126,7 +136,7 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
             g = J.T @ r
             gg = float(g @ g)
             if gg == 0 or not np.isfinite(gg):
-                return ShootingResult(z, r, rn, "stalled", "Newton and gradient descent both stalled "
+                return stop(z, r, rn, "stalled", "Newton and gradient descent both stalled "
                                       "(zero gradient of |r|^2): try another start", it - 1, evals, history, aux,
                                       "newton_gd")
             t = phi / gg  # the step that would zero phi if it were linear
@@ -141,7 +151,7 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
                     break
                 t *= 0.5
             if not accepted:
-                return ShootingResult(z, r, rn, "stalled", "Newton and gradient descent both failed to decrease "
+                return stop(z, r, rn, "stalled", "Newton and gradient descent both failed to decrease "
                                       "|r|^2 (a local minimum of the residual, not a root): try another start or "
                                       "continuation", it - 1, evals, history, aux, "newton_gd")
             history[-1]["gradient_step"] = True
@@ -156,7 +166,7 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
         phi = _merit(r)
     rn = _norm(r)
     status = "converged" if rn <= tol else "max_iterations"
-    return ShootingResult(z, r, rn, status, f"|r| = {rn:.2e} after {max_iter} iterations (tol {tol:g})",
+    return stop(z, r, rn, status, f"|r| = {rn:.2e} after {max_iter} iterations (tol {tol:g})",
                           max_iter, evals, history, aux, "newton_gd")
 
 
