@@ -514,8 +514,6 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
             box = box * opts.shrink_on_reject
         if accepted and opts.stall_iterations:
             M = _unstall(stall, float(np.max(np.abs(vals[1:]))), M, opts, it, say)
-        if opts.box_floor and (restarts or stall["raised"]):
-            box = _floored(box, box0, opts.box_floor)
         if accepted and _early_newton_due(early, it, z, vals, lower, upper, n_act, m, free, opts):
             t0 = time.perf_counter()
             found = _early_newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M, box0, lp, merit)
@@ -629,19 +627,6 @@ def _unstall(stall, worst, M, opts, it, say):
         say(f"it {it:4d}  feasibility stall: worst residual {worst:.2e} has not fallen 1 % in {window} accepted "
             f"iterations; penalty raised to {M:g}")
     return M
-
-
-def _floored(box, box0, floor):
-    """The box with no half-width below ``floor`` times the largest, each relative to its initial
-    value. Why: the per-variable rules (halve on a sign change, 0.3 on a rejection, grow only at the
-    box's edge) let most half-widths collapse while a few stay large, and the LP then moves only
-    those few. Measured on a LEO raise with 10 deg of plane change at 0.5 N (6683 segments x 3
-    controls) from a guidance flight far from the target: after 80 iterations the median half-width
-    was 3e-5 of its start, the largest 1, the end's 1.5e-7, and the worst residual crept 9.99e-3 ->
-    7.04e-3 in 1128 iterations (not_stationary). The floor acts only once the iteration has stalled
-    (a box reset or a feasibility stall): runs that converge without one are unchanged."""
-    q = box / box0
-    return np.maximum(q, floor * np.max(q)) * box0
 
 
 def _at_bound(z, lower, upper):

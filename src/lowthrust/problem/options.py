@@ -142,9 +142,6 @@ MLM = {
     "grow_ratio": Option(0.25, float, "... provided the step's actual / predicted merit reduction exceeds this",
                          0.0, True),
     "shrink_on_reject": Option(0.3, float, "box factor after a rejected step", 0.0, True),
-    "box_floor": Option(1e-2, float, "once the iteration has stalled (a box reset or a feasibility stall), no "
-                        "half-width falls below this fraction of the largest (each relative to its initial "
-                        "value); 0: no floor", 0.0),
     "stall_iterations": Option(25, int, "a feasibility stall: when the worst residual, above 1e-4, has not "
                                "fallen by 1 % over this many accepted iterations, the penalty is raised tenfold "
                                "(up to 1e6 times its start); 0: never", 0),
