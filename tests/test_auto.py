@@ -375,7 +375,8 @@ def test_a_leo_raise_at_5_newton_starts_the_mlm_from_guidance_flown_closer(tmp_p
     the Q-law's stop at its tolerance 1e-2 leaves ~0.8 deg of inclination (196 m/s, 10 % of the
     flight), and the MLM from that flight stopped not_stationary at residual 7.7e-3 (its box
     collapsed). The guidance now flies on to 1e-3 (0.9 % left) and the MLM converges, within 3 %
-    of the exact minimum the indirect stage finds (109.797910 h; `auto` measured 2 min)."""
+    of the exact minima the indirect stage finds (109.797910 h at 61.16 revolutions from this
+    MLM answer; 109.711005 h from another grid optimum: the shortest known, the bound below)."""
     f = _orbit_change(tmp_path, "leo5", "a_km = 6878.0\ne = 0.0\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0",
                       "a_km = 7878.0\ne = 0.0\ni_deg = 38.5\nraan_deg = 0.0")
     f.write_text(f.read_text().replace("thrust = 50.0", "thrust = 5.0").replace("step = 120.0", "step = 600.0"))
@@ -386,7 +387,7 @@ def test_a_leo_raise_at_5_newton_starts_the_mlm_from_guidance_flown_closer(tmp_p
     first, second = guidance["tolerance_refined"][:2]
     assert first["tolerance"] == 1e-2 and first["kept"] and first["hours_left_estimate"] > 0.05 * first["hours"]
     assert second["tolerance"] == 1e-3 and second["hours_left_estimate"] < 0.05 * second["hours"]
-    assert 109.797910 <= d["objective"]["value"] / 3600 < 1.03 * 109.797910
+    assert 109.711005 <= d["objective"]["value"] / 3600 < 1.03 * 109.711005
     rep = shared_verifier().check(d, 1e-12)
     assert rep["max_target_residual"] < 1e-8
 
