@@ -370,7 +370,7 @@ def test_a_leo_raise_with_a_10_degree_plane_change_at_50_newton(tmp_path):
     assert rep["max_target_residual"] < 1e-8
 
 
-def test_a_leo_raise_at_5_newton_starts_the_mlm_from_guidance_flown_closer(tmp_path):
+def test_a_leo_raise_at_5_newton_mlm_from_closer_guidance_then_the_end_search(tmp_path):
     """6878 -> 7878 km circular with 10 deg of inclination at 5 N (~62 revolutions, 600 s steps):
     the Q-law's stop at its tolerance 1e-2 leaves ~0.8 deg of inclination (196 m/s, 10 % of the
     flight), and the MLM from that flight stopped not_stationary at residual 7.7e-3 (its box
@@ -390,6 +390,18 @@ def test_a_leo_raise_at_5_newton_starts_the_mlm_from_guidance_flown_closer(tmp_p
     assert 109.711005 <= d["objective"]["value"] / 3600 < 1.03 * 109.711005
     rep = shared_verifier().check(d, 1e-12)
     assert rep["max_target_residual"] < 1e-8
+    # the indirect method from it: its end search stalls early at the continuations' rtol 1e-9 (one
+    # minimum, 109.7979 h, was all it found), traces the family at 1e-11: 5 minima, the shortest
+    rc = cli_main(["solve", str(f), "--method", "indirect", "--init", str(tmp_path / "o" / "solution.json"),
+                   "--out", str(tmp_path / "i"), "--no-plots"])
+    d = json.loads((tmp_path / "i" / "solution.json").read_text())
+    search = d["extra"]["global_search"]
+    minima = sorted(r["final_time_hours"] for r in search["stationary"] if r["kind"] == "minimum")
+    assert rc == 0 and d["status"] == "converged" and search["continuation_rtol"] < 1e-9
+    assert len(minima) >= 4 and d["objective"]["value"] / 3600 == pytest.approx(minima[0], abs=1e-6)
+    assert d["objective"]["value"] / 3600 == pytest.approx(109.711006, abs=2e-6)
+    # (its control re-flown from cubic samples over 62 revolutions: 9.3e-9 measured)
+    assert shared_verifier().check(d, 1e-12)["max_target_residual"] < 1e-7
 
 
 def test_the_delta_v_left_is_edelbaums_for_small_differences(tmp_path):

@@ -106,6 +106,24 @@ def direction_law(model):
     return law
 
 
+#: control samples written per revolution at least (`sample_cap`)
+SAMPLES_PER_REVOLUTION = 256
+
+
+def sample_cap(problem: Problem, opts: dict, revolutions: float) -> int:
+    """The most control samples an extremal is written with: ``max_samples`` (2^16), or 256 a
+    revolution when that is more, unless the file sets it. Why: a 609-revolution LEO raise's
+    extremal written with 2^16 samples (108 a revolution) re-flew to a terminal residual of 6.7e-6,
+    above auto's bar of 1e-6 (the cubic's error falls as the fourth power of the spacing)."""
+    if "max_samples" in problem.solver_options("indirect"):
+        return opts["max_samples"]
+    return max(opts["max_samples"], int(SAMPLES_PER_REVOLUTION * revolutions))
+
+
+#: the end search tightens its continuations' integration down to this (`search_ends`)
+END_SEARCH_RTOL_MIN = 1e-13
+
+
 class MeeTransfer:
     """The BVPs of one MEE minimum-time problem file as jitted functions of ``(z, p, roff)``.
 
@@ -135,8 +153,9 @@ class MeeTransfer:
         self.s0 = float(problem.s0 / self.S)
         self.law = direction_law(self.smodel)
         self.integrator = make_integrator(opts)
-        self.coarse_integrator = make_integrator({**opts, "rtol": opts["continuation_rtol"],
-                                                  "atol": opts["continuation_rtol"]})
+        self.continuation_rtol = opts["continuation_rtol"]
+        self.coarse_integrator = make_integrator({**opts, "rtol": self.continuation_rtol,
+                                                  "atol": self.continuation_rtol})
         self.m = sum(c.size for c in problem.conditions)  # residual components
         self._jit = {}
         D = jnp.asarray(self.D)
@@ -208,6 +227,17 @@ class MeeTransfer:
         return newton_gd(rj, z0, residual=res_, tol=tol or self.opts["tolerance"],
                          max_iter=max_iter or self.opts["max_iterations"], progress=progress,
                          floor=None if tol else CROSS_CHECK_ACCEPT)
+
+    def tighten_continuation(self, factor: float) -> bool:
+        """The continuations' integration tolerance divided by ``factor`` (not below
+        ``END_SEARCH_RTOL_MIN``); False when it is there already."""
+        rtol = max(self.continuation_rtol / factor, END_SEARCH_RTOL_MIN)
+        if rtol >= self.continuation_rtol:
+            return False
+        self.continuation_rtol = rtol
+        self.coarse_integrator = make_integrator({**self.opts, "rtol": rtol, "atol": rtol})
+        self._jit = {key: f for key, f in self._jit.items() if not key[1]}  # the coarse functions again
+        return True
 
     def continuation(self, z0, path, dpath, free, gstar=None, *, step, label, stop_at_fold=False, record=None,
                      progress=None, max_step=None, tol=None, thrust=None) -> ContinuationResult:
@@ -367,9 +397,18 @@ def search_ends(tr: MeeTransfer, thrust, z_fixed, end0, below, above, progress, 
         def dpath(sig, span=span):
             return np.array([0.0, span, 0.0])
 
-        cont = tr.continuation(z_fixed, path, dpath, False, step=step / abs(span), max_step=4 * step / abs(span),
-                               label=f"end continuation {a:.3f} -> {b:.3f}", record=record, progress=progress,
-                               stop_at_fold=True, thrust=thrust)
+        while True:
+            cont = tr.continuation(z_fixed, path, dpath, False, step=step / abs(span),
+                                   max_step=4 * step / abs(span), label=f"end continuation {a:.3f} -> {b:.3f}",
+                                   record=record, progress=progress, stop_at_fold=True, thrust=thrust)
+            # a stall early on the path is the coarse flight's noise above the corrector's tolerance
+            # (measured: a 61-revolution LEO raise stalled both ways within 0.06 of the path at rtol
+            # 1e-9, one minimum found; at 1e-11 the search traced them: 5 minima, the shortest 0.08 %
+            # lower); tightened a hundredfold, at most to END_SEARCH_RTOL_MIN, and traced again
+            if not (cont.status == "stalled" and cont.tau < 0.5 and tr.tighten_continuation(100.0)):
+                break
+            progress(f"  {cont.message}; traced again with the continuation's integration tolerance "
+                     f"{tr.continuation_rtol:g}")
         progress(f"  {cont.message}; {len(cont.path)} points")
         folds += [{"end": float(path(f["tau"])[1]), "revolutions": tr.revolutions(path(f["tau"])[1])}
                   for f in cont.folds]
@@ -521,7 +560,8 @@ def search_table(problem, tr, extrema, path, folds, say):
                               "shortest_minimum_hours": shorter})
             say(f"    published {key} = {value} h: {verdict}")
     return {"stationary": rows, "folds": folds,
-            "path": [{k: v for k, v in pt.items() if k != "z"} for pt in path], "published": published}
+            "path": [{k: v for k, v in pt.items() if k != "z"} for pt in path], "published": published,
+            "continuation_rtol": tr.continuation_rtol}
 
 
 # --------------------------------------------------------------------------------------------
@@ -774,7 +814,8 @@ class ShortestTransfer:
                 extra["chain"] = {k: v for k, v in log.items() if k != "global_search"}
                 extra["global_search"] = log.get("global_search", {})
             sols.append(build_solution(lprob, bp, r, state_scale=tr.D, s_scale=tr.S,
-                                       control_tol=opts["control_tolerance"], n_max=opts["max_samples"],
+                                       control_tol=opts["control_tolerance"],
+                                       n_max=sample_cap(problem, opts, tr.revolutions(r.z[6])),
                                        angle_controls=(0,), wall_time=time.perf_counter() - ctx.t0,
                                        message=r.message, extra=extra))
         best = sols[0]
@@ -872,7 +913,8 @@ def _other_form(problem, lprob, tr, r, sol_l, opts, say):
         return None
     bp = tt.bp(tt.p(tt.thrust), True)
     return build_solution(tprob, bp, rt, state_scale=tt.D, s_scale=tt.S, control_tol=opts["control_tolerance"],
-                          n_max=opts["max_samples"], angle_controls=(0,), message=rt.message,
+                          n_max=sample_cap(problem, opts, tr.revolutions(r.z[6])), angle_controls=(0,),
+                          message=rt.message,
                           extra={"final_time_hours": tt.hours(rt.aux), "revolutions": tr.revolutions(r.z[6]),
                                  "form": "time (mee_time), from the longitude-form extremal"})
 

@@ -220,9 +220,8 @@ INDIRECT_COMMON = {
     "seed": Option(0, int, "seed of the multi-start's random costates"),
     "control_tolerance": Option(1e-10, float, "cubic interpolation error allowed in the written control samples",
                                 0.0, True),
-    # 2^16 before: a 609-revolution LEO raise's extremal, written with 108 samples a revolution,
-    # re-flew to a terminal residual of 6.7e-6 (auto's bar: 1e-6); the samples stop at the tolerance
-    "max_samples": Option(2 ** 18, int, "upper bound of the number of control samples written", 2),
+    "max_samples": Option(2 ** 16, int, "upper bound of the number of control samples written (MEE minimum "
+                          "time: at least 256 a revolution unless the file sets it)", 2),
 }
 
 INDIRECT_FAMILY = {
