@@ -95,8 +95,8 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
     history = []
     if not np.all(np.isfinite(r)):
         return stop(z, r, np.inf, "integration_failed",
-                              "the starting point's flight failed (non-finite or the integrator gave up): "
-                              "try smaller costates or another start", 0, evals, history, aux, "newton_gd")
+                    "the starting point's flight failed (non-finite or the integrator gave up): "
+                    "try smaller costates or another start", 0, evals, history, aux, "newton_gd")
     phi = _merit(r)
     for it in range(1, max_iter + 1):
         rn = _norm(r)
@@ -106,14 +106,14 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
             progress(f"  shooting it {it - 1:3d}  |r| = {rn:.3e}")
         if rn <= tol:
             return stop(z, r, rn, "converged", f"|r| = {rn:.2e} <= {tol:g}", it - 1, evals, history,
-                                  aux, "newton_gd")
+                        aux, "newton_gd")
         if patience and it > patience and min(h["residual"] for h in history[-patience:]) > 0.5 * min(
                 h["residual"] for h in history[:-patience]):
             return stop(z, r, rn, "stalled", f"|r| = {rn:.2e}: not halved in {patience} iterations "
-                                  f"(tolerance {tol:g})", it - 1, evals, history, aux, "newton_gd")
+                        f"(tolerance {tol:g})", it - 1, evals, history, aux, "newton_gd")
         if not np.all(np.isfinite(J)):
             return stop(z, r, rn, "stalled", "the Jacobian is not finite", it - 1, evals, history, aux,
-                                  "newton_gd")
+                        "newton_gd")
         dz = np.linalg.lstsq(J, -r, rcond=None)[0]
         if max_step is not None:
             big = np.max(np.abs(dz))
@@ -137,8 +137,8 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
             gg = float(g @ g)
             if gg == 0 or not np.isfinite(gg):
                 return stop(z, r, rn, "stalled", "Newton and gradient descent both stalled "
-                                      "(zero gradient of |r|^2): try another start", it - 1, evals, history, aux,
-                                      "newton_gd")
+                            "(zero gradient of |r|^2): try another start", it - 1, evals, history, aux,
+                            "newton_gd")
             t = phi / gg  # the step that would zero phi if it were linear
             for _ in range(gd_max_steps):
                 zt = z - t * g
@@ -152,8 +152,8 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
                 t *= 0.5
             if not accepted:
                 return stop(z, r, rn, "stalled", "Newton and gradient descent both failed to decrease "
-                                      "|r|^2 (a local minimum of the residual, not a root): try another start or "
-                                      "continuation", it - 1, evals, history, aux, "newton_gd")
+                            "|r|^2 (a local minimum of the residual, not a root): try another start or "
+                            "continuation", it - 1, evals, history, aux, "newton_gd")
             history[-1]["gradient_step"] = True
         history[-1]["damping"] = float(t)
         z = zt
@@ -167,7 +167,7 @@ def newton_gd(rj, z0, *, residual=None, tol=1e-12, max_iter=60, min_damping=1e-6
     rn = _norm(r)
     status = "converged" if rn <= tol else "max_iterations"
     return stop(z, r, rn, status, f"|r| = {rn:.2e} after {max_iter} iterations (tol {tol:g})",
-                          max_iter, evals, history, aux, "newton_gd")
+                max_iter, evals, history, aux, "newton_gd")
 
 
 def broyden(residual, z0, J0, *, tol=1e-12, max_iter=10, max_halvings=4):

@@ -35,8 +35,8 @@ import math
 import time
 
 from ..problem import Problem
-from ..problem.forms import longitude_problem, mean_motion
-from ..solution import Solution
+from ..problem.forms import longitude_problem, mean_motion, remaining_delta_v
+from ..solution import Solution, Status
 from ..solution.build import extend_with_coast, in_longitude_form, in_time_form
 
 
@@ -229,9 +229,6 @@ def closer_guidance(problem: Problem, guess: Solution, say, call, progress):
     while the time left exceeds ``GUIDANCE_LEFT_FRACTION`` of the flight, and keep the new flight
     only if it stops near the target within twice the time estimated left. A file's own
     ``[solver.qlaw] tolerance`` is flown as given."""
-    from ..problem.forms import remaining_delta_v
-    from ..solution import Status
-
     if "tolerance" in problem.solver_options("qlaw") or "thrust" not in problem.constants:
         return guess, None
     record = []
