@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import tomllib
 
 import numpy as np
@@ -193,10 +194,12 @@ def test_porkchop_grid_on_the_embedded_cluster(tmp_path, measured):
     """A 6 x 5 porkchop of the shipped Earth -> Mars file (the direct method on 10-day steps): every
     cell converged and verified, each cell's planets those of its own dates (the shared verifier
     re-derives them), a warm-started cell no better than the exact (indirect) optimum of the same
-    dates solved alone by `auto`, and within 2 % of it (a 10-day grid of constant controls is a
-    subset of the controls: it cannot beat the extremal it converges to; measured 281.11 against
-    280.12 kg at the shortest flight, where the MLM from the file's own start stops at 294.74),
-    the plot and the best cell written."""
+    dates solved alone by `auto`, and within 1 % of it (a 10-day grid of constant controls is a
+    subset of the controls: it cannot beat the extremal it converges to; measured 280.85 against
+    280.12 kg at the shortest flight, where the MLM from the file's own start stops at 294.74).
+    Without the polish that cell depended on the workers' order: 281.11, 284.85 or 297.85 kg; the
+    polish kept 41 of its 90 re-solves (a cell may improve twice), the largest gain 13.9 %. The plot and
+    the best cell written."""
     from conftest import run_cli
 
     rc, out, err = run_cli(["porkchop", FILE, "--departure", "2032-11-01:2033-02-19:6", "--tof", "330:450:5",
@@ -222,7 +225,9 @@ def test_porkchop_grid_on_the_embedded_cluster(tmp_path, measured):
     sol = solve(alone)
     assert sol.converged and sol.method == "indirect"
     rel = (cell["objective"] - sol.objective["value"]) / sol.objective["value"]
-    assert -1e-9 < rel < 0.02, measured("porkchop cell (direct, warm) above the same dates' exact optimum", rel, 0.02)
+    assert -1e-9 < rel < 0.01, measured("porkchop cell (polished) above its dates' exact optimum", rel, 0.01)
+    polish = re.search(r"sweep: polish: (\d+) re-solves, (\d+) kept", out)
+    assert polish and int(polish[1]) >= 30 and int(polish[2]) >= 1, out[-2000:]
     # the refinement's problem (solved in test_porkchop_refines_its_best_cell, --full): the best
     # cell's file with its departure (and, for minimum fuel, its time of flight) free within one
     # grid spacing either side

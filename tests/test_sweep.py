@@ -163,6 +163,81 @@ def test_a_case_failing_everywhere_is_recorded_and_the_rest_finish():
     assert all(planner.cases[f"c{i}"].state == "done" for i in (0, 2, 3, 4))
 
 
+def _grid(n, m):
+    return [Case(f"c{i}{j}", (i, j), (i, j)) for i in range(n) for j in range(m)]
+
+
+def _polish_run(planner, solve, slots=2):
+    """Drive the polish as the engine does: ``solve(name, source) -> (ok, objective)``."""
+    planner.start_polish(dict(planner.objective_seen))
+    log = []
+    while True:
+        work = planner.polish_work(slots)
+        if not work:
+            assert not planner.polishing()
+            return log
+        for name, src, _version in work:
+            ok, obj = solve(name, src)
+            log.append((name, src, planner.polished(name, ok, obj)))
+
+
+@pytest.mark.parametrize("chains", [1, 2, 3])
+def test_the_polish_spreads_the_better_basin_whatever_the_order(chains):
+    """A 3 x 4 grid with two basins: the good one (objective 1 + 0.01 (i + j)) is reached only at
+    the corner c00 or from a case already in it, every other start lands in the bad one (2.0).
+    Whatever the sweep's order (1, 2 or 3 chains), the polish leaves every case in the good basin,
+    each attempt from a solved neighbour one step along one key, at most 2 per neighbour."""
+    basin = {}
+
+    def solve(name, src):
+        good = name == "c00" or basin.get(src) == "good"
+        basin[name] = "good" if good else "bad"
+        i, j = int(name[1]), int(name[2])
+        return True, (1.0 + 0.01 * (i + j)) if good else 2.0
+
+    planner = Planner(_grid(3, 4), chains=chains)
+    planner.objective_seen = {}
+
+    def outcome(name, src):
+        ok, obj = solve(name, src)
+        planner.objective_seen[name] = obj
+        return ok
+
+    _run(planner, outcome)
+    assert any(b == "bad" for b in basin.values())  # the sweep alone leaves the bad basin somewhere
+    log = _polish_run(planner, solve)
+    assert all(b == "good" for b in basin.values()), basin
+    assert all(abs(planner.objective[n] - (1.0 + 0.01 * (int(n[1]) + int(n[2])))) < 1e-15 for n in basin)
+    for name, src, _ in log:
+        a, b = planner.cases[name].index, planner.cases[src].index
+        assert sum(abs(x - y) for x, y in zip(a, b)) == 1, (name, src)
+    for name, st in planner.cases.items():
+        nbrs = len(list(planner._axis_neighbours(st.index)))
+        assert sum(1 for n, _, _ in log if n == name) <= 2 * nbrs
+
+
+def test_the_polish_passes_on_only_gains_beyond_the_solvers_tolerance():
+    """Every re-solve returns 1e-5 less than the case had (a local method's stopping tolerance, not
+    another basin): each lower answer is kept, but none is a new start, so each case is tried once
+    from each neighbour it did not start from, and the polish ends."""
+    planner = Planner(_grid(3, 3), chains=1)
+    _run(planner, lambda n, s: True, slots=1)
+    planner.objective_seen = dict.fromkeys(planner.cases, 1.0)
+    log = _polish_run(planner, lambda n, s: (True, planner.objective[n] * (1 - 1e-5)), slots=1)
+    assert all(kept for _, _, kept in log)
+    expected = sum(sum(1 for o in planner._axis_neighbours(st.index) if o.name not in st.tried)
+                   for st in planner.cases.values())
+    assert len(log) == expected
+    # a failed case is a target too, of a neighbour's new answer (the old one failed it already)
+    p2 = Planner(_grid(1, 3), chains=1)
+    _run(p2, lambda n, s: n != "c02", slots=1)
+    assert p2.cases["c02"].state == "failed"
+    p2.objective_seen = {"c00": 1.0, "c01": 1.0}
+    log = _polish_run(p2, lambda n, s: (True, 0.5), slots=1)
+    assert log[0] == ("c01", "c00", True) and ("c02", "c01", True) in log
+    assert p2.cases["c02"].state == "done"
+
+
 def test_pareto_front():
     pts = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 1.0), (2.5, 3.0)]
     assert pareto_front(pts) == [0, 1, 3]

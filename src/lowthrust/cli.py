@@ -290,7 +290,7 @@ def _run_sweep(args, sw, out, plots=None):
                      chains=args.chains, attempts=args.attempts, cold=args.cold, seed_at=args.seed_at,
                      init=Path(args.init) if args.init else None,
                      plots=not args.no_plots if plots is None else plots,
-                     pin_cores=args.pin_cores)
+                     pin_cores=args.pin_cores, polish=args.polish)
 
 
 def cmd_porkchop(args):
@@ -309,6 +309,8 @@ def cmd_porkchop(args):
     except SweepError as exc:
         raise UserError(str(exc)) from None
     out = Path(args.out) if args.out else Path("out") / f"porkchop_{Path(args.file).stem}"
+    if args.polish is None:
+        args.polish = True  # a porkchop's cells are compared with each other: each the best of its neighbours'
     rc = _run_sweep(args, sw, out, plots=args.case_plots and not args.no_plots)
     rows = pc.read_rows(out)
     best = pc.best_cell(rows)
@@ -470,6 +472,11 @@ def _sweep_options(w, default_out):
                    help="where each chain starts in its block of cases (default middle: both ways)")
     w.add_argument("--init", help="a solution file the seeds of the chains start from (default: cold)")
     w.add_argument("--cold", action="store_true", help="no continuation: every case from the file's own guess")
+    polish_default = "on" if default_out.startswith("out/porkchop") else "off"
+    w.add_argument("--polish", action=argparse.BooleanOptionalAction, default=None,
+                   help="once every case has an outcome, solve each again from its solved neighbours' answers "
+                   f"(one step along one key) and keep the better (default {polish_default}"
+                   + (", or the sweep file's polish" if polish_default == "off" else "") + ")")
     w.add_argument("--no-plots", action="store_true", help="write no plots (per case and of the sweep)")
     w.add_argument("--pin-cores", choices=("auto", "yes", "no"), default="auto",
                    help="each worker's solver on a CPU core of its own (embedded cluster; default auto: when "

@@ -212,9 +212,11 @@ def _record(out: Path, name: str, record: dict):
 def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler: str | None = None,
               timeout: float | None = None, chains: int | None = None, attempts: int | None = None,
               cold: bool = False, init: Path | None = None, plots: bool = True, seed_at: str | None = None,
-              pin_cores: str = "auto", stdout=None, stderr=None) -> int:
+              pin_cores: str = "auto", polish: bool | None = None, stdout=None, stderr=None) -> int:
     """Run every case of ``sw`` into ``out``; returns 0 when every case converged, else 1.
-    ``pin_cores`` (embedded cluster only, `pinned_cores`): ``"yes"``, ``"no"`` or ``"auto"``."""
+    ``pin_cores`` (embedded cluster only, `pinned_cores`): ``"yes"``, ``"no"`` or ``"auto"``.
+    ``polish`` (default: the sweep file's, else off): every case again from its solved neighbours'
+    answers once all have an outcome, keeping the better (`plan`, `_polish`)."""
     from distributed import Client, as_completed, wait
 
     out = Path(out)
@@ -222,6 +224,7 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
     clean_partial(out)
     timeout = float(timeout or sw.timeout or DEFAULT_TIMEOUT)
     attempts = int(attempts or sw.attempts or 3)
+    polish = bool(sw.polish) if polish is None else bool(polish)
     init_blob = Path(init).read_bytes() if init else None
     seed_source = "init" if init_blob is not None else COLD
     cases = {c.name: c for c in sw.cases}
@@ -304,6 +307,15 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 else:
                     progress.log(f"{n}: its solution.json does not count ({resp.get('message')}); solving it again")
 
+        def request(name, source, attempt):
+            case = cases[name]
+            return {"kind": "solve", "problem": sw.case_data(case), "path": str(sw.problem_path),
+                    "text": sw.case_text(case), "method": method, "case": name,
+                    "values": _values(sw, case), "source": source, "attempt": attempt,
+                    "hash": hashes[name], "timeout": timeout, "plots": plots,
+                    "init": (init_blob if source == "init" else
+                             None if source == COLD else (_case_dir(out, source) / "solution.json").read_bytes())}
+
         inflight: dict = {}
         ac = as_completed()
         last_tick = 0.0
@@ -314,14 +326,8 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 raise KeyboardInterrupt
             free = slots() - len(inflight)
             for name, source in planner.next_work(free):
-                case = cases[name]
-                req = {"kind": "solve", "problem": sw.case_data(case), "path": str(sw.problem_path),
-                       "text": sw.case_text(case), "method": method, "case": name,
-                       "values": _values(sw, case), "source": source, "attempt": len(planner.cases[name].tried),
-                       "hash": hashes[name], "timeout": timeout, "plots": plots,
-                       "init": (init_blob if source == "init" else
-                                None if source == COLD else (_case_dir(out, source) / "solution.json").read_bytes())}
-                fut = submit(req, f"case-{uuid.uuid4().hex[:10]}", retries=1)
+                fut = submit(request(name, source, len(planner.cases[name].tried)), f"case-{uuid.uuid4().hex[:10]}",
+                             retries=1)
                 inflight[fut] = (name, source, time.perf_counter())
                 ac.add(fut)
             if not inflight:
@@ -382,6 +388,8 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
             progress.show(planner.counts())
         if stop.is_set():  # interrupted as the last case came in: still an interrupt
             raise KeyboardInterrupt
+        if polish and not cold and len(cases) > 1:
+            _polish(planner, rows, records, request, submit, slots, stop, watch, progress, out, sw, cases)
         for name in planner.unfinished():
             rows.setdefault(name, {**_values(sw, cases[name]), "case": name, "status": "not_run"})
     finally:
@@ -416,6 +424,81 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                  + (f"; not converged: {', '.join(r['case'] + ' (' + r['status'] + ')' for r in bad)}" if bad else "")
                  + f"; {_clock(el)}; table {out / 'results.parquet'} and {out / 'results.csv'}")
     return 0 if not bad else 1
+
+
+def _polish(planner, rows, records, request, submit, slots, stop, watch, progress, out, sw, cases):
+    """The polish (`plan`): every case solved again from its solved neighbours' answers along each
+    key, an answer kept only when it is converged, verified and lower; an improved case is a new
+    start for its neighbours. An attempt that does not improve changes nothing on disk."""
+    from distributed import as_completed, wait
+
+    planner.start_polish({n: r["objective"] for n, r in rows.items()
+                          if r.get("status") == "converged" and r.get("objective") is not None})
+    progress.log("sweep: polish: each case again from its solved neighbours' answers (one step along one key), "
+                 "keeping the better")
+    inflight: dict = {}
+    ac = as_completed()
+    tried = kept = 0
+    gains: list[tuple[float, str]] = []
+    while True:
+        if stop.is_set():
+            raise KeyboardInterrupt
+        for name, source, _version in planner.polish_work(slots() - len(inflight)):
+            st = planner.cases[name]
+            fut = submit(request(name, source, len(st.tried) + st.polish_attempts), f"polish-{uuid.uuid4().hex[:10]}",
+                         retries=1)
+            inflight[fut] = (name, source)
+            ac.add(fut)
+        if not inflight:
+            break
+        watch.poll({fut.key: item[0] for fut, item in inflight.items()})
+        if not ac.has_ready():
+            try:
+                wait(list(inflight), timeout=1.0, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                pass
+        for fut in ac.next_batch(block=False):
+            name, source = inflight.pop(fut)
+            try:
+                resp = fut.result()
+            except Exception as exc:  # noqa: BLE001  (a polish attempt Dask gave up on: the case keeps its answer)
+                resp = {"status": "crashed", "message": f"{type(exc).__name__}: {exc}", "worker": "?"}
+            status = resp.get("status", "crashed")
+            row_new = resp.get("row") or {}
+            old = planner.objective.get(name)
+            better = planner.polished(name, status == "converged", row_new.get("objective"))
+            tried += 1
+            rec = records.setdefault(name, {"case": name, "values": _values(sw, cases[name]), "attempts": []})
+            rec["attempts"].append({"source": source, "polish": True, "kept": better, "status": status,
+                                    "objective": row_new.get("objective"), "message": resp.get("message", ""),
+                                    "seconds": resp.get("seconds"), "worker": resp.get("worker")})
+            name_obj = row_new.get("objective_name", "objective")
+            if better:
+                kept += 1
+                _write_case(out, name, resp)
+                row = {**_values(sw, cases[name]), **row_new, "case": name, "status": status,
+                       "worker": resp.get("worker"), "source": source, "attempts": len(rec["attempts"]),
+                       "workers_lost": watch.lost_by_case.get(name, 0), "resumed": False,
+                       "message": resp.get("message", "")}
+                row["wall_time"] = resp.get("seconds") if row.get("wall_time") is None else row["wall_time"]
+                rec.update(status=status, message=resp.get("message", ""))
+                if old is not None:
+                    gains.append(((old - row_new["objective"]) / max(abs(old), 1e-300), name))
+                    line = f"{name}: polish from {source}: {name_obj} {old:.10g} -> {row_new['objective']:.10g}, kept"
+                else:
+                    line = f"{name}: polish from {source}: converged ({name_obj} = {row_new['objective']:.10g}), kept"
+            else:
+                row = rows[name]
+                why = (f"{name_obj} = {row_new['objective']:.10g}, no lower" if status == "converged"
+                       and row_new.get("objective") is not None else status)
+                line = f"{name}: polish from {source}: {why}; keeps its answer"
+            row["case_seconds"] = sum(a.get("seconds") or 0.0 for a in rec["attempts"])
+            rows[name] = row
+            _record(out, name, rec)
+            progress.log(line)
+    best = max(gains, default=None)
+    progress.log(f"sweep: polish: {tried} re-solves, {kept} kept"
+                 + (f" (largest gain {100 * best[0]:.3g} %: {best[1]})" if best else ""))
 
 
 class _WorkerWatch:

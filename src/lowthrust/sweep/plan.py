@@ -21,6 +21,18 @@ any attempt when nothing else can run (the sweep has stalled), starts from the f
 cases, nearest first, and finally cold. Only then is it recorded as failed. A lost worker is not a
 failed attempt (Dask reruns the task elsewhere); a timeout or a crash is.
 
+The polish (``polish``: a porkchop's default): a warm start is a local method's start, and which
+neighbour a case starts from depends on the order in which the workers finish (a porkchop cell at
+the shortest flight landed 6 % above the same dates' exact optimum from one neighbour, within
+0.4 % from another). Once every case has an outcome, each case is solved again from the answer of
+every solved neighbour along one key (index distance 1 along exactly one key) that it has not
+started from yet, and keeps the better (a lower objective); a case that improves by more than
+`POLISH_GAIN` is a new start for its neighbours, until nothing improves so or each case has used
+`POLISH_PER_NEIGHBOUR` attempts per neighbour. (Smaller gains are the direct method's stopping
+tolerance, not another basin: on the 6 x 5 Earth -> Mars porkchop, passing them on as new starts
+took 174 re-solves for 52 gains, most below 1e-4; the gains that matter were 0.4 - 14 %.) The
+answer of a case is then the best over its neighbours' answers, whichever order the workers ran in.
+
 The planner is plain bookkeeping (no Dask, no solver): `engine` asks it for work and tells it
 what finished, and the tests drive it directly.
 """
@@ -33,6 +45,8 @@ from dataclasses import dataclass, field
 
 COLD = "cold"
 SEED_AT = ("middle", "first", "last")  # where in its block a chain's seed sits (along the snake path)
+POLISH_GAIN = 1e-3  # relative: an improvement by more is a new start for the case's neighbours
+POLISH_PER_NEIGHBOUR = 2  # a case's polish attempts: at most this many per neighbour along a key
 FRONT_LIMIT = 256  # ready cases beyond which the next case is the latest fed, unweighed (`Planner.next_work`)
 
 
@@ -66,6 +80,9 @@ class CaseState:
     state: str = "pending"  # pending | running | done | failed
     tried: list = field(default_factory=list)  # sources started from, in order
     seed: bool = False
+    version: int = 0  # how many times the polish improved its answer
+    polish_tried: set = field(default_factory=set)  # (source, its version) started from in the polish
+    polish_attempts: int = 0
 
 
 class Planner:
@@ -336,3 +353,63 @@ class Planner:
 
     def done(self) -> bool:
         return not self.unfinished()
+
+    # -- the polish (module docstring) -------------------------------------------------------------
+
+    def start_polish(self, objectives: dict[str, float]):
+        """Begin the polish; ``objectives``: each solved case's objective (lower is better). The
+        sources a case started from in the sweep count as tried (their answers have not changed)."""
+        self.objective = {n: float(v) for n, v in objectives.items() if self.cases[n].state == "done"}
+        self._polishing: set[str] = set()
+        for st in self.cases.values():
+            st.polish_tried |= {(s, 0) for s in st.tried if s in self.cases}
+
+    def _axis_neighbours(self, index: tuple):
+        """The cases one step away along exactly one key."""
+        for k in range(len(index)):
+            for d in (-1, 1):
+                other = self.by_index.get(index[:k] + (index[k] + d,) + index[k + 1:])
+                if other is not None:
+                    yield other
+
+    def polish_work(self, free: int) -> list[tuple[str, str, int]]:
+        """Up to ``free`` (case, source, source's version) polish attempts to start now, in the
+        order of the snake path (deterministic); one at a time per case."""
+        work: list[tuple[str, str, int]] = []
+        for name in self.path:
+            if len(work) >= free:
+                break
+            st = self.cases[name]
+            if name in self._polishing or st.state not in ("done", "failed"):
+                continue
+            nbrs = list(self._axis_neighbours(st.index))
+            if st.polish_attempts >= POLISH_PER_NEIGHBOUR * len(nbrs):
+                continue
+            for other in nbrs:
+                if other.state == "done" and (other.name, other.version) not in st.polish_tried:
+                    work.append((name, other.name, other.version))
+                    st.polish_tried.add((other.name, other.version))
+                    st.polish_attempts += 1
+                    self._polishing.add(name)
+                    break
+        return work
+
+    def polished(self, name: str, ok: bool, objective: float | None) -> bool:
+        """A polish attempt's outcome; True when its answer replaces the case's (converged, and
+        lower, or the case had none); by more than `POLISH_GAIN`, or where it had none, it is a new
+        start for the case's neighbours."""
+        self._polishing.discard(name)
+        st = self.cases[name]
+        if not ok or objective is None or not math.isfinite(objective):
+            return False
+        old = self.objective.get(name)
+        if st.state == "done" and old is not None and not objective < old:
+            return False
+        self.objective[name] = float(objective)
+        if st.state != "done" or old is None or objective < old - POLISH_GAIN * max(abs(old), 1e-300):
+            st.version += 1
+        st.state = "done"
+        return True
+
+    def polishing(self) -> bool:
+        return bool(self._polishing)

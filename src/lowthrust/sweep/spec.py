@@ -25,6 +25,7 @@ problem file with an extra ``[sweep]`` table (removed before the problem is pars
     timeout = 1800          # optional: seconds per attempt of one case
     chains = 2              # optional: independent warm-start chains (default: the workers)
     seed_at = "first"       # optional: where each chain starts: "middle" (default), "first", "last"
+    polish = true           # optional: every case again from its neighbours' answers (default false)
     [sweep.vary]
     "constants.thrust" = { start = 1.5, stop = 12.0, num = 8 }
 """
@@ -43,7 +44,7 @@ from pathlib import Path
 
 from ..problem.toml_text import dump_toml
 
-SWEEP_KEYS = {"problem", "method", "timeout", "chains", "attempts", "seed_at", "vary", "set"}
+SWEEP_KEYS = {"problem", "method", "timeout", "chains", "attempts", "seed_at", "polish", "vary", "set"}
 RANGE_KEYS = {"start", "stop", "num", "scale"}
 #: keys of [final] and [control] that are times (``value_d``...): a float is valid where the file has an int
 TIME_KEYS = ("value", "guess", "lower", "upper", "step")
@@ -83,6 +84,7 @@ class Sweep:
     chains: int | None = None
     attempts: int | None = None
     seed_at: str | None = None
+    polish: bool | None = None
     cases: list = field(default_factory=list)
 
     def case_data(self, case: Case) -> dict:
@@ -355,6 +357,10 @@ def load_sweep(path, vary_args=(), set_args=(), *, parse=True) -> Sweep:
             if name not in ("method", "seed_at") and v <= 0:
                 raise SweepError(f"{path}: sweep.{name}: must be positive, got {v!r}")
             setattr(sw, name, v)
+    if "polish" in table:
+        if not isinstance(table["polish"], bool):
+            raise SweepError(f"{path}: sweep.polish: expected true or false, got {table['polish']!r}")
+        sw.polish = table["polish"]
     raw: dict[str, list] = {}
     vary_table = table.get("vary", {})
     if not isinstance(vary_table, dict):
