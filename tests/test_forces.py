@@ -414,13 +414,16 @@ def test_forces_need_an_epoch_and_model_mee(tmp_path):
         problem_from_dict(quat)
 
 
-def test_the_indirect_method_refuses_forces_with_the_reason(tmp_path):
-    """The indirect families fly two bodies and J2: a file with [forces] is refused by name (exit 2),
-    and auto's indirect stage is skipped with the same reason (the direct method flies them)."""
+def test_the_indirect_method_refuses_minimum_time_under_forces_with_the_reason(tmp_path):
+    """Minimum time is solved as the mee_time twin (two bodies and J2, the mass m0 - (T/c) t): a
+    minimum-time file with [forces] is refused by name (exit 2), and auto's indirect stage is
+    skipped with the same reason; minimum fuel flies the problem's own model, forces and all."""
     from lowthrust.indirect import missing_piece, supports
 
     problem = _problem({"shadow": "conical"})
-    assert not supports(problem) and "[forces]" in missing_piece(problem)
+    assert supports(problem) and missing_piece(problem) == ""
+    timed = _problem({"shadow": "conical"}, objective={"name": "final_time"}, final={"free": True, "guess_d": 3.0})
+    assert not supports(timed) and "[forces]" in missing_piece(timed) and "minimum time" in missing_piece(timed)
     rc, out, err = run_cli(["solve", REPO / "problems" / "gto_geo_1N_shadow.toml", "--method", "indirect",
                             "--out", tmp_path, "--no-plots"])
     assert rc == 2 and "[forces]" in err and "Traceback" not in err, (rc, out, err)

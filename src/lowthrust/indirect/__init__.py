@@ -35,9 +35,17 @@ def _module(problem: Problem):
     return None
 
 
+def _fuel_family(problem: Problem) -> bool:
+    """Minimum fuel on the model ``mee`` (`fuel`): its flow is the problem's own model, forces and
+    all, and its costate equations are that model's derivatives."""
+    from . import fuel
+
+    return fuel.supports(problem)
+
+
 def supports(problem: Problem) -> bool:
-    if getattr(problem, "forces", None) is not None:  # its families fly two bodies and J2 only
-        return False
+    if getattr(problem, "forces", None) is not None and not _fuel_family(problem):
+        return False  # minimum time is solved as the mee_time twin: two bodies and J2, the mass m0 - (T/c) t
     mod = _module(problem)
     return mod is not None and mod.supports(problem)
 
@@ -48,8 +56,9 @@ def missing_piece(problem: Problem) -> str:
     if supports(problem):
         return ""
     if getattr(problem, "forces", None) is not None:
-        return ("not built: the forces of [forces] (the shadow, third bodies, radiation pressure): the indirect "
-                "families fly two bodies and J2 only; the direct method flies them")
+        return ("not built: minimum time under the forces of [forces] (the shadow, third bodies, radiation "
+                "pressure): it is solved as the mee_time twin, which flies two bodies and J2 with the mass "
+                "m0 - (T/c) t; minimum fuel flies them; the direct method flies them")
     m, obj = problem.model, problem.objective.name
     if m.name == "mee":
         pieces = []

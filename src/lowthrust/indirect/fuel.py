@@ -78,6 +78,8 @@ from .shooting import ShootingResult, broyden, newton_gd
 # compiled, `continuation_rtol`): GTO -> GEO 1 N fuel, 1137 steps, 3.2 - 4.8 s at 4 -> 0.39 - 0.67 s
 # at 3; the 2-rev Earth -> Venus rendezvous (55 steps) 52 - 54 ms either way.
 CHUNK = 1
+# the mass in the state of the model mee (p, ex, ey, ix, iy, l, m)
+MASS = 6
 # secant (Broyden) iterations of the homotopy's corrector before Newton takes over (`FuelTransfer.correct`)
 SECANT_ITERATIONS = 8
 # the homotopy's step grows after a corrector of at most QUICK_CORRECTOR iterations and shrinks after
@@ -123,22 +125,52 @@ class Homotopy:
 BARRIERS = ("log", "quadratic")
 
 
-def smoothed_cost(eps, barrier="log"):
-    """``L(t, x, u, k) = (T/c) (|u| - eps psi(|u|))`` (physical units, kg/s) with
+def full_flow(model):
+    """``w(t, x, k)``: the propellant flow [kg/s] at full throttle, read off the model's own mass
+    equation (``-dm/dt`` at ``|u| = 1``): ``T/c``, times the fraction of the Sun seen ``nu`` under
+    a shadow (no power, no thrust, no flow)."""
+    e1 = jnp.zeros(model.n_control).at[0].set(1.0)
+
+    def w(t, x, k):
+        return -model.rhs(t, x, e1, k)[MASS]
+
+    return w
+
+
+def smoothed_cost(eps, barrier="log", model=None):
+    """``L(t, x, u, k) = w (|u| - eps psi(|u|))`` (physical units, kg/s), ``w`` the full-throttle
+    propellant flow of ``model`` (`full_flow`; ``T/c`` without one or without a shadow), with
     ``psi = ln(eta (1 - eta))`` (``log``) or ``eta (1 - eta)`` (``quadratic``); for ``eps = 0`` (a
-    number) the propellant flow ``(T/c) |u|`` itself (the barrier is not finite on a bang-bang arc)."""
+    number) the propellant flow ``w |u|`` itself (the barrier is not finite on a bang-bang arc).
+    Under a shadow the flow is ``nu T |u| / c``: thrust in the umbra costs nothing (and does nothing);
+    the maximiser of the Hamiltonian is then the unshadowed one (`steering_model`)."""
+    shadowed = model is not None and getattr(getattr(model, "forces", None), "shadow", None) is not None
+    w = full_flow(model) if shadowed else (lambda t, x, k: k[1] / k[2])
     if isinstance(eps, (int, float)) and eps == 0:
         def L0(t, x, u, k):
-            return k[1] / k[2] * jnp.sqrt(jnp.sum(u * u) + 1e-300)
+            return w(t, x, k) * jnp.sqrt(jnp.sum(u * u) + 1e-300)
 
         return L0
 
     def L(t, x, u, k):
         eta = jnp.sqrt(jnp.sum(u * u) + 1e-300)
         psi = jnp.log(eta * (1.0 - eta)) if barrier == "log" else eta * (1.0 - eta)
-        return k[1] / k[2] * (eta - eps * psi)
+        return w(t, x, k) * (eta - eps * psi)
 
     return L
+
+
+def steering_model(model):
+    """The model whose primer vector and switching function steer the engine: ``model`` itself,
+    or under a shadow the same forces with the engine always lit (`models.mee.unshadowed`). Why:
+    with the flow ``nu T |u| / c`` and the thrust ``nu T u / m``, the Hamiltonian is
+    ``h0 + nu (a1·u + beta1 |u| - kappa (|u| - eps psi))``, whose maximiser is the unshadowed one's
+    wherever ``nu > 0`` (a penumbra arc thrusts at ``nu``), and irrelevant in the umbra, where the
+    unshadowed switching function stays defined and continuous (dividing the shadowed one by
+    ``nu`` would be 0/0 there)."""
+    from ..models.mee import unshadowed
+
+    return unshadowed(model)
 
 
 def primer(model, s, x, lam, k):
@@ -218,9 +250,12 @@ class FuelTransfer:
         self.coarse_integrator = make_integrator({**opts, "rtol": opts["continuation_rtol"],
                                                   "atol": opts["continuation_rtol"]})
         self._jit = {}
+        # the primer vector's and the switching function's model (`steering_model`), scaled
+        self.steer = scaled_model(steering_model(problem.model), self.D, self.S)
 
     def smodel(self, eps):
-        base = dataclasses.replace(self.problem.model, running_cost=smoothed_cost(eps, self.barrier))
+        model = self.problem.model
+        base = dataclasses.replace(model, running_cost=smoothed_cost(eps, self.barrier, model))
         return scaled_model(base, self.D, self.S, cost_scale=self.Mu)
 
     def bp(self, eps, coarse=False, end=None) -> BoundaryProblem:
@@ -228,7 +263,7 @@ class FuelTransfer:
         file's (`time_of_flight_continuation`)."""
         model = self.smodel(eps)
         return BoundaryProblem(model=model, k=self.k, s0=self.s0, x0=self.x0,
-                               control_law=smoothed_law(model, self.kappa, eps, self.barrier), terminal=self._g,
+                               control_law=smoothed_law(self.steer, self.kappa, eps, self.barrier), terminal=self._g,
                                m=self.m,
                                end=self.end if end is None else end, running_cost=True,
                                transversality=self.opts["transversality"],
@@ -237,9 +272,10 @@ class FuelTransfer:
     def bang_problem(self, throttle) -> BoundaryProblem:
         """The exact (``eps = 0``) problem flown at a constant ``throttle`` (0 or 1; may be traced)."""
         model = self.smodel(0.0)
-        return BoundaryProblem(model=model, k=self.k, s0=self.s0, x0=self.x0, control_law=bang_law(model, throttle),
-                               terminal=self._g, m=self.m, end=self.end, running_cost=True,
-                               transversality=self.opts["transversality"], integrator=self.integrator)
+        return BoundaryProblem(model=model, k=self.k, s0=self.s0, x0=self.x0,
+                               control_law=bang_law(self.steer, throttle), terminal=self._g, m=self.m,
+                               end=self.end, running_cost=True, transversality=self.opts["transversality"],
+                               integrator=self.integrator)
 
     def functions(self, coarse=False):
         """``(res, rjp)``: ``res(z, p, roff) -> (r, aux)``, ``rjp(z, p, roff) -> (r, Jz, Jp, aux)``."""
@@ -458,7 +494,7 @@ class FuelTransfer:
         if key not in self._jit:
             self._jit[key] = jax.jit(bp.sample)
         out, status = self._jit[key](jnp.asarray(z), nodes)
-        rho = jax.vmap(lambda s, x, lm: switching_function(bp.model, self.kappa)(s, x, lm, self.k))(
+        rho = jax.vmap(lambda s, x, lm: switching_function(self.steer, self.kappa)(s, x, lm, self.k))(
             nodes, out["x"], out["lam"])
         return {k: np.asarray(v) for k, v in out.items()} | {"rho": np.asarray(rho)}, int(status)
 
@@ -516,7 +552,7 @@ class BangBang:
         times = z[n:]
         lam = z[:n]
         bp_on = tr.bang_problem(1.0)
-        rho = switching_function(bp_on.model, tr.kappa)
+        rho = switching_function(tr.steer, tr.kappa)
         edges = jnp.concatenate([jnp.array([tr.s0]), times, jnp.array([tr.end])])
         arc_index = jnp.arange(self.count + 1)
         throttles = jnp.where((arc_index % 2 == 0) == (self.first > 0.5), 1.0, 0.0)
@@ -556,7 +592,7 @@ class BangBang:
         n, K = 7, self.count
         N = 2 * n + 1
         bp_on = tr.bang_problem(1.0)
-        rho = switching_function(bp_on.model, tr.kappa)
+        rho = switching_function(tr.steer, tr.kappa)
 
         def rho_y(s, y):
             return rho(s, y[:n], y[n:2 * n], tr.k)
@@ -833,8 +869,7 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     # switch times that cross by a rounding error (two switches at one time: an arc of zero length)
     # would make the written nodes run backwards: held monotone, inside the time of flight
     edges = np.clip(np.maximum.accumulate(np.concatenate([[tr.s0], times, [tr.end]])), tr.s0, tr.end)
-    model = tr.smodel(0.0)
-    rho_fn = switching_function(model, tr.kappa)
+    rho_fn = switching_function(tr.steer, tr.kappa)
     S, D = tr.S, tr.D
     t_dense = time.perf_counter()
     counts = [max(16, int(tr.opts["structure_samples"] * (edges[j + 1] - edges[j]) / (tr.end - tr.s0)) + 16)
@@ -878,8 +913,14 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
     # the smoothing is done here: `solve` comes this far only with the path at its end or handed over
     status = Status.CONVERGED if exact.converged and wrong == 0 else Status.NOT_CONVERGED
     propellant = float(problem.x0[6] - xf[6])
+    shadow = _shadow_on_arcs(problem, tr, arcs, nodes_all, xs)
     message = (f"bang-bang extremal: {len(times)} switches, {sum(a['kind'] == 'burn' for a in arcs)} burn arcs; "
                f"shooting |r| = {exact.residual_norm:.1e}; {hom.message}")
+    if shadow:
+        pen = shadow["burn_penumbra_mean_nu"]
+        message += (f"; the burns cross the umbra for {shadow['burn_umbra_s'] / 3600:.4g} h (no thrust, no flow: "
+                    f"coasts) and the penumbra for {shadow['burn_penumbra_s'] / 3600:.4g} h"
+                    + (f" (thrust at nu, mean {pen:.3g})" if pen is not None else ""))
     if wrong:
         message += f"; the switching function has the wrong sign at {wrong} samples inside arcs (structure incomplete)"
     targets, derived = targets_of(problem)
@@ -897,7 +938,8 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
         trajectory={"s": t_all.tolist(), "states": X.tolist(), "switching_function": R.tolist(),
                     "costates": np.concatenate(lams).tolist()},
         extra={"structure": {"arcs": arcs, "switches": len(times), "switch_times": (times * S).tolist(),
-                             "first_arc": "burn" if bb.first > 0.5 else "coast"},
+                             "first_arc": "burn" if bb.first > 0.5 else "coast",
+                             **({"shadow": shadow} if shadow else {})},
                "smoothing": {"barrier": tr.barrier, "eps_reached": hom.eps, "steps": hom.steps,
                              "refused": hom.refused, "path": hom.path,
                              "propellant_at_eps_end": float(smooth.aux["objective"]) * tr.Mu},
@@ -915,6 +957,36 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
         sol = sol.with_(warnings=[*sol.warnings, f"the control's samples re-flown miss the target by {missed:.1e} "
                                   f"(above {NOISE_FLOOR_TOL:g}): too few samples per arc for this flight"])
     return sol.with_(verification=verification)
+
+
+def _shadow_on_arcs(problem, tr: FuelTransfer, arcs, nodes_all, xs) -> dict:
+    """Under a shadow, where the arcs meet it: each arc gets ``umbra_s`` and ``penumbra_s`` (and a
+    burn its mean ``nu`` in the penumbra), from the fraction of the Sun seen at its written nodes
+    (trapezoids); the totals over the burns. {} without a shadow."""
+    forces = getattr(problem.model, "forces", None)
+    if forces is None or forces.shadow is None:
+        return {}
+    nu_at = jax.jit(jax.vmap(lambda t, x: forces.illumination(t, x[:5], x[5], tr.k)))
+    tot = {"burn_umbra_s": 0.0, "burn_penumbra_s": 0.0, "burn_penumbra_nu_s": 0.0}
+    for arc, nodes, x in zip(arcs, nodes_all, xs):
+        t = np.asarray(nodes, float) * tr.S
+        nu = np.asarray(nu_at(jnp.asarray(t), jnp.asarray(x)))
+
+        def mid(w, t=t):
+            return float(np.sum(0.5 * (w[1:] + w[:-1]) * np.diff(t)))
+
+        umbra, pen = (nu <= 0.0).astype(float), ((nu > 0.0) & (nu < 1.0)).astype(float)
+        arc["umbra_s"], arc["penumbra_s"] = mid(umbra), mid(pen)
+        if arc["kind"] == "burn":
+            tot["burn_umbra_s"] += arc["umbra_s"]
+            tot["burn_penumbra_s"] += arc["penumbra_s"]
+            tot["burn_penumbra_nu_s"] += mid(pen * nu)
+            if arc["penumbra_s"] > 0:
+                arc["penumbra_mean_nu"] = mid(pen * nu) / arc["penumbra_s"]
+    nu_s = tot.pop("burn_penumbra_nu_s")
+    tot["burn_penumbra_mean_nu"] = nu_s / tot["burn_penumbra_s"] if tot["burn_penumbra_s"] > 0 else None
+    tot["model"] = forces.shadow.kind
+    return tot
 
 
 def _sample_arcs(tr: FuelTransfer, rho_fn, first, y0, grids):
