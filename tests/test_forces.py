@@ -461,3 +461,65 @@ def test_direct_sensitivities_with_the_shadow_equal_reverse_mode(measured):
     assert np.allclose(v1, v2, rtol=1e-13, atol=1e-15)
     assert worst < 1e-10, measured("shadow: transition-matrix vs reverse-mode Jacobian (relative to row max)",
                                    worst, 1e-10)
+
+
+def _shadow_points(problem):
+    """Points (t, x) of the coasting initial orbit fully lit, in the penumbra and in the umbra."""
+    import jax
+    import jax.numpy as jnp
+
+    forces = problem.model.forces
+    k = jnp.asarray(problem.k)
+    x0 = np.asarray(problem.x0, float)
+    ls = np.linspace(x0[5], x0[5] + 2 * np.pi, 400001)
+    nu = np.asarray(jax.vmap(lambda l: forces.illumination(0.0, jnp.asarray(x0[:5]), l, k))(jnp.asarray(ls)))
+    picks = {"lit": np.flatnonzero(nu == 1.0)[::40000][:3], "penumbra": np.flatnonzero((nu > 0.05) & (nu < 0.95))[:3],
+             "umbra": np.flatnonzero(nu == 0.0)[::2000][:3]}
+    assert all(len(v) for v in picks.values()), {n: len(v) for n, v in picks.items()}
+    out = {}
+    for name, idx in picks.items():
+        out[name] = [(0.0, np.concatenate([x0[:5], [ls[i]], x0[6:]]), float(nu[i])) for i in idx]
+    return out
+
+
+def test_minimum_fuel_under_the_shadow_costs_the_flow_and_steers_by_the_lit_engine():
+    """The indirect method's minimum fuel under the conical shadow (`indirect.fuel`): its cost at
+    eps = 0 is the model's own propellant flow ``-dm/dt`` (``nu T |u| / c``: nothing in the umbra),
+    and its throttle law, read off the unshadowed model, maximises the shadowed smoothed Hamiltonian
+    at lit, penumbra and umbra points (against 2000 random controls in the unit ball each): the
+    claim of `fuel.steering_model`, checked on the equations themselves."""
+    import jax
+    import jax.numpy as jnp
+
+    from lowthrust.indirect.fuel import FuelTransfer, smoothed_cost, smoothed_law
+    from lowthrust.indirect.options import read_options
+    from lowthrust.indirect.pmp import hamiltonian
+
+    problem = _problem({"shadow": "conical"})
+    model, k = problem.model, jnp.asarray(problem.k)
+    ve = float(problem.constants["exhaust_velocity"])
+    tr = FuelTransfer(problem, read_options(problem))
+    rng = np.random.default_rng(7)
+    L0 = smoothed_cost(0.0, model=model)
+    u = jnp.asarray([0.6, -0.3, 0.2])
+    checks = {}
+    for eps in (1e-1, 1e-3):
+        H = hamiltonian(tr.bp(eps).model, tr.k)
+        law = smoothed_law(tr.steer, tr.kappa, eps, tr.barrier)
+        checks[eps] = jax.jit(lambda s, x, lam, us, H=H, law=law: (H(s, x, lam, law(s, x, lam, tr.k)),
+                                                                   jax.vmap(lambda v: H(s, x, lam, v))(us)))
+    for kind, pts in _shadow_points(problem).items():
+        for t, x, nu in pts:
+            flow = -float(model.rhs(t, jnp.asarray(x), u, k)[6])
+            assert float(L0(t, jnp.asarray(x), u, k)) == pytest.approx(flow, rel=1e-14, abs=1e-300)
+            assert flow == pytest.approx(nu * THRUST * float(jnp.linalg.norm(u)) / ve, rel=1e-9, abs=1e-300), kind
+            s, xs = t / tr.S, jnp.asarray(x / tr.D)
+            for eps, check in checks.items():
+                for _ in range(3):
+                    lam = rng.standard_normal(7) * [1, 1, 1, 1, 1, 0.1, 1]
+                    lam[6] = -abs(lam[6])
+                    d = rng.standard_normal((2000, 3))
+                    us = d / np.linalg.norm(d, axis=1)[:, None] * rng.uniform(1e-6, 1 - 1e-6, (2000, 1)) ** (1 / 3)
+                    best, others = check(s, xs, jnp.asarray(lam), jnp.asarray(us))
+                    best, others = float(best), np.asarray(others)
+                    assert np.all(others <= best + 1e-12 * max(1.0, abs(best))), (kind, eps, others.max() - best)
