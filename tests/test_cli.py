@@ -36,6 +36,9 @@ AGREEMENT = 1e-9
 #: which stops at the edges, agrees with the fixed-step flight and differs from the shared verifier's
 #: by as much (8.8e-8 in CI): the shared verifier steps across the edges (SCHEMA.md: 8 cm in 3 days)
 AGREEMENT_SHADOW = 2e-7
+#: the propellant under a shadow is the integral of nu T |u| / c: the same per-eclipse error, on a
+#: smaller number (the one-day raise of gto_raise_fuel_shadow, 3 eclipses: 1.7e-9 of 9.1 kg)
+AGREEMENT_SHADOW_OBJECTIVE = 1e-8
 
 BAD_PROBLEM = MINIMAL_POWER_TOML.replace('name = "test"', 'name = "bad"').replace(
     "guess = [0.0, 0.0]\n", "stpe = 0.1\n")
@@ -224,18 +227,19 @@ def test_fly_solution_agrees_with_shared_verifier(label, flown, verifier, measur
     assert rc == 0, out
     rep = verifier[0].get(str(path))
     assert rep is not None, f"the verifier reported nothing for {path}"
+    objective_tol = AGREEMENT_SHADOW_OBJECTIVE if "shadow" in label else AGREEMENT
     msg1 = measured(f"{label}: objective rel diff (verify_solution.py, via {rep['via']})",
-                    rep["objective_rel_diff"], AGREEMENT)
+                    rep["objective_rel_diff"], objective_tol)
     state_tol = AGREEMENT_SHADOW if "shadow" in label else AGREEMENT
     msg2 = measured(f"{label}: final state max rel diff (verify_solution.py, via {rep['via']})",
                     rep["final_state_max_rel_diff"], state_tol)
-    assert rep["objective_rel_diff"] <= AGREEMENT, msg1
+    assert rep["objective_rel_diff"] <= objective_tol, msg1
     assert rep["final_state_max_rel_diff"] <= state_tol, msg2
     d = json.loads(path.read_text())
     # lowthrust's own stored verification (shares the rhs, not the integrator) says the same
     own = d["verification"]
     assert own["ok"]
-    assert abs(own["objective_recomputed"] - rep["objective_recomputed"]) <= AGREEMENT * max(
+    assert abs(own["objective_recomputed"] - rep["objective_recomputed"]) <= objective_tol * max(
         1.0, abs(rep["objective_recomputed"]))
     if "final_state_recomputed" in rep:
         fs = np.asarray(rep["final_state_recomputed"])

@@ -523,3 +523,45 @@ def test_minimum_fuel_under_the_shadow_costs_the_flow_and_steers_by_the_lit_engi
                     best, others = check(s, xs, jnp.asarray(lam), jnp.asarray(us))
                     best, others = float(best), np.asarray(others)
                     assert np.all(others <= best + 1e-12 * max(1.0, abs(best))), (kind, eps, others.max() - best)
+
+
+@pytest.mark.slow
+def test_minimum_fuel_through_the_shadow_is_bang_bang_with_coasting_umbras(tmp_path, measured):
+    """`lowthrust solve problems/gto_raise_fuel_shadow.toml` (auto): the indirect method's bang-bang
+    extremal beats the direct answer, passes the shared verifier, and its structure is the
+    shadow's: the burns cross the umbra (no flow there: the mass is constant between umbra nodes)
+    and the penumbra at full throttle (thrust at nu). Measured: 15.0478652 kg (9 switches, 5 burn
+    arcs, umbra 0.30 h and penumbra 0.0088 h inside burns at mean nu 0.728) against the MLM's
+    15.7616784 kg; the shared verifier 1.5e-10; 25 min on two busy cores (MLM 860 s, indirect 621 s)."""
+    import json
+
+    from lowthrust.problem import load_problem
+
+    file = REPO / "problems" / "gto_raise_fuel_shadow.toml"
+    rc, out, err = run_cli(["solve", file, "--out", tmp_path, "--no-plots"])
+    assert rc == 0, err + out[-3000:]
+    d = json.loads((tmp_path / "solution.json").read_text())
+    direct = json.loads((tmp_path / "solution_2.json").read_text())
+    assert d["method"] == "indirect" and direct["method"] == "mlm"
+    gain = (direct["objective"]["value"] - d["objective"]["value"]) / direct["objective"]["value"]
+    assert gain > 0.01, measured("direct minus indirect propellant, relative (shadowed GTO raise)", gain, 0.01)
+    rep = shared_verifier().check(d, 1e-12)
+    worst = max(rep["target_residuals"].values())
+    assert worst < 1e-8, measured("shadowed bang-bang: worst target residual (shared verifier)", worst, 1e-8)
+    sh = d["extra"]["structure"]["shadow"]
+    assert sh["burn_umbra_s"] > 60.0 and 0.0 < sh["burn_penumbra_mean_nu"] < 1.0, sh
+    from lowthrust.solution import load_solution
+
+    sol = load_solution(tmp_path / "solution.json")
+    problem = load_problem(file)
+    forces = problem.model.forces
+    k = jnp.asarray(problem.k)
+    t = np.asarray(sol.trajectory["s"], float)
+    X = np.asarray(sol.trajectory["states"], float)
+    U = np.asarray(sol.control["values"], float)
+    nu = np.asarray(jax.vmap(lambda tt, x: forces.illumination(tt, x[:5], x[5], k))(jnp.asarray(t), jnp.asarray(X)))
+    dark = (nu[1:] == 0.0) & (nu[:-1] == 0.0)
+    assert dark.sum() > 10 and np.max(np.abs(np.diff(X[:, 6])[dark])) < 1e-9  # umbra: no flow
+    throttle = np.linalg.norm(U, axis=1)
+    half = (nu > 0.0) & (nu < 1.0) & (throttle > 0.5)
+    assert half.sum() > 0 and np.allclose(throttle[half], 1.0, atol=1e-9)  # penumbra burns at full throttle
