@@ -451,7 +451,8 @@ def _polish(planner, rows, records, request, submit, slots, stop, watch, progres
             ac.add(fut)
         if not inflight:
             break
-        watch.poll({fut.key: item[0] for fut, item in inflight.items()})
+        for line in watch.poll({fut.key: item[0] for fut, item in inflight.items()}):
+            progress.log(line)
         if not ac.has_ready():
             try:
                 wait(list(inflight), timeout=1.0, return_when="FIRST_COMPLETED")
