@@ -366,13 +366,9 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
                 _write_case(out, name, resp)
                 state = planner.finished(name, ok)
                 progress.finished_here += state != "pending"
-                row = {**_values(sw, cases[name]), **(resp.get("row") or {}), "case": name, "status": status,
-                       "worker": resp.get("worker"), "source": source, "attempts": len(rec["attempts"]),
-                       "workers_lost": watch.lost_by_case.get(name, 0), "resumed": False,
-                       "message": resp.get("message", "")}
+                row = _row(sw, cases[name], name, resp, status, source, rec, watch)
                 if watch.lost_by_case.get(name):
                     rec["workers_lost"] = watch.lost_by_case[name]
-                row["wall_time"] = resp.get("seconds") if row.get("wall_time") is None else row["wall_time"]
                 row["case_seconds"] = sum(a.get("seconds") or 0.0 for a in rec["attempts"])
                 rows[name] = row
                 rec.update(status=status if state != "pending" else "retrying", message=resp.get("message", ""))
@@ -426,6 +422,15 @@ def run_sweep(sw: Sweep, out: Path, *, method: str, workers: int = 2, scheduler:
     return 0 if not bad else 1
 
 
+def _row(sw, case, name, resp, status, source, rec, watch) -> dict:
+    """The table's row of a case after an attempt (the main pass and the polish alike)."""
+    row = {**_values(sw, case), **(resp.get("row") or {}), "case": name, "status": status,
+           "worker": resp.get("worker"), "source": source, "attempts": len(rec["attempts"]),
+           "workers_lost": watch.lost_by_case.get(name, 0), "resumed": False, "message": resp.get("message", "")}
+    row["wall_time"] = resp.get("seconds") if row.get("wall_time") is None else row["wall_time"]
+    return row
+
+
 def _polish(planner, rows, records, request, submit, slots, stop, watch, progress, out, sw, cases):
     """The polish (`plan`): every case solved again from its solved neighbours' answers along each
     key, an answer kept only when it is converged, verified and lower; an improved case is a new
@@ -477,11 +482,7 @@ def _polish(planner, rows, records, request, submit, slots, stop, watch, progres
             if better:
                 kept += 1
                 _write_case(out, name, resp)
-                row = {**_values(sw, cases[name]), **row_new, "case": name, "status": status,
-                       "worker": resp.get("worker"), "source": source, "attempts": len(rec["attempts"]),
-                       "workers_lost": watch.lost_by_case.get(name, 0), "resumed": False,
-                       "message": resp.get("message", "")}
-                row["wall_time"] = resp.get("seconds") if row.get("wall_time") is None else row["wall_time"]
+                row = _row(sw, cases[name], name, resp, status, source, rec, watch)
                 rec.update(status=status, message=resp.get("message", ""))
                 if old is not None:
                     gains.append(((old - row_new["objective"]) / max(abs(old), 1e-300), name))
