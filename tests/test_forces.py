@@ -124,8 +124,10 @@ def _nu(r, rs, model):
     if c <= b - a:
         return 0.0
     x = (c * c + a * a - b * b) / (2 * c)
-    y = math.sqrt(a * a - x * x)
-    area = a * a * math.acos(x / a) + b * b * math.acos((c - x) / b) - c * y
+    y = math.sqrt(max((a - x) * (a + x), 0.0))
+    # the chord's half-angles as atan2: acos near 1 loses half the digits, and the Earth's term
+    # carries (b / a)^2 ~ 1e5 at a GTO's perigee (1.8e-7 in nu near the edges)
+    area = a * a * math.atan2(y, x) + b * b * math.atan2(y, c - x) - c * y
     return 1.0 - area / (math.pi * a * a)
 
 
@@ -206,16 +208,21 @@ def test_each_force_against_a_cartesian_flight(name, measured):
     rhs = jax.jit(lambda t, x: model.rhs(t, x, jnp.asarray(u), k))
     kinks = None if model.kinks is None else jax.jit(lambda t, x: model.kinks(t, x, k))
     x0 = np.asarray(problem.x0, float)
+    # through the penumbra both flights converge slowly (nu ~ depth^(3/2)): with every force the MEE
+    # flight moved by 1.5 m from rtol 1e-12 to 1e-13, and the two flights agree to 1.7 m at 1e-12, to
+    # 0.095 m at 1e-13; so shadowed cases fly at 1e-13
+    rtol = 1e-13 if "shadow" in case else 1e-12
     xf = _flow(lambda t, x: np.asarray(rhs(t, x)), x0, T_END,
-               None if kinks is None else (lambda t, x: np.asarray(kinks(t, x))))
+               None if kinks is None else (lambda t, x: np.asarray(kinks(t, x))), rtol=rtol)
     r0, v0 = mee_to_cartesian(*x0[:6], MU)
     yc = _flow(lambda t, y: _cartesian(t, y, u, case), np.concatenate([r0, v0, [M0]]), T_END,
-               None if "shadow" not in case else (lambda t, y: _edges(y[:3], _sun(t), case["shadow"])))
+               None if "shadow" not in case else (lambda t, y: _edges(y[:3], _sun(t), case["shadow"])), rtol=rtol)
     r_mee, _ = mee_to_cartesian(*xf[:6], MU)
     dr = float(np.linalg.norm(r_mee - yc[:3]))
     # without the shadow, 3 mm (the shared verifier's own check, SCHEMA.md); with it the penumbra
     # limits both sides: nu ~ (distance past the edge)^(3/2) there, so DOP853 converges slowly (each
-    # side's answer moves by 0.17 - 0.33 m from rtol 1e-12 to 1e-13, 3 - 9 m from 1e-11 to 1e-12)
+    # side's answer moved by 0.17 - 0.33 m from rtol 1e-12 to 1e-13 with the shadow alone, 3 - 9 m
+    # from 1e-11 to 1e-12)
     tol = 0.5 if "shadow" in case else 0.003
     assert dr < tol, measured(f"{name}: |r_mee - r_cartesian| after 3 days [m]", dr, tol)
     measured(f"{name}: |r_mee - r_cartesian| after 3 days [m]", dr, tol)
@@ -414,19 +421,108 @@ def test_forces_need_an_epoch_and_model_mee(tmp_path):
         problem_from_dict(quat)
 
 
-def test_the_indirect_method_refuses_minimum_time_under_forces_with_the_reason(tmp_path):
-    """Minimum time is solved as the mee_time twin (two bodies and J2, the mass m0 - (T/c) t): a
-    minimum-time file with [forces] is refused by name (exit 2), and auto's indirect stage is
-    skipped with the same reason; minimum fuel flies the problem's own model, forces and all."""
+def test_the_indirect_method_solves_minimum_time_under_the_conical_shadow_and_refuses_the_cylinder():
+    """Minimum time under [forces] is `indirect.time_forces` (the model mee itself, forces and all):
+    supported under the conical shadow and the third bodies; the cylindrical shadow's jumps are
+    refused by name (exit 2 from the CLI, auto's indirect stage skipped with the reason)."""
     from lowthrust.indirect import missing_piece, supports
 
     problem = _problem({"shadow": "conical"})
     assert supports(problem) and missing_piece(problem) == ""
     timed = _problem({"shadow": "conical"}, objective={"name": "final_time"}, final={"free": True, "guess_d": 3.0})
-    assert not supports(timed) and "[forces]" in missing_piece(timed) and "minimum time" in missing_piece(timed)
-    rc, out, err = run_cli(["solve", REPO / "problems" / "gto_geo_1N_shadow.toml", "--method", "indirect",
-                            "--out", tmp_path, "--no-plots"])
-    assert rc == 2 and "[forces]" in err and "Traceback" not in err, (rc, out, err)
+    assert supports(timed) and missing_piece(timed) == ""
+    cyl = _problem({"shadow": "cylindrical"}, objective={"name": "final_time"}, final={"free": True, "guess_d": 3.0})
+    assert not supports(cyl) and "cylindrical" in missing_piece(cyl), missing_piece(cyl)
+
+
+def test_the_conical_shadow_is_continuous_at_both_edges_and_equals_the_disks_overlap():
+    """``nu`` of the conical shadow at the edges of the penumbra and inside it, for a GTO perigee's
+    geometry (the Earth's disk 140 times the Sun's): 0 at the umbra's edge and 1 at the lit one to
+    rounding (arccos clipped at 1 - 1e-15 left -1.1e-3 at the umbra's edge, a jump where nu is
+    continuous: an adaptive flight of the costates stepped down to 1e-14 there), and the uncovered
+    fraction of the Sun's disk against a quadrature of the two disks' overlap."""
+    from scipy.integrate import quad
+
+    from lowthrust.models.forces.shadow import _partial
+
+    a, b = math.asin(695700e3 / 1.496e11), math.asin(6378.137e3 / 6678.0e3)
+    for d in (1e-12, 1e-9):
+        assert abs(float(_partial(a, b, b - a + d * a))) < 1e-6 * d ** 0.5 + 1e-13
+        assert abs(1.0 - float(_partial(a, b, a + b - d * a))) < 1e-6 * d ** 0.5 + 1e-13
+
+    def overlap(c):  # the Sun's disk at the origin, the Earth's at (c, 0): chord lengths inside both
+        def width(x):
+            hs = math.sqrt(max(a * a - x * x, 0.0))
+            he = math.sqrt(max(b * b - (x - c) ** 2, 0.0))
+            return 2.0 * min(hs, he) if hs > 0 and he > 0 else 0.0
+        chord = (c * c + a * a - b * b) / (2 * c)  # where the two half-chords cross: a kink of the integrand
+        return quad(width, max(-a, c - b), min(a, c + b), points=[chord], limit=400, epsabs=1e-18, epsrel=1e-13)[0]
+
+    for frac in (0.05, 0.3, 0.5, 0.8, 0.97):
+        c = b - a + 2 * a * frac
+        assert float(_partial(a, b, c)) == pytest.approx(1.0 - overlap(c) / (math.pi * a * a), abs=1e-12), frac
+
+
+def test_the_smoothed_shadow_tends_to_the_exact_one_and_is_smooth():
+    """`shadow.Conical.smoothing` (the indirect method's path to the exact shadow): through a
+    penumbra of the problem's initial orbit the gap to the exact nu shrinks with the smoothing
+    (at most e ln 2 of the penumbra's width, in nu about e), and its derivative along the orbit is
+    continuous (no step larger than the smooth one's resolution allows)."""
+    from lowthrust.indirect.time_forces import smoothed
+
+    problem = _problem({"shadow": "conical"})
+    k = jnp.asarray(problem.k)
+    x0 = jnp.asarray(problem.x0, float)
+    exact = problem.model.forces
+    ls = jnp.linspace(float(x0[5]), float(x0[5]) + 2 * np.pi, 40001)
+    nu0 = np.asarray(jax.vmap(lambda l: exact.illumination(0.0, x0[:5], l, k))(ls))
+    gaps = {}
+    for eps in (1e-1, 1e-2, 1e-3):
+        f = smoothed(problem.model, eps).forces
+        nu = np.asarray(jax.vmap(lambda l, f=f: f.illumination(0.0, x0[:5], l, k))(ls))
+        g = np.asarray(jax.vmap(jax.grad(lambda l, f=f: f.illumination(0.0, x0[:5], l, k)))(ls))
+        assert np.all(np.isfinite(g)) and nu.min() > -1e-12 and nu.max() < 1 + 1e-12
+        gaps[eps] = float(np.max(np.abs(nu - nu0)))
+    assert gaps[1e-1] > gaps[1e-2] > gaps[1e-3] and gaps[1e-3] < 3e-3, gaps
+
+
+def test_minimum_time_under_the_shadow_steers_full_throttle_by_the_lit_primer():
+    """`indirect.time_forces`: the control law (full throttle along the lit engine's primer vector)
+    maximises the shadowed Hamiltonian at lit and penumbra points against 2000 random controls in
+    the unit ball (with ``lam_m < 0``: minimum time's, since ``lam_m' > 0`` and ``lam_m(t_f) = 0``),
+    and the blended flow of the continuation is the two-body one at sigma = 0 and the file's at 1."""
+    from lowthrust.indirect.options import read_options
+    from lowthrust.indirect.pmp import hamiltonian
+    from lowthrust.indirect.time_forces import ForcedTimeTransfer
+
+    problem = _problem({"shadow": "conical", "third_bodies": ["sun", "moon"]}, objective={"name": "final_time"},
+                       final={"free": True, "guess_d": 3.0})
+    tr = ForcedTimeTransfer(problem, read_options(problem))
+    rng = np.random.default_rng(11)
+    bp = tr.bp(None)
+    H = hamiltonian(bp.model, tr.k, lam0=-1.0, running_cost=None)
+    check = jax.jit(lambda s, x, lam, us: (H(s, x, lam, bp.control_law(s, x, lam, tr.k)),
+                                           jax.vmap(lambda v: H(s, x, lam, v))(us)))
+    two, one = tr.bp(0.0), tr.bp(1.0)
+    from lowthrust.models.mee import MEE
+
+    for kind, pts in _shadow_points(problem).items():
+        for t, x, _nu in pts:
+            s, xs = t / tr.S, jnp.asarray(x / tr.D)
+            u = jnp.asarray([0.3, 0.5, -0.2])
+            f2 = np.asarray(tr.S * MEE.rhs(t, jnp.asarray(x), u, tr.k) / tr.D)
+            ff = np.asarray(tr.S * problem.model.rhs(t, jnp.asarray(x), u, tr.k) / tr.D)
+            assert np.allclose(np.asarray(two.model.rhs(s, xs, u, two.k)), f2, rtol=1e-13, atol=1e-300), kind
+            assert np.allclose(np.asarray(one.model.rhs(s, xs, u, one.k)), ff, rtol=1e-13, atol=1e-300), kind
+            if kind == "umbra":
+                continue
+            for _ in range(3):
+                lam = rng.standard_normal(7) * [1, 1, 1, 1, 1, 0.1, 1]
+                lam[6] = -abs(lam[6])
+                d = rng.standard_normal((2000, 3))
+                us = d / np.linalg.norm(d, axis=1)[:, None] * rng.uniform(0.0, 1.0, (2000, 1)) ** (1 / 3)
+                best, others = check(s, xs, jnp.asarray(lam), jnp.asarray(us))
+                assert np.all(np.asarray(others) <= float(best) + 1e-12 * max(1.0, abs(float(best)))), kind
 
 
 def test_an_implausible_radiation_area_is_a_warning_line():

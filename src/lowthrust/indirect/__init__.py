@@ -6,7 +6,8 @@ the one chain runner every family's solve goes through (starts, paths, a finish:
 objects the family configures). Each model family (`Model.family`) has its modules, which build
 their `BoundaryProblem` and configure the chain: ``planar.py``; ``mee.py`` (the angle models,
 minimum time) and ``mee_general.py`` (the thrust-vector model: ``fuel.py`` for minimum fuel,
-minimum time through its ``mee_time`` twin); ``quaternion_solve.py`` (on the BVPs of
+minimum time through its ``mee_time`` twin, ``time_forces.py`` for minimum time under
+``[forces]``); ``quaternion_solve.py`` (on the BVPs of
 ``quaternion.py``). `solve_indirect`
 takes the first module of the problem's family whose ``supports(problem)`` is true: no model
 names here.
@@ -35,17 +36,7 @@ def _module(problem: Problem):
     return None
 
 
-def _fuel_family(problem: Problem) -> bool:
-    """Minimum fuel on the model ``mee`` (`fuel`): its flow is the problem's own model, forces and
-    all, and its costate equations are that model's derivatives."""
-    from . import fuel
-
-    return fuel.supports(problem)
-
-
 def supports(problem: Problem) -> bool:
-    if getattr(problem, "forces", None) is not None and not _fuel_family(problem):
-        return False  # minimum time is solved as the mee_time twin: two bodies and J2, the mass m0 - (T/c) t
     mod = _module(problem)
     return mod is not None and mod.supports(problem)
 
@@ -55,10 +46,14 @@ def missing_piece(problem: Problem) -> str:
     not just the model."""
     if supports(problem):
         return ""
-    if getattr(problem, "forces", None) is not None:
-        return ("not built: minimum time under the forces of [forces] (the shadow, third bodies, radiation "
-                "pressure): it is solved as the mee_time twin, which flies two bodies and J2 with the mass "
-                "m0 - (T/c) t; minimum fuel flies them; the direct method flies them")
+    forces = getattr(problem, "forces", None)
+    if forces is not None and problem.objective.name == "final_time":
+        if forces.model.shadow is not None and forces.model.shadow.jumps:
+            return (f"not built: minimum time under the {forces.model.shadow.kind} shadow (its factor jumps at the "
+                    "edges, which the extremal's flight does not step across); the conical shadow is built, and "
+                    "the direct method flies this one")
+        return ("not built: minimum time under the forces of [forces] to a target other than the orbit's "
+                "elements (a moving planet, a position) or at a fixed end; the direct method flies them")
     m, obj = problem.model, problem.objective.name
     if m.name == "mee":
         pieces = []

@@ -83,6 +83,9 @@ def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e
     if not np.all(np.isfinite(np.asarray(r))) or np.max(np.abs(np.asarray(r))) > 1e3 * tol:
         res_out.status, res_out.message = "stalled", "the starting point is not a solution"
         return res_out
+    if not (np.all(np.isfinite(Jz)) and np.all(np.isfinite(Jt))):
+        res_out.status, res_out.message = "stalled", "the Jacobian at the starting point is not finite"
+        return res_out
     t = _tangent(Jz, Jt, direction=direction)
     h = step
     say = progress or (lambda *a: None)
@@ -165,10 +168,13 @@ def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e
         if ok:
             r_new, Jz_new, Jt_new, aux_ = rjp(yc[:-1], yc[-1])
             Jz_new, Jt_new = np.asarray(Jz_new), np.asarray(Jt_new)
-            t_new = _tangent(Jz_new, Jt_new, prev=t)
-            turn = float(np.arccos(np.clip(t_new @ t, -1.0, 1.0)))
-            if turn > max_turn:
-                ok = False
+            if not (np.all(np.isfinite(Jz_new)) and np.all(np.isfinite(Jt_new))):
+                ok = False  # a flight that failed at the corrected point: a refused step, not a crash
+            else:
+                t_new = _tangent(Jz_new, Jt_new, prev=t)
+                turn = float(np.arccos(np.clip(t_new @ t, -1.0, 1.0)))
+                if turn > max_turn:
+                    ok = False
         if not ok:
             h *= 0.5
             res_out.rejected += 1

@@ -1,5 +1,6 @@
 """The indirect method on the general model ``mee``: minimum fuel (`lowthrust.indirect.fuel`) and
-minimum time.
+minimum time (under ``[forces]``: `lowthrust.indirect.time_forces`, which starts from this module's
+two-body answer).
 
 Minimum time at full thrust is the problem of ``mee_time`` exactly: with ``|u| = 1`` the mass is
 ``m0 - (T/c) t`` and the thrust direction is paper 001's angles (`models.mee`: the same Gauss
@@ -25,8 +26,12 @@ from . import fuel
 
 
 def supports(problem: Problem) -> bool:
-    if fuel.supports(problem):
+    from . import time_forces
+
+    if fuel.supports(problem) or time_forces.supports(problem):
         return True
+    if getattr(problem, "forces", None) is not None:
+        return False  # the twin below flies two bodies and J2
     if problem.model.name != "mee" or problem.objective.name != "final_time" or not problem.final.free:
         return False
     return all(q in TIME_TARGETS for q in problem.targets) or moving_target(problem)
@@ -123,9 +128,12 @@ def twin_start(init: Solution | None, problem: Problem) -> Solution | None:
 
 
 def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Solution:
+    from . import mee, time_forces
+
     if fuel.supports(problem):
         return fuel.solve(problem, init=init, progress=progress, **overrides)
-    from . import mee
+    if time_forces.supports(problem):
+        return time_forces.solve(problem, init=init, progress=progress, **overrides)
 
     t0 = time.perf_counter()
     say = progress or (lambda *a: None)

@@ -37,24 +37,51 @@ def cone_angles(ctx: Context, shadow: Shadow):
     return a, b, c
 
 
+def _partial(a, b, cs):
+    """The fraction of the Sun's disk seen when the two disks overlap partly (separation ``cs``)."""
+    x = (cs * cs + a * a - b * b) / (2.0 * cs)
+    y = jnp.sqrt(jnp.maximum((a - x) * (a + x), 1e-300))
+    # the half-angles of the chord as atan2, not arccos of x / a: arccos(1 - d) ~ sqrt(2 d) turns a
+    # rounding error into a visible one at the edges, and the Earth's term carries (b / a)^2 ~ 1e5
+    # (arccos clipped at 1 - 1e-15 left nu = -1e-3 at the umbra's edge: a jump, where nu is continuous)
+    area = a * a * jnp.arctan2(y, x) + b * b * jnp.arctan2(y, cs - x) - cs * y
+    return 1.0 - area / (math.pi * a * a)
+
+
 @dataclass(frozen=True)
 class Conical(Shadow):
+    """``smoothing`` (0: the exact shadow, the only one a problem or a solution file names): the
+    indirect method's smoothed shadow, ``nu`` of the separation ``b - a + 2 a s~`` with the
+    penumbra's coordinate ``s = (c - (b - a)) / (2 a)`` (0 at the umbra's edge, 1 at the lit one)
+    softly clipped into (0, 1), ``s~ = e ln(1 + exp(s / e)) - e ln(1 + exp((s - 1) / e))``: infinitely
+    differentiable, and the exact ``nu`` as ``e -> 0`` (within ``e ln 2`` of the penumbra's width
+    at its edges, exponentially close beyond). Why: the exact ``nu`` grows as the 3/2 power of the
+    depth into the penumbra, so its gradient, which the costate equations carry, has a square-root
+    cusp at both edges, where an adaptive integration at tight tolerances cannot step."""
+
     kind = "conical"
+    smoothing: float = 0.0
 
     def illumination(self, ctx: Context):
         a, b, c = cone_angles(ctx, self)
+        if self.smoothing > 0:
+            e = self.smoothing
+            s = (c - (b - a)) / (2.0 * a)
+            st = e * (jnp.logaddexp(0.0, s / e) - jnp.logaddexp(0.0, (s - 1.0) / e))
+            smooth = _partial(a, b, (b - a) + 2.0 * a * st)
+            return jnp.where(b > a, smooth, self._exact(a, b, c))  # an annular eclipse: the exact one
+        return self._exact(a, b, c)
+
+    @staticmethod
+    def _exact(a, b, c):
         lit = c >= a + b
         umbra = c <= b - a
         annular = c <= a - b
         partial = ~(lit | umbra | annular)
         # the two-disk overlap on arguments kept inside its domain (other branches: any valid value)
         cs = jnp.where(partial, c, 0.5 * (a + b + jnp.abs(a - b)))
-        x = (cs * cs + a * a - b * b) / (2.0 * cs)
-        y = jnp.sqrt(jnp.maximum(a * a - x * x, 1e-300))
-        area = (a * a * jnp.arccos(jnp.clip(x / a, -1.0 + 1e-15, 1.0 - 1e-15))
-                + b * b * jnp.arccos(jnp.clip((cs - x) / b, -1.0 + 1e-15, 1.0 - 1e-15)) - cs * y)
-        nu_partial = 1.0 - area / (math.pi * a * a)
-        return jnp.where(lit, 1.0, jnp.where(umbra, 0.0, jnp.where(annular, 1.0 - b * b / (a * a), nu_partial)))
+        return jnp.where(lit, 1.0, jnp.where(umbra, 0.0, jnp.where(annular, 1.0 - b * b / (a * a),
+                                                                    _partial(a, b, cs))))
 
     def kinks(self, ctx: Context):
         a, b, c = cone_angles(ctx, self)

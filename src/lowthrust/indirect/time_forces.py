@@ -1,0 +1,367 @@
+r"""Minimum time under the forces of ``[forces]`` (the shadow, third bodies, radiation pressure):
+the maximum principle on the model ``mee`` itself, forces and all, with a continuation in the
+forces from the two-body extremal.
+
+Problem. ``min t_f``, the model ``mee`` (state ``x = (p, ex, ey, ix, iy, l, m)``, thrust fraction
+``u``, ``|u| <= 1``) under its forces, the end free, targets on the orbit's elements (or derived
+ones: ``a``, ``e``, ``i``), the mass free. Maximum form, ``phi = t_f``, ``L = 0``; the unknowns
+``(lam(t0), t_f, lam0)`` with ``|lam(t0)| = 1`` (`pmp.BoundaryProblem`'s ``normalise``).
+
+Control. With the shadow, thrust and flow carry the fraction of the Sun seen, ``nu``:
+``H = h0 + nu (a·u + beta |u|)`` with ``a`` the primer vector of the engine lit and ``beta =
+-lam_m T / c``. Wherever ``nu > 0`` the maximiser is ``u = a / |a|`` at full throttle: ``|a| + beta
+> 0`` always in minimum time (``lam_m' = -dH/dm = nu T |a| / m^2 > 0`` with ``lam_m(t_f) = 0``, so
+``lam_m < 0`` and ``beta > 0`` before the end). In the umbra the thrust does nothing; the direction
+is still the lit primer's (`fuel.steering_model`): continuous, so the flow stays smooth there.
+
+Start and path (`solve`):
+
+1. from an ``init`` solution's costate estimate (`auto` runs the MLM first), shot at once on the
+   full forces: when the direct answer is close, that is all;
+2. else the same problem without the forces (two bodies and J2: the ``mee_time`` chain of
+   `mee_general`, with its global search over revolutions), then a continuation in ``sigma`` from 0
+   to 1 along the blended flow ``f_sigma = f_2body + sigma (f_forces - f_2body)``: the Gauss
+   equations and the mass flow are linear in the accelerations and in ``nu``, so this is exactly the
+   perturbations and the shadow's loss scaled by ``sigma``. The mass costate of the two-body
+   extremal, which the twin does not carry, is one flight: nothing else depends on it, and
+   ``lam_m(t_f)`` is ``lam_m(t0)`` plus an integral independent of it.
+3. the end point shot again at the file's tolerance on the full forces.
+
+Variables are canonical (length ``Lu``: the target ``p``, else the initial one; time
+``Tu = sqrt(Lu^3 / mu)``; mass ``m0``), as in `lowthrust.indirect.fuel`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._jax import jacfwd_chunked
+from ..flight import target_residuals
+from ..problem import Problem
+from ..solution import Solution, Status, verify_solution
+from .continuation import pseudo_arclength
+from .fuel import CHUNK, bang_law, steering_model
+from .options import make_integrator, read_options
+from .pmp import BoundaryProblem, scaled_model
+from .shooting import ShootingResult, newton_gd
+
+MASS = 6
+#: a stop of a shooting at the file's tolerance this close to it is the extremal (`mee.CROSS_CHECK_ACCEPT`)
+ACCEPT = 1e-9
+#: Under a conical shadow the costate equations hold ``d nu / dx``, which has a square-root cusp at
+#: the penumbra's edges (the disks' overlap grows as the 3/2 power of the depth), so the flights'
+#: residual is noisier than without a shadow. Measured on a 1.6-revolution GTO raise (4 N, two
+#: eclipses): Newton stops at |r| = 1e-10 - 1e-9 at rtol 1e-12 (the file's tolerance 1e-12 is not
+#: reached); the paths fly at SHADOW_RTOL (at the continuation's 1e-9 the residual was noisy at 1e-7,
+#: measured before the shadow's edges were fixed: `shadow._partial`). The end tries the file's rtol,
+#: then coarser ones down to SHADOW_RTOL where a flight fails, and takes a stop at the flight's noise
+#: floor (at most NOISE_FLOOR, with SHADOW_PATIENCE iterations without halving |r|) as the extremal:
+#: the answer is re-flown with the exact shadow and verified after.
+SHADOW_RTOL = 1e-10
+NOISE_FLOOR = 1e-6
+SHADOW_PATIENCE = 6
+#: the smoothed shadows the path goes through (`shadow.Conical.smoothing`, a fraction of the
+#: penumbra's width): the continuation in the forces at the first, Newton at each next, then the
+#: exact shadow
+SMOOTHING = (1e-1, 1e-2, 1e-3)
+#: Newton iterations of the direct start (the MLM's costates on the full forces) before the path is taken
+DIRECT_START_ITERATIONS = 25
+#: the first and the largest step of the continuation in the forces
+SIGMA_STEP, SIGMA_MAX_STEP = 0.1, 0.5
+
+
+def supports(problem: Problem) -> bool:
+    from .mee_general import TIME_TARGETS
+
+    forces = getattr(problem, "forces", None)
+    if problem.model.name != "mee" or forces is None:
+        return False
+    shadow = forces.model.shadow
+    return (problem.objective.name == "final_time" and problem.final.free
+            and all(q in TIME_TARGETS for q in problem.targets)
+            and (shadow is None or not shadow.jumps))  # a cylindrical shadow's jumps: not flown by the extremal
+
+
+def smoothed(model, eps: float):
+    """``model`` with its conical shadow smoothed by ``eps`` (`shadow.Conical.smoothing`; 0 or no
+    shadow: ``model`` itself)."""
+    from ..models.mee import general_model
+
+    forces = model.forces
+    if not eps or forces.shadow is None or not hasattr(forces.shadow, "smoothing"):
+        return model
+    return general_model(dataclasses.replace(forces, shadow=dataclasses.replace(forces.shadow, smoothing=eps)))
+
+
+def two_body_problem(problem: Problem) -> Problem:
+    """The same problem without ``[forces]``: two bodies and J2 (the file's ``j2``)."""
+    from ..models.mee import MEE
+
+    return dataclasses.replace(problem, model=MEE, forces=None)
+
+
+def blended(full, base):
+    """The model whose rhs is ``f_base + sigma (f_full - f_base)``, ``sigma`` the last entry of ``k``
+    (traced: one compiled flow for the whole path); both models read the rest of ``k``."""
+    def rhs(t, x, u, k):
+        sigma, kk = k[-1], k[:-1]
+        fb = base.rhs(t, x, u, kk)
+        return fb + sigma * (full.rhs(t, x, u, kk) - fb)
+
+    return dataclasses.replace(full, rhs=rhs, name=full.name + "[blended]")
+
+
+class ForcedTimeTransfer:
+    """The minimum-time BVPs of one ``mee`` problem under forces as jitted functions of ``(z, sigma)``:
+    ``z = (lam(t0) (7), t_f, lam0)`` in canonical units; ``sigma`` the share of the forces (1: the
+    file's)."""
+
+    def __init__(self, problem: Problem, opts, smoothing: float = 0.0):
+        from ..models.mee import MEE
+
+        self.problem, self.opts, self.smoothing = problem, opts, smoothing
+        k = np.asarray(problem.k, float)
+        mu = k[0]
+        Lu = float(problem.targets.get("p", problem.x0[0]))
+        Tu = math.sqrt(Lu**3 / mu)
+        Mu = float(problem.x0[6])
+        self.Lu, self.Tu, self.Mu = Lu, Tu, Mu
+        self.D = np.array([Lu, 1, 1, 1, 1, 1, Mu])
+        self.S = Tu
+        self.k = jnp.asarray(k)
+        self.x0 = jnp.asarray(problem.x0 / self.D)
+        self.s0 = float(problem.s0 / Tu)
+        self.m = sum(c.size for c in problem.conditions)
+        D = jnp.asarray(self.D)
+        self._g = lambda s, x: target_residuals(problem, D * x, self.k)
+        full = smoothed(problem.model, smoothing)
+        self.full = scaled_model(full, self.D, self.S)
+        self.steer = scaled_model(steering_model(full), self.D, self.S)
+        self.blend = scaled_model(blended(full, MEE), self.D, self.S)
+        self.steer_blend = scaled_model(blended(steering_model(full), MEE), self.D, self.S)
+        self.shadowed = problem.model.forces.shadow is not None
+        path_rtol = min(opts["continuation_rtol"], SHADOW_RTOL) if self.shadowed else opts["continuation_rtol"]
+        self.rtol = opts["rtol"]
+        self.integrator = make_integrator(opts)
+        self.coarse_integrator = make_integrator({**opts, "rtol": path_rtol, "atol": path_rtol})
+        self._jit = {}
+
+    def end_rtols(self):
+        """The tolerances the end is shot at, in turn: the file's, then (under a shadow) coarser
+        ones down to SHADOW_RTOL (module constant's comment)."""
+        out = [self.opts["rtol"]]
+        while self.shadowed and out[-1] * 10 <= SHADOW_RTOL * 1.0001:
+            out.append(out[-1] * 10)
+        return out
+
+    def at_rtol(self, rtol):
+        """This transfer with the end's integration at ``rtol`` (the compiled functions anew)."""
+        other = ForcedTimeTransfer.__new__(ForcedTimeTransfer)
+        other.__dict__.update(self.__dict__)
+        other.integrator = make_integrator({**self.opts, "rtol": rtol, "atol": rtol})
+        other.rtol, other._jit = rtol, {}
+        return other
+
+    def with_smoothing(self, eps):
+        return ForcedTimeTransfer(self.problem, self.opts, eps)
+
+    def bp(self, sigma=None, coarse=False, end=1.0) -> BoundaryProblem:
+        """The BVP at the share ``sigma`` of the forces (traced; None: the file's forces, not blended)."""
+        if sigma is None:
+            model, steer, k = self.full, self.steer, self.k
+        else:
+            model, steer = self.blend, self.steer_blend
+            k = jnp.concatenate([self.k, jnp.reshape(jnp.asarray(sigma, float), (1,))])
+        return BoundaryProblem(model=model, k=k, s0=self.s0, x0=self.x0, control_law=bang_law(steer, 1.0),
+                               terminal=self._g, m=self.m, end=end, free_end=True, phi=lambda s, x: s,
+                               running_cost=False, normalise=True, transversality=self.opts["transversality"],
+                               integrator=self.coarse_integrator if coarse else self.integrator)
+
+    def functions(self, blended_path: bool, coarse: bool):
+        """``(res, rj)``: ``res(z, sigma) -> (r, aux)``, ``rj(z, sigma) -> (r, Jz, Jsigma, aux)``
+        (``sigma`` ignored when not ``blended_path``)."""
+        key = (blended_path, coarse)
+        if key in self._jit:
+            return self._jit[key]
+        nz = 9
+
+        def res(z, sigma):
+            return self.bp(sigma if blended_path else None, coarse).residual_aux(z)
+
+        def full(zs):
+            r, aux = res(zs[:nz], zs[nz])
+            return r, (r, aux)
+
+        jac = jacfwd_chunked(full, chunk=CHUNK, has_aux=True)
+
+        def rj(z, sigma):
+            J, (r, aux) = jac(jnp.concatenate([z, jnp.reshape(sigma, (1,))]))
+            return r, J[:, :nz], J[:, nz], aux
+
+        out = (jax.jit(res), jax.jit(rj))
+        self._jit[key] = out
+        return out
+
+    def shoot(self, z0, *, tol=None, max_iter=None, coarse=False, progress=None) -> ShootingResult:
+        """Newton on the file's forces (sigma = 1)."""
+        res, rj = self.functions(False, coarse)
+        one = jnp.asarray(1.0)
+
+        def rjz(z):
+            r, Jz, _, aux = rj(jnp.asarray(z), one)
+            return r, Jz, aux
+
+        return newton_gd(rjz, z0, residual=lambda z: res(jnp.asarray(z), one), tol=tol or self.opts["tolerance"],
+                         max_iter=max_iter or self.opts["max_iterations"], progress=progress,
+                         floor=NOISE_FLOOR if self.shadowed else (None if tol else ACCEPT),
+                         patience=SHADOW_PATIENCE if self.shadowed else None)
+
+    def continuation(self, z0, progress=None):
+        """From the two-body extremal ``z0`` (sigma = 0) to the file's forces (sigma = 1)."""
+        res, rj = self.functions(True, True)
+
+        def F(z, sigma):
+            r, Jz, Js, aux = rj(jnp.asarray(z), jnp.asarray(sigma, float))
+            return np.asarray(r), np.asarray(Jz), np.asarray(Js), aux
+
+        def R(z, sigma):
+            r, aux = res(jnp.asarray(z), jnp.asarray(sigma, float))
+            return np.asarray(r), aux
+
+        tol = self.opts["continuation_corrector_tolerance"]
+        return pseudo_arclength(F, np.asarray(z0, float), 0.0, 1.0, res=R, step=SIGMA_STEP, max_step=SIGMA_MAX_STEP,
+                                tol=max(tol, NOISE_FLOOR) if self.shadowed else tol,
+                                max_steps=self.opts["continuation_max_steps"], progress=progress,
+                                label="forces")
+
+    # -- starts
+    def from_estimate(self, estimate: dict, end: float) -> np.ndarray:
+        """Unknowns from a costate estimate (SI, ``lam0 = -1`` on the final time in seconds)."""
+        return self.bp(None).layout.unknowns_from_costates(estimate, end, state_scale=self.D, objective_scale=self.Tu,
+                                                          s_scale=self.S)
+
+    def from_two_body(self, sol: Solution) -> np.ndarray:
+        """Unknowns at sigma = 0 from the two-body chain's answer (its time form's shooting unknowns
+        ``(lam(6), s_f, lam0)`` in its own scales; `mee_general.in_mee` keeps them): the elements'
+        and the longitude's costates in these scales, the mass costate from one flight."""
+        ex = sol.extra
+        z_t = np.asarray(ex["shooting_unknowns"], float)
+        Dt, St = np.asarray(ex["state_scale"], float), float(ex["s_scale"])
+        lam_si = z_t[:6] * St / Dt  # with lam0 = z_t[7]: the pair scales together (module `pmp`)
+        lam = np.concatenate([lam_si * self.D[:6] / self.S, [0.0]])
+        end = float(z_t[6]) * St / self.S
+        z = np.concatenate([lam, [end, float(z_t[7])]])
+        res, _ = self.functions(True, True)
+        _, aux = res(jnp.asarray(z), jnp.asarray(0.0))
+        z[MASS] = -float(aux["zf"][7 + MASS])  # lam_m(t_f) = lam_m(t0) + an integral that does not depend on it
+        c = 1.0 / np.linalg.norm(z[:7])
+        z[:7] *= c
+        z[8] *= c
+        return z
+
+    def hours(self, aux) -> float:
+        return float(aux["s_f"]) * self.S / 3600.0
+
+    def admissible(self, r: ShootingResult, accept=0.0) -> bool:
+        solved = r.converged or (accept > 0 and r.residual_norm <= accept)
+        return solved and float(r.z[8]) < 0 and float(r.z[7]) > self.s0
+
+
+def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Solution:
+    from . import mee, mee_general
+    from .output import build_solution
+
+    t0 = time.perf_counter()
+    say = progress or (lambda *a: None)
+    opts = read_options(problem, overrides)
+    tr = ForcedTimeTransfer(problem, opts)
+    shadowed = tr.shadowed and hasattr(problem.model.forces.shadow, "smoothing")
+    log = {"seconds": {}}
+    z = None
+    est = init.extra.get("costate_estimate") if init is not None else None
+    if est and init.model == "mee" and est.get("values"):
+        z0 = tr.from_estimate(est, float(init.independent["end"]))
+        t = time.perf_counter()
+        r = tr.shoot(z0, tol=opts["continuation_corrector_tolerance"], coarse=True, max_iter=DIRECT_START_ITERATIONS)
+        log["seconds"]["direct_start"] = time.perf_counter() - t
+        say(f"indirect/forces: from the direct answer's costates on the full forces: {r.status}, "
+            f"|r| = {r.residual_norm:.1e}")
+        log["direct_start"] = {"status": r.status, "residual": float(r.residual_norm)}
+        if tr.admissible(r, accept=NOISE_FLOOR if tr.shadowed else 0.0):
+            z, log["start"] = r.z, "the direct answer's costates"
+    if z is None:
+        say("indirect/forces: the two-body extremal first (two bodies and J2), then the forces by continuation")
+        t = time.perf_counter()
+        tb = mee_general.solve(two_body_problem(problem), init=init,
+                               progress=(lambda m: say(f"  two bodies: {m}")) if progress else None, **overrides)
+        log["seconds"]["two_body"] = time.perf_counter() - t
+        log["two_body"] = {"status": tb.status.value, "final_time_hours": float(tb.objective["value"]) / 3600.0}
+        if "shooting_unknowns" not in tb.extra:
+            return _failure(problem, f"no two-body extremal to start from ({tb.status.value}: {tb.message})", t0, log)
+        t = time.perf_counter()
+        levels = SMOOTHING if shadowed else (0.0,)
+        ptr = tr.with_smoothing(levels[0]) if levels[0] else tr
+        path = ptr.continuation(ptr.from_two_body(tb), progress=lambda m: say(f"  {m}"))
+        log["seconds"]["continuation"] = time.perf_counter() - t
+        log["continuation"] = {"status": path.status, "steps": path.steps, "rejected": path.rejected,
+                               "folds": len(path.folds), "shadow_smoothing": levels[0]}
+        say("indirect/forces: continuation in the forces" + (f" (the shadow smoothed by {levels[0]:g})" if levels[0]
+                                                              else "") + f": {path.status} ({path.steps} steps, "
+            f"{path.rejected} refused), t_f = {tr.hours(path.aux):.6f} h")
+        if not path.reached:
+            return _failure(problem, f"the continuation in the forces stopped ({path.status}: {path.message})", t0,
+                            log)
+        z, log["start"] = path.z, "the two-body extremal, continued in the forces"
+        log["smoothing"] = []
+        for eps in levels[1:]:  # the smoothed shadow tightened towards the exact one, a Newton each
+            r = tr.with_smoothing(eps).shoot(z, tol=opts["continuation_corrector_tolerance"], coarse=True)
+            say(f"indirect/forces: the shadow smoothed by {eps:g}: {r.status}, |r| = {r.residual_norm:.1e}"
+                + (f", t_f = {tr.hours(r.aux):.6f} h" if np.isfinite(r.residual_norm) else ""))
+            log["smoothing"].append({"smoothing": eps, "status": r.status, "residual": float(r.residual_norm)})
+            if not np.isfinite(r.residual_norm):
+                break
+            z = r.z
+    t = time.perf_counter()
+    for rtol in tr.end_rtols():
+        end = tr if rtol == tr.rtol else tr.at_rtol(rtol)
+        r = end.shoot(z)
+        say(f"indirect/forces: on the file's forces, integration rtol {rtol:g}: {r.status}, |r| = "
+            f"{r.residual_norm:.1e}" + (f", t_f = {tr.hours(r.aux):.6f} h" if np.isfinite(r.residual_norm) else ""))
+        if r.status != "integration_failed" and np.isfinite(r.residual_norm):
+            break
+    tr = end
+    log["seconds"]["final_shooting"] = time.perf_counter() - t
+    log["end_rtol"] = tr.rtol
+    bp = tr.bp(None)
+    x_f = np.asarray(r.aux["zf"][:7]) * tr.D
+    revolutions = (float(x_f[5]) - float(problem.x0[5])) / (2 * math.pi)
+    sol = build_solution(problem, bp, r, state_scale=tr.D, s_scale=tr.S, control_tol=opts["control_tolerance"],
+                         n_max=mee.sample_cap(problem, opts, revolutions), message=r.message,
+                         wall_time=time.perf_counter() - t0,
+                         extra={"final_time_hours": tr.hours(r.aux), "revolutions": revolutions, "chain": log,
+                                "canonical_units": {"Lu": tr.Lu, "Tu": tr.Tu, "Mu": tr.Mu}})
+    accept = NOISE_FLOOR if tr.shadowed else ACCEPT
+    if not tr.admissible(r, accept=accept):
+        sol = sol.with_(status=Status.NOT_CONVERGED if r.converged else sol.status,
+                        message=f"no normal extremal on the file's forces ({r.status}, |r| = {r.residual_norm:.1e})")
+    elif not r.converged:
+        sol = sol.with_(status=Status.CONVERGED, message=f"{r.status} at |r| = {r.residual_norm:.1e} <= {accept:g} "
+                                                         f"(the floor of the flight at rtol {tr.rtol:g})")
+    return sol.with_(verification=verify_solution(sol), wall_time=time.perf_counter() - t0)
+
+
+def _failure(problem, message, t0, log):
+    from ..solvers import fly_problem
+
+    sol = fly_problem(problem)
+    return sol.with_(status=Status.NOT_CONVERGED, method="indirect", message=message,
+                     wall_time=time.perf_counter() - t0, extra={**sol.extra, "chain": log})
+
+
+__all__ = ["ForcedTimeTransfer", "blended", "solve", "supports", "two_body_problem"]
