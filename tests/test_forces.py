@@ -661,3 +661,34 @@ def test_minimum_fuel_through_the_shadow_is_bang_bang_with_coasting_umbras(tmp_p
     throttle = np.linalg.norm(U, axis=1)
     half = (nu > 0.0) & (nu < 1.0) & (throttle > 0.5)
     assert half.sum() > 0 and np.allclose(throttle[half], 1.0, atol=1e-9)  # penumbra burns at full throttle
+
+
+@pytest.mark.slow
+def test_minimum_time_through_the_shadow_by_both_starts(tmp_path, measured):
+    """`lowthrust solve problems/gto_raise_time_shadow.toml` (auto): the indirect method's minimum
+    time under the conical shadow, from the MLM's costates, beats the direct answer and passes the
+    shared verifier; `--method indirect` alone (the two-body extremal continued in the forces, the
+    shadow smoothed then exact) finds the same extremal; and the shadow costs time: the two-body
+    extremal's time (in that run's chain) is shorter. Measured: MLM 20.4525 h, indirect 20.405608 h
+    by both starts, two bodies 19.905671 h; 27 s from the MLM's costates, 109 s by the continuation
+    (the shared verifier 6.9e-10 / 7.2e-10)."""
+    import json
+
+    file = REPO / "problems" / "gto_raise_time_shadow.toml"
+    rc, out, err = run_cli(["solve", file, "--out", tmp_path / "auto", "--no-plots"])
+    assert rc == 0, err + out[-3000:]
+    d = json.loads((tmp_path / "auto" / "solution.json").read_text())
+    direct = json.loads((tmp_path / "auto" / "solution_2.json").read_text())
+    assert d["method"] == "indirect" and direct["method"] == "mlm"
+    assert d["objective"]["value"] < direct["objective"]["value"]
+    rep = shared_verifier().check(d, 1e-12)
+    worst = max(rep["target_residuals"].values())
+    assert worst < 1e-8, measured("shadowed minimum time: worst target residual (shared verifier)", worst, 1e-8)
+    rc, out, err = run_cli(["solve", file, "--method", "indirect", "--out", tmp_path / "alone", "--no-plots"])
+    assert rc == 0, err + out[-3000:]
+    alone = json.loads((tmp_path / "alone" / "solution.json").read_text())
+    rel = abs(alone["objective"]["value"] - d["objective"]["value"]) / d["objective"]["value"]
+    assert rel < 1e-7, measured("shadowed minimum time: the two starts' times (rel)", rel, 1e-7)
+    chain = alone["extra"]["chain"]
+    assert chain["start"].startswith("the two-body extremal")
+    assert chain["two_body"]["final_time_hours"] * 3600.0 < d["objective"]["value"]

@@ -65,7 +65,7 @@ ACCEPT = 1e-9
 #: the answer is re-flown with the exact shadow and verified after.
 SHADOW_RTOL = 1e-10
 NOISE_FLOOR = 1e-6
-SHADOW_PATIENCE = 6
+SHADOW_PATIENCE = 10
 #: the smoothed shadows the path goes through (`shadow.Conical.smoothing`, a fraction of the
 #: penumbra's width): the continuation in the forces at the first, Newton at each next, then the
 #: exact shadow
@@ -148,9 +148,12 @@ class ForcedTimeTransfer:
         self.shadowed = problem.model.forces.shadow is not None
         path_rtol = min(opts["continuation_rtol"], SHADOW_RTOL) if self.shadowed else opts["continuation_rtol"]
         self.rtol = opts["rtol"]
-        self.integrator = make_integrator(opts)
-        self.coarse_integrator = make_integrator({**opts, "rtol": path_rtol, "atol": path_rtol})
+        self.integrator = self._integrator(opts["rtol"])
+        self.coarse_integrator = self._integrator(path_rtol)
         self._jit = {}
+
+    def _integrator(self, rtol):
+        return make_integrator({**self.opts, "rtol": rtol, "atol": rtol})
 
     def end_rtols(self):
         """The tolerances the end is shot at, in turn: the file's, then (under a shadow) coarser
@@ -164,7 +167,7 @@ class ForcedTimeTransfer:
         """This transfer with the end's integration at ``rtol`` (the compiled functions anew)."""
         other = ForcedTimeTransfer.__new__(ForcedTimeTransfer)
         other.__dict__.update(self.__dict__)
-        other.integrator = make_integrator({**self.opts, "rtol": rtol, "atol": rtol})
+        other.integrator = self._integrator(rtol)
         other.rtol, other._jit = rtol, {}
         return other
 
