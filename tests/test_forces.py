@@ -490,7 +490,8 @@ def test_minimum_time_under_the_shadow_steers_full_throttle_by_the_lit_primer():
     """`indirect.time_forces`: the control law (full throttle along the lit engine's primer vector)
     maximises the shadowed Hamiltonian at lit and penumbra points against 2000 random controls in
     the unit ball (with ``lam_m < 0``: minimum time's, since ``lam_m' > 0`` and ``lam_m(t_f) = 0``),
-    and the blended flow of the continuation is the two-body one at sigma = 0 and the file's at 1."""
+    and the blended flow of the continuation is the two-body one at sigma = 0 and the file's at 1,
+    with the time in the shadow beside it (``1 - nu``, what the path's step control sees)."""
     from lowthrust.indirect.options import read_options
     from lowthrust.indirect.pmp import hamiltonian
     from lowthrust.indirect.time_forces import ForcedTimeTransfer
@@ -507,13 +508,16 @@ def test_minimum_time_under_the_shadow_steers_full_throttle_by_the_lit_primer():
     from lowthrust.models.mee import MEE
 
     for kind, pts in _shadow_points(problem).items():
-        for t, x, _nu in pts:
+        for t, x, nu in pts:
             s, xs = t / tr.S, jnp.asarray(x / tr.D)
             u = jnp.asarray([0.3, 0.5, -0.2])
             f2 = np.asarray(tr.S * MEE.rhs(t, jnp.asarray(x), u, tr.k) / tr.D)
             ff = np.asarray(tr.S * problem.model.rhs(t, jnp.asarray(x), u, tr.k) / tr.D)
-            assert np.allclose(np.asarray(two.model.rhs(s, xs, u, two.k)), f2, rtol=1e-13, atol=1e-300), kind
-            assert np.allclose(np.asarray(one.model.rhs(s, xs, u, one.k)), ff, rtol=1e-13, atol=1e-300), kind
+            xq = jnp.concatenate([xs, jnp.zeros(1)])  # the path's flights carry the time in the shadow
+            f_two, f_one = np.asarray(two.model.rhs(s, xq, u, two.k)), np.asarray(one.model.rhs(s, xq, u, one.k))
+            assert np.allclose(f_two[:7], f2, rtol=1e-13, atol=1e-300), kind
+            assert np.allclose(f_one[:7], ff, rtol=1e-13, atol=1e-300), kind
+            assert f_two[7] == f_one[7] == pytest.approx(1.0 - nu, abs=1e-12), kind
             if kind == "umbra":
                 continue
             for _ in range(3):

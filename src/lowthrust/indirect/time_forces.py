@@ -106,6 +106,20 @@ def two_body_problem(problem: Problem) -> Problem:
     return dataclasses.replace(problem, model=MEE, forces=None)
 
 
+def with_dark_time(model, nu):
+    """``model`` with one more state, the time spent in the shadow, ``q' = 1 - nu(s, x, k)``: nothing
+    depends on it (its costate is 0), but the adaptive step control sees it. Why: along the
+    continuation in the forces, at ``sigma = 0`` the shadow is in the flow only as ``0 * (its
+    effect)``, so the steps (884 over a 39-revolution GTO -> GEO) stepped over the eclipses and the
+    flight's derivative in ``sigma`` missed them (a residual not smooth in ``sigma``: |r| = 7.4e-5,
+    2.3e-3, 7.1e-4 at 1e-4, 1e-3, 1e-2)."""
+    def rhs(s, x, u, k):
+        return jnp.concatenate([model.rhs(s, x[:-1], u, k), jnp.reshape(1.0 - nu(s, x[:-1], k), (1,))])
+
+    return dataclasses.replace(model, rhs=rhs, state_names=(*model.state_names, "dark_time"),
+                               name=model.name + "[dark time]")
+
+
 def blended(full, base):
     """The model whose rhs is ``f_base + sigma (f_full - f_base)``, ``sigma`` the last entry of ``k``
     (traced: one compiled flow for the whole path); both models read the rest of ``k``."""
@@ -145,6 +159,14 @@ class ForcedTimeTransfer:
         self.steer = scaled_model(steering_model(full), self.D, self.S)
         self.blend = scaled_model(blended(full, MEE), self.D, self.S)
         self.steer_blend = scaled_model(blended(steering_model(full), MEE), self.D, self.S)
+        if problem.model.forces.shadow is not None:  # the path's flights count the time in the shadow
+            forces, D, S, nk = full.forces, jnp.asarray(self.D), self.S, len(k)
+
+            def nu(s, x, kk):
+                xp = D * x
+                return forces.illumination(S * s, xp[:5], xp[5], kk[:nk])
+
+            self.blend, self.steer_blend = with_dark_time(self.blend, nu), with_dark_time(self.steer_blend, nu)
         self.shadowed = problem.model.forces.shadow is not None
         path_rtol = min(opts["continuation_rtol"], SHADOW_RTOL) if self.shadowed else opts["continuation_rtol"]
         self.rtol = opts["rtol"]
@@ -171,18 +193,38 @@ class ForcedTimeTransfer:
         other.rtol, other._jit = rtol, {}
         return other
 
+    @property
+    def path_size(self) -> int:
+        """Unknowns of the continuation's problem: ``lam`` (7, and the dark time's), ``t_f``, ``lam0``."""
+        return self.blend.n_state + 2
+
+    def path_end(self, z) -> np.ndarray:
+        """The continuation's unknowns as the file's problem's (the dark time's costate, 0, dropped)."""
+        z = np.asarray(z, float)
+        if len(z) == 9:
+            return z
+        lam = z[:7]
+        c = 1.0 / np.linalg.norm(lam)
+        return np.concatenate([c * lam, [z[-2], c * z[-1]]])
+
     def with_smoothing(self, eps):
         return ForcedTimeTransfer(self.problem, self.opts, eps)
 
     def bp(self, sigma=None, coarse=False, end=1.0) -> BoundaryProblem:
         """The BVP at the share ``sigma`` of the forces (traced; None: the file's forces, not blended)."""
+        x0, g = self.x0, self._g
         if sigma is None:
             model, steer, k = self.full, self.steer, self.k
         else:
             model, steer = self.blend, self.steer_blend
             k = jnp.concatenate([self.k, jnp.reshape(jnp.asarray(sigma, float), (1,))])
-        return BoundaryProblem(model=model, k=k, s0=self.s0, x0=self.x0, control_law=bang_law(steer, 1.0),
-                               terminal=self._g, m=self.m, end=end, free_end=True, phi=lambda s, x: s,
+            if model.n_state > 7:  # the time in the shadow rides along (`with_dark_time`)
+                x0 = jnp.concatenate([self.x0, jnp.zeros(1)])
+
+                def g(s, x):
+                    return self._g(s, x[:7])
+        return BoundaryProblem(model=model, k=k, s0=self.s0, x0=x0, control_law=bang_law(steer, 1.0),
+                               terminal=g, m=self.m, end=end, free_end=True, phi=lambda s, x: s,
                                running_cost=False, normalise=True, transversality=self.opts["transversality"],
                                integrator=self.coarse_integrator if coarse else self.integrator)
 
@@ -192,7 +234,7 @@ class ForcedTimeTransfer:
         key = (blended_path, coarse)
         if key in self._jit:
             return self._jit[key]
-        nz = 9
+        nz = self.path_size if blended_path else 9
 
         def res(z, sigma):
             return self.bp(sigma if blended_path else None, coarse).residual_aux(z)
@@ -257,15 +299,16 @@ class ForcedTimeTransfer:
         z_t = np.asarray(ex["shooting_unknowns"], float)
         Dt, St = np.asarray(ex["state_scale"], float), float(ex["s_scale"])
         lam_si = z_t[:6] * St / Dt  # with lam0 = z_t[7]: the pair scales together (module `pmp`)
-        lam = np.concatenate([lam_si * self.D[:6] / self.S, [0.0]])
+        n = self.blend.n_state  # the dark time's costate, if any, is 0
+        lam = np.concatenate([lam_si * self.D[:6] / self.S, np.zeros(n - 6)])
         end = float(z_t[6]) * St / self.S
         z = np.concatenate([lam, [end, float(z_t[7])]])
         res, _ = self.functions(True, True)
         _, aux = res(jnp.asarray(z), jnp.asarray(0.0))
-        z[MASS] = -float(aux["zf"][7 + MASS])  # lam_m(t_f) = lam_m(t0) + an integral that does not depend on it
-        c = 1.0 / np.linalg.norm(z[:7])
-        z[:7] *= c
-        z[8] *= c
+        z[MASS] = -float(aux["zf"][n + MASS])  # lam_m(t_f) = lam_m(t0) + an integral that does not depend on it
+        c = 1.0 / np.linalg.norm(z[:n])
+        z[:n] *= c
+        z[-1] *= c
         return z
 
     def hours(self, aux) -> float:
@@ -320,7 +363,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
         if not path.reached:
             return _failure(problem, f"the continuation in the forces stopped ({path.status}: {path.message})", t0,
                             log)
-        z, log["start"] = path.z, "the two-body extremal, continued in the forces"
+        z, log["start"] = tr.path_end(path.z), "the two-body extremal, continued in the forces"
         log["smoothing"] = []
         for eps in levels[1:]:  # the smoothed shadow tightened towards the exact one, a Newton each
             r = tr.with_smoothing(eps).shoot(z, tol=opts["continuation_corrector_tolerance"], coarse=True)
