@@ -222,6 +222,14 @@ def bang_law(model, throttle):
     return law
 
 
+def canonical_units(problem: Problem):
+    """``(Lu, Tu, Mu, D)`` of a ``mee`` problem: length the target ``p`` (else the initial one),
+    time ``sqrt(Lu^3 / mu)``, mass ``m0``; ``D`` the state's scales."""
+    Lu = float(problem.targets.get("p", problem.x0[0]))
+    Mu = float(problem.x0[6])
+    return Lu, math.sqrt(Lu**3 / float(problem.k[0])), Mu, np.array([Lu, 1, 1, 1, 1, 1, Mu])
+
+
 class FuelTransfer:
     """The smoothed minimum-fuel BVPs of one ``mee`` problem file as jitted functions of
     ``(z, p)``, ``z = lam(t0)`` (canonical units), ``p = (eps, tau)``: the smoothing and the
@@ -231,12 +239,9 @@ class FuelTransfer:
         self.problem, self.opts = problem, opts
         self.barrier = opts["smoothing_barrier"]
         k = np.asarray(problem.k, float)
-        mu, thrust, ve = k[0], k[1], k[2]
-        Lu = float(problem.targets.get("p", problem.x0[0]))
-        Tu = math.sqrt(Lu**3 / mu)
-        Mu = float(problem.x0[6])
+        thrust, ve = k[1], k[2]
+        Lu, Tu, Mu, self.D = canonical_units(problem)
         self.Lu, self.Tu, self.Mu = Lu, Tu, Mu
-        self.D = np.array([Lu, 1, 1, 1, 1, 1, Mu])
         self.S = Tu
         self.k = jnp.asarray(k)
         self.kappa = Tu * thrust / ve / Mu  # d(cost)/d(throttle), canonical

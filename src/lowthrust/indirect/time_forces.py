@@ -46,7 +46,7 @@ from ..flight import target_residuals
 from ..problem import Problem
 from ..solution import Solution, Status, verify_solution
 from .continuation import pseudo_arclength
-from .fuel import CHUNK, bang_law, steering_model
+from .fuel import CHUNK, bang_law, canonical_units, steering_model
 from .options import make_integrator, read_options
 from .pmp import BoundaryProblem, scaled_model
 from .shooting import ShootingResult, newton_gd
@@ -141,12 +141,8 @@ class ForcedTimeTransfer:
 
         self.problem, self.opts, self.smoothing = problem, opts, smoothing
         k = np.asarray(problem.k, float)
-        mu = k[0]
-        Lu = float(problem.targets.get("p", problem.x0[0]))
-        Tu = math.sqrt(Lu**3 / mu)
-        Mu = float(problem.x0[6])
+        Lu, Tu, Mu, self.D = canonical_units(problem)
         self.Lu, self.Tu, self.Mu = Lu, Tu, Mu
-        self.D = np.array([Lu, 1, 1, 1, 1, 1, Mu])
         self.S = Tu
         self.k = jnp.asarray(k)
         self.x0 = jnp.asarray(problem.x0 / self.D)
