@@ -366,8 +366,8 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
             say(f"indirect/forces: the shadow smoothed by {eps:g}: {r.status}, |r| = {r.residual_norm:.1e}"
                 + (f", t_f = {tr.hours(r.aux):.6f} h" if np.isfinite(r.residual_norm) else ""))
             log["smoothing"].append({"smoothing": eps, "status": r.status, "residual": float(r.residual_norm)})
-            if not np.isfinite(r.residual_norm):
-                break
+            if not tr.admissible(r, accept=NOISE_FLOOR):
+                break  # the exact shadow is shot from the last smoothing that converged
             z = r.z
     t = time.perf_counter()
     for rtol in tr.end_rtols():
