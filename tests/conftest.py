@@ -8,6 +8,7 @@ message, as a junit ``record_property``, and in a "measured errors" section that
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -103,11 +104,24 @@ def measured(request, record_property):
 
     def record(label: str, value: float, tol: float) -> str:
         value = float(value)
-        _MEASURED.append((request.node.nodeid, label, value, float(tol)))
+        # a user property travels with the test's reports: from pytest-xdist's workers too, so the
+        # summary below is gathered where the reports arrive (`pytest_runtest_logreport`)
         record_property(label, f"{value:.3e} (tol {tol:.1e})")
         return f"{label}: measured {value:.3e}, tolerance {tol:.1e}"
 
     return record
+
+
+_PROPERTY = re.compile(r"^(\S+) \(tol (\S+)\)$")
+
+
+def pytest_runtest_logreport(report):
+    if report.when != "teardown":  # the last report of a test carries all its properties
+        return
+    for label, text in report.user_properties:
+        m = _PROPERTY.match(text) if isinstance(text, str) else None
+        if m:
+            _MEASURED.append((report.nodeid, label, float(m[1]), float(m[2])))
 
 
 def pytest_terminal_summary(terminalreporter):
@@ -132,9 +146,19 @@ def pytest_addoption(parser):
                      help="also run the tests marked slow (long reproductions: minutes each)")
 
 
+#: the files that take longest (minutes: solves at planets' dates, `auto` chains, forces), run
+#: first: pytest-xdist hands whole files to its workers in this order (``--dist loadfile``), so no
+#: worker is left with a long file at the end while the others idle (the longest first)
+LONGEST_FILES = ("test_planet_problems.py", "test_auto.py", "test_forces.py", "test_cli.py", "test_mee_methods.py",
+                 "test_sweep.py", "test_docs_site.py")
+
+
 def pytest_collection_modifyitems(config, items):
-    """Tests marked ``slow`` (whole chains over many revolutions, minutes each) run with ``--full``
-    or ``LOWTHRUST_FULL_TESTS=1``; the default run (CI's) skips them, saying so."""
+    """The longest files first (`LONGEST_FILES`). Tests marked ``slow`` (whole chains over many
+    revolutions, minutes each) run with ``--full`` or ``LOWTHRUST_FULL_TESTS=1``; the default run
+    (CI's) skips them, saying so."""
+    rank = {name: i for i, name in enumerate(LONGEST_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
     if config.getoption("--full") or os.environ.get("LOWTHRUST_FULL_TESTS") == "1":
         return
     skip = pytest.mark.skip(reason="slow: a long reproduction, run with python -m pytest --full")
