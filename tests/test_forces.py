@@ -467,10 +467,12 @@ def test_the_smoothed_shadow_tends_to_the_exact_one_and_is_smooth():
     """`shadow.Conical.smoothing` (the indirect method's path to the exact shadow): through a
     penumbra of the problem's initial orbit the gap to the exact nu shrinks with the smoothing
     (at most e ln 2 of the penumbra's width, in nu about e), and its derivative along the orbit is
-    continuous (no step larger than the smooth one's resolution allows)."""
-    from lowthrust.indirect.time_forces import smoothed
+    continuous (no step larger than the smooth one's resolution allows); read from the constants
+    (traced, the continuation's form) it is the same."""
+    from lowthrust.indirect.time_forces import smoothed, traced_smoothing
 
     problem = _problem({"shadow": "conical"})
+    traced = traced_smoothing(problem.model).forces
     k = jnp.asarray(problem.k)
     x0 = jnp.asarray(problem.x0, float)
     exact = problem.model.forces
@@ -483,6 +485,10 @@ def test_the_smoothed_shadow_tends_to_the_exact_one_and_is_smooth():
         g = np.asarray(jax.vmap(jax.grad(lambda l, f=f: f.illumination(0.0, x0[:5], l, k)))(ls))
         assert np.all(np.isfinite(g)) and nu.min() > -1e-12 and nu.max() < 1 + 1e-12
         gaps[eps] = float(np.max(np.abs(nu - nu0)))
+        # the continuation in ln(smoothing) reads it from the last constant (traced): the same nu
+        ke = jnp.concatenate([k, jnp.asarray([eps])])
+        nu_k = np.asarray(jax.vmap(lambda l, ke=ke: traced.illumination(0.0, x0[:5], l, ke))(ls))
+        assert np.max(np.abs(nu_k - nu)) <= 1e-15, eps
     assert gaps[1e-1] > gaps[1e-2] > gaps[1e-3] and gaps[1e-3] < 3e-3, gaps
 
 

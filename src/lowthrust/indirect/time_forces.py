@@ -67,9 +67,13 @@ SHADOW_RTOL = 1e-10
 NOISE_FLOOR = 1e-6
 SHADOW_PATIENCE = 10
 #: the smoothed shadows the path goes through (`shadow.Conical.smoothing`, a fraction of the
-#: penumbra's width): the continuation in the forces at the first, Newton at each next, then the
-#: exact shadow
-SMOOTHING = (1e-1, 1e-2, 1e-3)
+#: penumbra's width): the continuation in the forces at the first, then a continuation in
+#: ``ln eps`` to the second, then the exact shadow. Why a continuation and not Newton at each
+#: tenth: on a 39-revolution GTO -> GEO (2030-06-21, 1 N) Newton from 0.1 at 0.01 stalled at
+#: |r| = 3.2e-3 (t_f moved by 0.11 h), where on a 1.6-revolution raise it converged.
+SMOOTHING = (1e-1, 1e-3)
+#: the first and the largest step of the continuation in ln(smoothing) (a factor 1.65, then up to 10)
+LOG_EPS_STEP, LOG_EPS_MAX_STEP = 0.5, math.log(10.0)
 #: Newton iterations of the direct start (the MLM's costates on the full forces) before the path is taken
 DIRECT_START_ITERATIONS = 25
 #: the first and the largest step of the continuation in the forces
@@ -97,6 +101,14 @@ def smoothed(model, eps: float):
     if not eps or forces.shadow is None or not hasattr(forces.shadow, "smoothing"):
         return model
     return general_model(dataclasses.replace(forces, shadow=dataclasses.replace(forces.shadow, smoothing=eps)))
+
+
+def traced_smoothing(model):
+    """``model`` with its conical shadow smoothed by the last entry of its constants (traced)."""
+    from ..models.mee import general_model
+
+    forces = model.forces
+    return general_model(dataclasses.replace(forces, shadow=dataclasses.replace(forces.shadow, smoothing_in_k=True)))
 
 
 def two_body_problem(problem: Problem) -> Problem:
@@ -164,6 +176,10 @@ class ForcedTimeTransfer:
 
             self.blend, self.steer_blend = with_dark_time(self.blend, nu), with_dark_time(self.steer_blend, nu)
         self.shadowed = problem.model.forces.shadow is not None
+        if self.shadowed and hasattr(problem.model.forces.shadow, "smoothing"):  # the path in ln(smoothing)
+            soft = traced_smoothing(problem.model)
+            self.soft, self.steer_soft = scaled_model(soft, self.D, self.S), scaled_model(steering_model(soft),
+                                                                                          self.D, self.S)
         path_rtol = min(opts["continuation_rtol"], SHADOW_RTOL) if self.shadowed else opts["continuation_rtol"]
         self.rtol = opts["rtol"]
         self.integrator = self._integrator(opts["rtol"])
@@ -206,10 +222,14 @@ class ForcedTimeTransfer:
     def with_smoothing(self, eps):
         return ForcedTimeTransfer(self.problem, self.opts, eps)
 
-    def bp(self, sigma=None, coarse=False, end=1.0) -> BoundaryProblem:
-        """The BVP at the share ``sigma`` of the forces (traced; None: the file's forces, not blended)."""
+    def bp(self, sigma=None, coarse=False, end=1.0, log_eps=None) -> BoundaryProblem:
+        """The BVP at the share ``sigma`` of the forces (traced; None: the file's forces, not blended),
+        or on the file's forces with the shadow smoothed by ``exp(log_eps)`` (traced)."""
         x0, g = self.x0, self._g
-        if sigma is None:
+        if log_eps is not None:
+            model, steer = self.soft, self.steer_soft
+            k = jnp.concatenate([self.k, jnp.reshape(jnp.exp(jnp.asarray(log_eps, float)), (1,))])
+        elif sigma is None:
             model, steer, k = self.full, self.steer, self.k
         else:
             model, steer = self.blend, self.steer_blend
@@ -224,16 +244,19 @@ class ForcedTimeTransfer:
                                running_cost=False, normalise=True, transversality=self.opts["transversality"],
                                integrator=self.coarse_integrator if coarse else self.integrator)
 
-    def functions(self, blended_path: bool, coarse: bool):
-        """``(res, rj)``: ``res(z, sigma) -> (r, aux)``, ``rj(z, sigma) -> (r, Jz, Jsigma, aux)``
-        (``sigma`` ignored when not ``blended_path``)."""
-        key = (blended_path, coarse)
+    def functions(self, path, coarse: bool):
+        """``(res, rj)``: ``res(z, p) -> (r, aux)``, ``rj(z, p) -> (r, Jz, Jp, aux)`` with ``p`` the
+        path's parameter: ``sigma`` on the path ``"forces"``, ``ln(smoothing)`` on ``"smoothing"``,
+        ignored on None (the file's forces)."""
+        key = (path, coarse)
         if key in self._jit:
             return self._jit[key]
-        nz = self.path_size if blended_path else 9
+        nz = self.path_size if path == "forces" else 9
 
-        def res(z, sigma):
-            return self.bp(sigma if blended_path else None, coarse).residual_aux(z)
+        def res(z, p):
+            if path == "forces":
+                return self.bp(p, coarse).residual_aux(z)
+            return self.bp(None, coarse, log_eps=p if path == "smoothing" else None).residual_aux(z)
 
         def full(zs):
             r, aux = res(zs[:nz], zs[nz])
@@ -251,7 +274,7 @@ class ForcedTimeTransfer:
 
     def shoot(self, z0, *, tol=None, max_iter=None, coarse=False, progress=None) -> ShootingResult:
         """Newton on the file's forces (sigma = 1)."""
-        res, rj = self.functions(False, coarse)
+        res, rj = self.functions(None, coarse)
         one = jnp.asarray(1.0)
 
         def rjz(z):
@@ -265,7 +288,16 @@ class ForcedTimeTransfer:
 
     def continuation(self, z0, progress=None):
         """From the two-body extremal ``z0`` (sigma = 0) to the file's forces (sigma = 1)."""
-        res, rj = self.functions(True, True)
+        return self._follow("forces", z0, 0.0, 1.0, SIGMA_STEP, SIGMA_MAX_STEP, progress)
+
+    def smoothing_path(self, z0, eps0, eps_end, progress=None):
+        """On the file's forces, from the extremal ``z0`` with the shadow smoothed by ``eps0`` to
+        ``eps_end``, by arclength in ``ln eps``."""
+        return self._follow("smoothing", z0, math.log(eps0), math.log(eps_end), LOG_EPS_STEP, LOG_EPS_MAX_STEP,
+                            progress)
+
+    def _follow(self, path, z0, p0, p_end, step, max_step, progress):
+        res, rj = self.functions(path, True)
 
         def F(z, sigma):
             r, Jz, Js, aux = rj(jnp.asarray(z), jnp.asarray(sigma, float))
@@ -276,10 +308,10 @@ class ForcedTimeTransfer:
             return np.asarray(r), aux
 
         tol = self.opts["continuation_corrector_tolerance"]
-        return pseudo_arclength(F, np.asarray(z0, float), 0.0, 1.0, res=R, step=SIGMA_STEP, max_step=SIGMA_MAX_STEP,
+        return pseudo_arclength(F, np.asarray(z0, float), p0, p_end, res=R, step=step, max_step=max_step,
                                 tol=max(tol, NOISE_FLOOR) if self.shadowed else tol,
                                 max_steps=self.opts["continuation_max_steps"], progress=progress,
-                                label="forces")
+                                label=path)
 
     # -- starts
     def from_estimate(self, estimate: dict, end: float) -> np.ndarray:
@@ -299,7 +331,7 @@ class ForcedTimeTransfer:
         lam = np.concatenate([lam_si * self.D[:6] / self.S, np.zeros(n - 6)])
         end = float(z_t[6]) * St / self.S
         z = np.concatenate([lam, [end, float(z_t[7])]])
-        res, _ = self.functions(True, True)
+        res, _ = self.functions("forces", True)
         _, aux = res(jnp.asarray(z), jnp.asarray(0.0))
         z[MASS] = -float(aux["zf"][n + MASS])  # lam_m(t_f) = lam_m(t0) + an integral that does not depend on it
         c = 1.0 / np.linalg.norm(z[:n])
@@ -360,15 +392,16 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
             return _failure(problem, f"the continuation in the forces stopped ({path.status}: {path.message})", t0,
                             log)
         z, log["start"] = tr.path_end(path.z), "the two-body extremal, continued in the forces"
-        log["smoothing"] = []
-        for eps in levels[1:]:  # the smoothed shadow tightened towards the exact one, a Newton each
-            r = tr.with_smoothing(eps).shoot(z, tol=opts["continuation_corrector_tolerance"], coarse=True)
-            say(f"indirect/forces: the shadow smoothed by {eps:g}: {r.status}, |r| = {r.residual_norm:.1e}"
-                + (f", t_f = {tr.hours(r.aux):.6f} h" if np.isfinite(r.residual_norm) else ""))
-            log["smoothing"].append({"smoothing": eps, "status": r.status, "residual": float(r.residual_norm)})
-            if not tr.admissible(r, accept=NOISE_FLOOR):
-                break  # the exact shadow is shot from the last smoothing that converged
-            z = r.z
+        if shadowed:  # the smoothed shadow tightened towards the exact one
+            t = time.perf_counter()
+            sp = tr.smoothing_path(z, levels[0], levels[-1], progress=lambda m: say(f"  {m}"))
+            log["seconds"]["smoothing"] = time.perf_counter() - t
+            reached = float(np.exp(sp.tau))
+            log["smoothing"] = {"status": sp.status, "steps": sp.steps, "rejected": sp.rejected,
+                                "from": levels[0], "to": levels[-1], "reached": reached}
+            say(f"indirect/forces: continuation in the shadow's smoothing: {sp.status} ({sp.steps} steps, "
+                f"{sp.rejected} refused), at {reached:.3g}, t_f = {tr.hours(sp.aux):.6f} h")
+            z = sp.z  # the exact shadow is shot from the last smoothing reached
     t = time.perf_counter()
     for rtol in tr.end_rtols():
         end = tr if rtol == tr.rtol else tr.at_rtol(rtol)

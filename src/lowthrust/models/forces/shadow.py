@@ -57,15 +57,19 @@ class Conical(Shadow):
     differentiable, and the exact ``nu`` as ``e -> 0`` (within ``e ln 2`` of the penumbra's width
     at its edges, exponentially close beyond). Why: the exact ``nu`` grows as the 3/2 power of the
     depth into the penumbra, so its gradient, which the costate equations carry, has a square-root
-    cusp at both edges, where an adaptive integration at tight tolerances cannot step."""
+    cusp at both edges, where an adaptive integration at tight tolerances cannot step.
+
+    ``smoothing_in_k``: the smoothing is the last entry of the constants ``k`` (traced: one
+    compiled flow for a continuation in it, `indirect.time_forces`)."""
 
     kind = "conical"
     smoothing: float = 0.0
+    smoothing_in_k: bool = False
 
     def illumination(self, ctx: Context):
         a, b, c = cone_angles(ctx, self)
-        if self.smoothing > 0:
-            e = self.smoothing
+        if self.smoothing_in_k or self.smoothing > 0:
+            e = ctx.k[-1] if self.smoothing_in_k else self.smoothing
             s = (c - (b - a)) / (2.0 * a)
             st = e * (jnp.logaddexp(0.0, s / e) - jnp.logaddexp(0.0, (s - 1.0) / e))
             smooth = _partial(a, b, (b - a) + 2.0 * a * st)
