@@ -288,6 +288,22 @@ def _exact_and_verified(problem):
     return sol
 
 
+def test_without_a_verified_direct_answer_the_indirect_stage_has_no_time_budget(monkeypatch):
+    """The budget of the indirect stage stands beside a verified direct answer only: here the direct
+    stage hands back the file's guess flown (it misses the target), and the indirect stage, with a
+    budget that would stop it at once, runs to its end and gives the answer."""
+    from lowthrust import solvers
+
+    solvers._load_builtin()
+    monkeypatch.setitem(solvers.SOLVERS, "mlm", lambda p, init=None, progress=None, **o: solvers.fly_problem(p))
+    sol = solve(load_problem(PROBLEMS_DIR / "power_T1.741.toml"), "auto", progress=None, indirect_time_factor=1e-9,
+                indirect_min_seconds=0.0)
+    direct, indirect = sol.extra["auto"]["stages"]
+    assert direct["stage"] == "direct" and not direct["verified"], direct
+    assert indirect["stage"] == "indirect" and indirect["verified"] and indirect["chosen"], indirect
+    assert sol.converged and sol.method == "indirect"
+
+
 def test_the_indirect_stage_stops_at_its_time_budget_and_the_direct_answer_stands(tmp_path):
     f = tmp_path / "power.toml"
     f.write_text((PROBLEMS_DIR / "power_T1.741.toml").read_text())
