@@ -401,3 +401,20 @@ def test_the_first_stage_is_this_problem_on_the_coarse_files_grid():
     swept = first_stage(dataclasses.replace(fine, constants={**fine.constants, "thrust": 12.0}), coarse)
     assert swept.constants["thrust"] == 12.0 and swept.step == coarse.step
     assert end_guess(swept) - swept.s0 == pytest.approx((end_guess(coarse) - coarse.s0) / 4, rel=1e-12)
+
+
+def test_a_fixed_time_out_of_the_thrusters_reach_is_said_to_be(tmp_path):
+    """Minimum fuel for the shipped 50 N circularisation in 3 h, less than its minimum time (about
+    4.2 h): the MLM cannot meet the target and ends where its LP, without the objective, removes
+    almost none of the miss within the initial box; the message says the transfer is probably out
+    of reach (not only "try another guess"). The same file in 5 h, stopped after 3 iterations short
+    of its target, does not say so."""
+    base = ((PROBLEMS_DIR / "circularise_50N.toml").read_text()
+            .replace('name = "final_time"', 'name = "fuel"').replace("step = 120.0", "step = 600.0"))
+    said = "it is probably out of reach with this thrust in this time"
+    for hours, iterations, out_of_reach in ((3.0, 100, True), (5.0, 3, False)):
+        f = tmp_path / f"fuel_{hours:g}h.toml"
+        f.write_text(base.replace("free = true", f"value_h = {hours}"))
+        sol = lt.solve(lt.load_problem(f), "mlm", progress=None, max_iterations=iterations, guidance="none")
+        assert not sol.converged, hours
+        assert (said in sol.message) == out_of_reach, (hours, sol.message)

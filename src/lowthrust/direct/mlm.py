@@ -595,9 +595,12 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         message += (f"; not stationary: with the initial box the LP still predicts a change of {stationarity:.1e}")
     if polish.get("steps"):  # the polish moved z: the last Jacobian (and node adjoints) is stale
         _, jac = nlp.value_and_jac(z, n_act)
+    out_of_reach = _out_of_reach(jac, vals, z, box0, lower, upper, n_act, n, m, opts, lp)
+    if out_of_reach:
+        message += f"; {out_of_reach}"
     costates = costate_estimate(problem, disc, np.asarray(nlp.node_adjoints), nlp.end(z), n_act, jac, z, lower, upper)
     return _finish(problem, disc, nlp, z, n_act, status, message, it, history, t_start, opts,
-                   {"costate_estimate": costates,
+                   {"costate_estimate": costates, **({"out_of_reach": out_of_reach} if out_of_reach else {}),
                     "timing": {**times, "first_flight_with_compile": t_compile}, "polish": polish,
                     "newton": newton, "newton_early": early["attempts"], "penalty_raised": stall["raised"],
                     "stopping": {"predicted_objective_change": abs(pred_obj),
@@ -823,6 +826,42 @@ def _row(it, vals, worst, box, box0, accepted, lp_status, pred, ratio, t_it):
             "box": float(np.max(box / box0)), "accepted": bool(accepted), "lp_status": lp_status,
             "predicted_change": float(pred), "ratio": float(ratio) if np.isfinite(ratio) else None,
             "seconds": time.perf_counter() - t_it}
+
+
+#: an answer that misses its target where the linearised conditions cannot remove more than this
+#: share of the miss within the initial box is a stationary point of the miss (`_out_of_reach`).
+#: Measured: 0.8 % and 0.7 % on two transfers out of reach (below), 100 % on a reachable one
+#: stopped after 3 iterations
+STATIONARY_MISS = 0.05
+
+
+def _out_of_reach(jac, vals, z, box0, lower, upper, n_act, n, m, opts, lp=None) -> str:
+    """A line saying that the flight is at a stationary point of its miss, or "" (the target met,
+    or the miss still reducible). The LP of the MLM's step without its objective, ``min |g + A d|_1``
+    in the initial box: convex, so where it removes (almost) nothing, no change of the controls
+    brings the flight nearer the target to first order, however large. Measured: Earth -> Mars
+    leaving 2035-08-01 in 600 d converges at 0.4 N (280.6 kg) and 0.33 N (367.0 kg, 13.45 km/s);
+    at 0.28 N and 0.25 N the MLM ends with the thrust full throughout, 8e-2 from Mars on both grids
+    (at 0.25 N the LP removes 0.8 % of the miss); the 50 N circularisation in 3 h, under its minimum
+    time: 0.7 %."""
+    g = np.asarray(vals[1:], float)
+    miss = float(np.sum(np.abs(g)))
+    if not len(g) or float(np.max(np.abs(g))) <= opts.constraint_tolerance:
+        return ""
+    lo = np.maximum(-box0, lower - z)
+    hi = np.minimum(box0, upper - z)
+    idle = np.repeat(np.arange(n) >= n_act, m)
+    lo[: n * m][idle] = 0.0
+    hi[: n * m][idle] = 0.0
+    d, slack, _, _ = _lp_step(np.zeros(len(z)), jac[1:], g, lo, hi, 1.0, lp)
+    if d is None:
+        return ""
+    share = 1.0 - float(np.sum(slack)) / miss
+    if share > STATIONARY_MISS:
+        return ""
+    return (f"the miss is stationary (within the initial box the linearised conditions remove {share:.1e} of it): "
+            "no nearby control brings the flight closer to the target; it is probably out of reach with this thrust "
+            "in this time (more thrust, another time of flight or date), or a start in another basin (--init)")
 
 
 def _finish(problem, disc, nlp, z, n_act, status, message, iterations, history, t_start, opts, extra):

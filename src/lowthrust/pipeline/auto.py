@@ -11,7 +11,8 @@ flight where a direct start is missing, the longitude form, the multi-start of a
    indirect = false``. It has a time budget (``indirect_time_factor`` times the direct stage's
    wall time, at least ``indirect_min_seconds``) when the direct answer is verified: a stage that
    runs past it is stopped where it next reports progress (`budgeted`), and the direct answer
-   stands. Without a verified direct answer the indirect stage runs to its own end.
+   stands. Without a verified direct answer the indirect stage runs to its own end, unless the
+   direct one stopped at a stationary miss (the target probably out of reach: its message says so).
 
 Every stage's answer is re-flown (`verify_solution`) and kept as a candidate. A candidate is
 *verified* when its re-flight agrees with it (objective within `OBJECTIVE_TOL`, terminal
@@ -171,12 +172,13 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
         say("auto: stage 2, the indirect method" + (" from the direct answer's costates" if start is not None
                                                       and start is not init else ""))
         spent = sum(r["seconds"] for r in records)
-        # a budget only beside a verified direct answer: without one the indirect stage is the only
-        # chance of an answer and runs to its own end (Earth -> Mars leaving 2035-08-01, 600 d at
-        # 0.25 N: the MLM's flights ended 64 d early, and the indirect stage was stopped after 127 s)
-        direct_verified = any(r["stage"] == "direct" and r["verified"] for r in records)
-        budget = (max(opts["indirect_min_seconds"], opts["indirect_time_factor"] * spent) if direct_verified
-                  else math.inf)
+        # a budget beside a verified direct answer, or one whose miss is stationary (the target
+        # probably out of reach: the indirect stage's multi-start ran 20 min in vain on such a one);
+        # otherwise the indirect stage is the only chance of an answer and runs to its own end
+        direct = candidates[0][1] if candidates else None
+        bounded = any(r["stage"] == "direct" and r["verified"] for r in records) or (
+            direct is not None and "out_of_reach" in direct.extra)
+        budget = max(opts["indirect_min_seconds"], opts["indirect_time_factor"] * spent) if bounded else math.inf
         sol = _stage("indirect", lambda: run(problem, "indirect", start, budgeted(progress, budget),
                                              **by_stage["indirect"]), say, records)
         if sol is not None:
