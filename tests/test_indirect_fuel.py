@@ -296,6 +296,103 @@ def test_the_chain_runner_tries_the_starts_in_order_and_says_which_stage_failed(
     assert after.calls == 0
 
 
+def test_no_time_budget_stops_a_chains_finish():
+    """A time budget (auto's indirect stage beside a verified direct answer: `budgeted`) stops a
+    chain where it reports progress while it searches (a start, a path), but not in its finish: the
+    path has converged there, and its answer is made whatever the clock says (fails where the
+    finish's first line raised and the found extremal was dropped)."""
+    from lowthrust._base import StageBudgetSpent
+    from lowthrust.indirect.chain import PathEnd, run_chain
+    from lowthrust.pipeline.auto import budgeted
+
+    class Answer:
+        def __init__(self, message):
+            self.message, self.extra = message, {}
+
+        def with_extra(self, **entries):
+            self.extra.update(entries)
+            return self
+
+    class Ctx:
+        label, no_start, timing = "family", "no start", {}
+
+        def __init__(self, say):
+            self.say, self.failure = say, Answer
+
+    class Start:
+        name = "start"
+
+        def run(self, ctx):
+            ctx.say("start: searching")
+            return "z"
+
+    class Path:
+        name = "path"
+
+        def run(self, ctx, point):
+            return PathEnd(point, True, "path done")
+
+    class Finish:
+        def run(self, ctx, point):
+            ctx.say("finish: the exact problem solved")
+            return Answer(f"answer from {point}")
+
+    lines = []
+    spent = budgeted(lines.append, -1.0)  # spent before anything ran
+    with pytest.raises(StageBudgetSpent):
+        run_chain([Start()], [Path()], Finish(), Ctx(spent), spent)
+    assert lines == ["start: searching"]
+
+    class Quiet(Start):
+        def run(self, ctx):
+            return "z"
+
+    lines.clear()
+    sol = run_chain([Quiet()], [Path()], Finish(), Ctx(budgeted(lines.append, 3600.0)), lines.append)
+    assert sol.message == "answer from z"
+    lines.clear()
+    spent = budgeted(lines.append, -1.0)
+    # the path's end line goes through the runner's own say (here not budgeted); the finish's through ctx.say
+    sol = run_chain([Quiet()], [Path()], Finish(), Ctx(spent), lines.append)
+    assert sol.message == "answer from z" and lines[-1] == "finish: the exact problem solved"
+
+
+def test_a_direct_answer_off_bang_bang_starts_the_indirect_method_rescaled(tmp_path, measured):
+    """Earth -> Mars leaving 2033-03-01, 500 d at 1 N (DE440): the MLM's 67 segments carry partial
+    throttles, and its discrete adjoint's switching function is below zero at every node, coasts
+    included: every flight from those costates burns the whole mass (at eps = 1e-3, 1e-2, 1e-1)
+    or does not converge (eps = 1). Rescaled (the switching function's level moved:
+    `fuel.rescaled_estimates`), they give an extremal at eps = 1e-2, whose homotopy reaches the
+    bang-bang optimum below the direct one (measured 177.169323 kg, 5 switches, against the MLM's
+    177.321 kg: fails where the chain stopped with no start)."""
+    import re
+
+    from lowthrust import load_problem, solve
+
+    text = (PROBLEMS_DIR / "earth_mars_2033.toml").read_text()
+    text = re.sub(r"^epoch = .*$", 'epoch = "2033-03-01T00:00:00 TDB"', text, flags=re.M)
+    text = re.sub(r"^value_d = .*$", "value_d = 500.0", text, flags=re.M)
+    text = re.sub(r"^thrust = 0\.5.*$", "thrust = 1.0", text, flags=re.M)
+    f = tmp_path / "mars_2033-03-01_500d_1N.toml"
+    f.write_text(text)
+    p = load_problem(f)
+    direct = solve(p, "mlm", progress=None)
+    assert direct.converged, direct.message
+    lines = []
+    sol = solve(p, "indirect", init=direct, progress=lines.append)
+    assert sol.converged, sol.message
+    assert any("from the init's costates at eps = 0.01: integration_failed" in ln for ln in lines), lines
+    assert any(re.search(r"rescaled .* at eps = 0.01: [1-9] extremals", ln) for ln in lines), lines
+    fuel, fuel_mlm = sol.objective["value"], direct.objective["value"]
+    assert fuel < fuel_mlm, (fuel, fuel_mlm)
+    gain = (fuel_mlm - fuel) / fuel_mlm
+    assert gain < 0.01, measured("Earth -> Mars 2033-03-01 500 d 1 N: direct over exact propellant (relative)",
+                                 gain, 0.01)
+    assert sol.extra["structure"]["switches"] == 5
+    rep = shared_verifier().check(json.loads(json.dumps(sol.to_dict())), 1e-12)
+    assert rep["max_target_residual"] < 1e-8 and rep["objective_rel_diff"] < 1e-9, rep
+
+
 def test_the_smoothing_path_hands_over_only_below_1e_3():
     """fuel's path strategy on the homotopies of `_PathTransfer`: ended at 8e-4 the bang-bang finish
     takes over; ended above HANDOVER_EPS the chain fails with a message saying the homotopy did not get

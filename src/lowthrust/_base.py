@@ -34,3 +34,18 @@ class NotFlyable(RuntimeError):
 class NoAnswer(RuntimeError):
     """Every stage of a chain failed before it had anything to write (``auto``: the direct and the
     indirect stage both raised): the message says what each stage met; exit status 1."""
+
+
+class StageBudgetSpent(Exception):
+    """Raised from a stage's own progress callback once its time budget is spent (``auto``'s
+    indirect stage beside a verified direct answer, `lowthrust.pipeline.auto.budgeted`): the stage
+    stops where it next reports progress (every iteration, continuation step and shooting), and
+    the earlier candidates stand."""
+
+
+def without_budget(say):
+    """``say`` that no time budget interrupts (its ``without_budget``, where it has one): for a
+    chain's finish once its path has converged, so that a found extremal is made into the answer
+    (measured: Earth -> Mars leaving 2033-03-01, 500 d at 1 N, the bang-bang solve converged past
+    the 120-s budget and was dropped, where it was 0.03 % better than the direct answer)."""
+    return getattr(say, "without_budget", say)

@@ -29,6 +29,7 @@ import dataclasses
 import time
 from typing import Any, Protocol
 
+from .._base import without_budget
 from ..solution import Solution
 
 
@@ -85,6 +86,8 @@ def run_chain(starts, paths, finish: Finish, ctx, say) -> Solution:
         if not end.ok:
             return ctx.failure(end.failure).with_extra(start=used)
         point = end.point
+    if hasattr(ctx, "say"):  # from here the answer is made, not searched for: no time budget stops it
+        ctx.say = without_budget(ctx.say)
     return finish.run(ctx, point).with_extra(start=used)
 
 

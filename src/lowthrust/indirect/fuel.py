@@ -33,10 +33,11 @@ the starts `InitCostates`, `MultiStart`, `TimeOfFlightStart`, the path `Smoothin
    bang-bang), each attempt from the best point of the ones before, on the coarse flight
    (``continuation_rtol``) and finished on the full one when it ends at the coarse flight's noise
    floor (below ``FLOOR_POLISH``; over many revolutions that floor is above the corrector's
-   tolerance); else a vectorised multi-start of random costates at ``smoothing_start`` (all
-   flown at once, the best solved by Newton); else that multi-start at ``time_of_flight_start``
-   times the time of flight, its homotopy there to ``TOF_SMOOTHING`` and a continuation back to
-   the file's time of flight;
+   tolerance); where none converges, the estimate rescaled (`rescaled_estimates`: its
+   switching function's level moved), screened at once and the best polished; else a vectorised
+   multi-start of random costates at ``smoothing_start`` (all flown at once, the best solved by
+   Newton); else that multi-start at ``time_of_flight_start`` times the time of flight, its
+   homotopy there to ``TOF_SMOOTHING`` and a continuation back to the file's time of flight;
 2. the homotopy down to ``eps_end <= 1e-6`` in ``ln eps`` (`FuelTransfer.homotopy`: a tangent
    predictor, a secant corrector from its Jacobian (Newton where that does not converge), steps
    that grow when the corrector is quick and shrink when it is not);
@@ -89,6 +90,13 @@ QUICK_CORRECTOR, SLOW_CORRECTOR = 5, 8
 TOF_SMOOTHING = 1e-2
 # a coarse start attempt that ends below this residual is finished at the full tolerance (`solve`)
 FLOOR_POLISH = 1e-4
+#: the rescaled estimates of a direct solution's costates (`rescaled_estimates`): the factors of
+#: the costates, the shifts of the mass costate, the smoothings they are screened at in turn and
+#: how many of the screen's best are polished by Newton
+RESCALE_FACTORS = tuple(float(c) for c in np.geomspace(0.1, 3.0, 15))
+RESCALE_SHIFTS = tuple(float(d) for d in np.linspace(-0.5, 0.5, 11))
+RESCALE_SMOOTHINGS = (1e-2, 1e-1)
+RESCALE_POLISH = 4
 # the smoothing homotopy hands over to the bang-bang solve once its step in ln eps is below
 # STALL_FRACTION of the first at a smoothing of at most HANDOVER_EPS (`FuelTransfer.homotopy`)
 HANDOVER_EPS, STALL_FRACTION = 1e-3, 0.01
@@ -378,7 +386,14 @@ class FuelTransfer:
         Earth -> Venus energy problem, eps = 1, the polished starts converged in 7 - 18 iterations,
         every one to the same extremal; a start that fails takes the whole budget.)"""
         rng = np.random.default_rng(seed)
-        Z0 = rng.standard_normal((count, 7))
+        return self.screened(rng.standard_normal((count, 7)), eps, polish=polish, progress=progress, enough=enough,
+                             max_iter=max_iter, label="multi-start")
+
+    def screened(self, Z0, eps, *, polish=8, progress=None, enough=3, max_iter=25, label="start"):
+        """The starts ``Z0`` (rows) flown at once at ``eps`` on the coarse flight; the ``polish``
+        with the smallest finite residuals solved by Newton in turn until ``enough`` converge.
+        Returns ``(converged results, the screen's residual norms)``."""
+        Z0 = np.asarray(Z0, float)
         res, _ = self.functions(coarse=True)
         p, zero = jnp.array([eps, 1.0]), jnp.zeros(7)
         screen = jax.jit(jax.vmap(lambda z: res(z, p, zero)[0]))
@@ -391,7 +406,7 @@ class FuelTransfer:
             r = self.shoot(Z0[i], eps, tol=self.opts["continuation_corrector_tolerance"], coarse=True,
                            max_iter=max_iter)
             if progress:
-                progress(f"  multi-start {i}: {r.status}, |r| = {r.residual_norm:.1e} (from {norms[i]:.1e})")
+                progress(f"  {label} {i}: {r.status}, |r| = {r.residual_norm:.1e} (from {norms[i]:.1e})")
             if r.converged:
                 found.append(r)
                 if len(found) >= enough:
@@ -693,7 +708,8 @@ class InitCostates:
     """Start 1 (module docstring): the costates of ``init`` (a direct solution's estimate), shot at
     the first smoothing of 1e-3, 1e-2, 1e-1, ``smoothing_start`` that converges, each attempt from
     the best point of the ones before, on the coarse flight and finished on the full one below
-    ``FLOOR_POLISH``. Nothing when ``init`` carries no costate estimate."""
+    ``FLOOR_POLISH``; where none converges, the rescaled estimates (`rescaled_estimates`, at
+    ``RESCALE_SMOOTHINGS``). Nothing when ``init`` carries no costate estimate."""
 
     init: Solution | None
     name: str = "init costates"
@@ -718,6 +734,20 @@ class InitCostates:
                 return _Extremal(r, eps)
             if r.residual_norm < best:  # the next smoothing starts from the best point found so far
                 best, z = r.residual_norm, np.asarray(r.z)
+        return self.rescaled(ctx, costates_from_estimate(tr, self.init.extra["costate_estimate"]))
+
+    @staticmethod
+    def rescaled(ctx: _Run, z) -> _Extremal | None:
+        """The estimate's costates rescaled (`rescaled_estimates`), screened and polished at
+        ``RESCALE_SMOOTHINGS`` in turn; the least costly extremal found."""
+        tr, opts, say = ctx.tr, ctx.opts, ctx.say
+        Z = rescaled_estimates(z)
+        for eps in sorted({min(opts["smoothing_start"], e) for e in RESCALE_SMOOTHINGS}):
+            found, norms = tr.screened(Z, eps, polish=RESCALE_POLISH, enough=2, max_iter=30, label="rescaled")
+            say(f"indirect/fuel: the init's costates rescaled ({len(Z)} levels of the switching function) at "
+                f"eps = {eps:g}: {len(found)} extremals ({int(np.isfinite(norms).sum())} flights reach the end)")
+            if found:
+                return _Extremal(min(found, key=lambda f: float(f.aux["objective"])), eps)
         return None
 
 
@@ -844,6 +874,22 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     ctx = _Run(problem, tr, opts, say, t0)
     return run_chain([InitCostates(init), MultiStart(), TimeOfFlightStart()], [SmoothingPath()], BangBangFinish(),
                      ctx, say)
+
+
+def rescaled_estimates(z) -> np.ndarray:
+    """Starts around an estimate ``z = (lam_el (6), lam_m)`` (canonical): ``(c lam_el, c lam_m +
+    d)`` for ``c`` in ``RESCALE_FACTORS`` and ``d`` in ``RESCALE_SHIFTS``, the estimate itself
+    first. Why these two: the switching function ``rho = 1 - (|a| + beta) / kappa`` has ``|a|``
+    proportional to ``lam_el`` and ``beta`` to ``lam_m``, so ``c`` and ``d`` move its level, which
+    decides where the engine burns; a direct solution's discrete adjoint gets its shape right
+    and its level wrong where the direct optimum is off bang-bang (measured: Earth -> Mars leaving
+    2033-03-01, 500 d at 1 N, the MLM's 67 segments with partial throttles on 14: ``rho`` below 0
+    at every node, coasts included; every flight from it burnt the whole mass; at ``c = 0.35``,
+    ``d = -0.25`` Newton converged at eps = 0.01 and the homotopy reached the 5-switch extremal,
+    177.184 kg against the MLM's 177.321 kg)."""
+    z = np.asarray(z, float)
+    out = [z] + [np.concatenate([c * z[:MASS], [c * z[MASS] + d]]) for c in RESCALE_FACTORS for d in RESCALE_SHIFTS]
+    return np.array(out)
 
 
 def costates_from_estimate(tr: FuelTransfer, estimate: dict) -> np.ndarray:

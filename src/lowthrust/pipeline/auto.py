@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 import time
 
-from .._base import NoAnswer, ProblemError
+from .._base import NoAnswer, ProblemError, StageBudgetSpent
 from ..problem import Problem
 from ..solution import Solution, verify_solution
 
@@ -79,23 +79,23 @@ def choose(candidates: list[tuple[str, Solution]]) -> int:
     return min(pool, key=lambda i: float(candidates[i][1].objective["value"]))
 
 
-class StageBudgetSpent(Exception):
-    """Raised from a stage's own progress callback once its time budget is spent: the stage stops
-    where it next reports progress (every iteration, continuation step and shooting), and the
-    earlier candidates stand."""
-
-
 def budgeted(progress, seconds: float):
-    """``progress`` that raises `StageBudgetSpent` after ``seconds`` (inf: never)."""
+    """``progress`` that raises `StageBudgetSpent` after ``seconds`` (inf: never); its
+    ``without_budget`` is ``progress`` that never raises (`lowthrust._base.without_budget`: a
+    chain's finish from a converged path is not a search in vain)."""
     deadline = time.perf_counter() + seconds
 
-    def say(*a):
+    def plain(*a):
         if progress is not None:
             progress(*a)
+
+    def say(*a):
+        plain(*a)
         if time.perf_counter() > deadline:
             raise StageBudgetSpent(f"its time budget of {seconds:.0f} s is spent ([solver.auto] "
                                    "indirect_time_factor, indirect_min_seconds)")
 
+    say.without_budget = plain
     return say
 
 
