@@ -315,6 +315,27 @@ def test_the_indirect_stage_stops_at_its_time_budget_and_the_direct_answer_stand
         solve(load_problem(f), "auto", progress=None, no_such_option=1)
 
 
+def test_the_time_budget_counts_processor_time_not_the_wall_clock():
+    """A stage waiting on a busy machine (here: asleep) does not spend its budget; computing does.
+    Fails on a wall-clock budget, which stopped the indirect stage earlier in its work when the
+    tests ran on both cores, so that the answer depended on the machine's load."""
+    import time
+
+    from lowthrust._base import StageBudgetSpent
+    from lowthrust.pipeline.auto import budgeted
+
+    lines = []
+    say = budgeted(lines.append, 0.3)
+    time.sleep(0.6)
+    say("after waiting")  # 0.6 s of wall clock, almost no processor time
+    c = time.process_time()
+    while time.process_time() - c < 0.4:
+        pass
+    with pytest.raises(StageBudgetSpent, match="processor time"):
+        say("after computing")
+    assert lines == ["after waiting", "after computing"]
+
+
 def test_every_layer_word_maps_to_a_status_through_one_table():
     from lowthrust.solution import status_of
 

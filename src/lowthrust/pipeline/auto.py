@@ -9,9 +9,9 @@ flight where a direct start is missing, the longitude form, the multi-start of a
    the direct answer (its costates are handed over as the ``init``; a family that cannot use them
    takes its own starts), with its revolution / end search. Skipped with ``[solver.auto]
    indirect = false``. It has a time budget (``indirect_time_factor`` times the direct stage's
-   wall time, at least ``indirect_min_seconds``) when the direct answer is verified: a stage that
-   runs past it is stopped where it next reports progress (`budgeted`), and the direct answer
-   stands. Without a verified direct answer the indirect stage runs to its own end, unless the
+   processor time, at least ``indirect_min_seconds`` of it) when the direct answer is verified: a
+   stage that runs past it is stopped where it next reports progress (`budgeted`), and the direct
+   answer stands. Without a verified direct answer the indirect stage runs to its own end, unless the
    direct one stopped at a stationary miss (the target probably out of reach: its message says so).
 
 Every stage's answer is re-flown (`verify_solution`) and kept as a candidate. A candidate is
@@ -80,10 +80,13 @@ def choose(candidates: list[tuple[str, Solution]]) -> int:
 
 
 def budgeted(progress, seconds: float):
-    """``progress`` that raises `StageBudgetSpent` after ``seconds`` (inf: never); its
-    ``without_budget`` is ``progress`` that never raises (`lowthrust._base.without_budget`: a
-    chain's finish from a converged path is not a search in vain)."""
-    deadline = time.perf_counter() + seconds
+    """``progress`` that raises `StageBudgetSpent` after ``seconds`` of this process's processor
+    time (inf: never); its ``without_budget`` is ``progress`` that never raises
+    (`lowthrust._base.without_budget`: a chain's finish from a converged path is not a search in
+    vain). Processor time, not the wall clock: a machine busy with other work stretches the wall
+    clock and would stop the stage earlier in its work, so the answer would depend on the load (a
+    test run on both cores made the 2033-03-01 Earth -> Mars rendezvous miss its bang-bang answer)."""
+    deadline = time.process_time() + seconds
 
     def plain(*a):
         if progress is not None:
@@ -91,8 +94,8 @@ def budgeted(progress, seconds: float):
 
     def say(*a):
         plain(*a)
-        if time.perf_counter() > deadline:
-            raise StageBudgetSpent(f"its time budget of {seconds:.0f} s is spent ([solver.auto] "
+        if time.process_time() > deadline:
+            raise StageBudgetSpent(f"its time budget of {seconds:.0f} s of processor time is spent ([solver.auto] "
                                    "indirect_time_factor, indirect_min_seconds)")
 
     say.without_budget = plain
@@ -103,7 +106,7 @@ def _stage(label, fn, say, records):
     """Run one stage and append its record to ``records``: its verified solution, or None when it
     failed (a crash is recorded, not raised; bad input is raised: it is the user's, and every stage
     would meet it)."""
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     try:
         sol = fn()
         if not sol.verification:
@@ -122,6 +125,7 @@ def _stage(label, fn, say, records):
         records.append(rec)
         return None
     rec = _record(label, sol, time.perf_counter() - t)
+    rec["cpu_seconds"] = time.process_time() - c
     records.append(rec)
     say(f"auto: {label}: {sol.status}, {sol.objective['name']} = {sol.objective['value']:.10g}, "
         + ("verified" if rec["verified"] else f"not verified ({rec['not_verified']})")
@@ -171,7 +175,7 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
         start = candidates[0][1] if candidates and "costate_estimate" in candidates[0][1].extra else init
         say("auto: stage 2, the indirect method" + (" from the direct answer's costates" if start is not None
                                                       and start is not init else ""))
-        spent = sum(r["seconds"] for r in records)
+        spent = sum(r.get("cpu_seconds", 0.0) for r in records)
         # a budget beside a verified direct answer, or one whose miss is stationary (the target
         # probably out of reach: the indirect stage's multi-start ran 20 min in vain on such a one);
         # otherwise the indirect stage is the only chance of an answer and runs to its own end

@@ -294,8 +294,8 @@ AUTO = {
     "indirect": Option(True, bool, "after the direct method, run the indirect method where it supports the problem "
                        "(from the direct method's costates) and keep the better verified answer"),
     "indirect_time_factor": Option(10.0, float, "the indirect stage stops after this many times the direct "
-                                   "stage's wall time (the direct answer stands) ...", 0.0, True),
-    "indirect_min_seconds": Option(120.0, float, "... but not before this many seconds", 0.0),
+                                   "stage's processor time (the direct answer stands) ...", 0.0, True),
+    "indirect_min_seconds": Option(120.0, float, "... but not before this many seconds of processor time", 0.0),
 }
 
 
