@@ -47,5 +47,5 @@ def without_budget(say):
     """``say`` that no time budget interrupts (its ``without_budget``, where it has one): for a
     chain's finish once its path has converged, so that a found extremal is made into the answer
     (measured: Earth -> Mars leaving 2033-03-01, 500 d at 1 N, the bang-bang solve converged past
-    the 120-s budget and was dropped, where it was 0.03 % better than the direct answer)."""
+    the 120-s budget and was dropped, where it was 0.04 % better than the direct answer)."""
     return getattr(say, "without_budget", say)

@@ -883,10 +883,10 @@ def rescaled_estimates(z) -> np.ndarray:
     proportional to ``lam_el`` and ``beta`` to ``lam_m``, so ``c`` and ``d`` move its level, which
     decides where the engine burns; a direct solution's discrete adjoint gets its shape right
     and its level wrong where the direct optimum is off bang-bang (measured: Earth -> Mars leaving
-    2033-03-01, 500 d at 1 N, the MLM's 67 segments with partial throttles on 14: ``rho`` below 0
+    2033-03-01, 500 d at 1 N, the MLM's 67 segments with partial throttles on 18: ``rho`` below 0
     at every node, coasts included; every flight from it burnt the whole mass; at ``c = 0.35``,
-    ``d = -0.25`` Newton converged at eps = 0.01 and the homotopy reached the 5-switch extremal,
-    177.184 kg against the MLM's 177.321 kg)."""
+    ``d = -0.25`` Newton converged at eps = 0.01, the homotopy reached eps = 1e-6 and the bang-bang
+    solve the 5-switch extremal, 177.169 kg against the MLM's 177.321 kg)."""
     z = np.asarray(z, float)
     out = [z] + [np.concatenate([c * z[:MASS], [c * z[MASS] + d]]) for c in RESCALE_FACTORS for d in RESCALE_SHIFTS]
     return np.array(out)
