@@ -421,11 +421,7 @@ def solve_mlm(problem: Problem, *, init: Solution | None = None, progress=print,
         t_it = time.perf_counter()
         g = vals[1:]
         worst = float(np.max(np.abs(g)))
-        lo = np.maximum(-box, lower - z)
-        hi = np.minimum(box, upper - z)
-        idle = np.repeat(np.arange(n) >= n_act, m)  # zero-length segments beyond the end do not vary
-        lo[: n * m][idle] = 0.0
-        hi[: n * m][idle] = 0.0
+        lo, hi = _step_bounds(z, box, lower, upper, n_act, n, m)
         t0 = time.perf_counter()
         d, s, lp_status, _ = _lp_step(jac[0] / sJ, jac[1:], g, lo, hi, M, lp)
         if d is not None and np.sum(s) > 1e-12 * max(1.0, np.sum(np.abs(g))):
@@ -675,13 +671,20 @@ def _early_newton(nlp, z, vals, jac, sJ, lower, upper, n_act, opts, M, box0, lp,
     return None
 
 
-def _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp=None) -> float:
-    """|predicted objective change| of the LP solved with the initial box: zero at a KKT point."""
-    lo = np.maximum(-box0, lower - z)
-    hi = np.minimum(box0, upper - z)
+def _step_bounds(z, box, lower, upper, n_act, n, m):
+    """The LP step's bounds ``(lo, hi)``: the trust box ``box`` inside the variables' bounds, and
+    zero for the controls of the idle segments (zero-length segments beyond the end do not vary)."""
+    lo = np.maximum(-box, lower - z)
+    hi = np.minimum(box, upper - z)
     idle = np.repeat(np.arange(n) >= n_act, m)
     lo[: n * m][idle] = 0.0
     hi[: n * m][idle] = 0.0
+    return lo, hi
+
+
+def _stationarity(jac, vals, sJ, z, box0, lower, upper, M, n_act, n, m, lp=None) -> float:
+    """|predicted objective change| of the LP solved with the initial box: zero at a KKT point."""
+    lo, hi = _step_bounds(z, box0, lower, upper, n_act, n, m)
     d0, _, _, _ = _lp_step(jac[0] / sJ, jac[1:], vals[1:], lo, hi, M, lp)
     return float(abs(jac[0] @ d0 / sJ)) if d0 is not None else np.inf
 
@@ -848,11 +851,7 @@ def _out_of_reach(jac, vals, z, box0, lower, upper, n_act, n, m, opts, lp=None) 
     miss = float(np.sum(np.abs(g)))
     if not len(g) or float(np.max(np.abs(g))) <= opts.constraint_tolerance:
         return ""
-    lo = np.maximum(-box0, lower - z)
-    hi = np.minimum(box0, upper - z)
-    idle = np.repeat(np.arange(n) >= n_act, m)
-    lo[: n * m][idle] = 0.0
-    hi[: n * m][idle] = 0.0
+    lo, hi = _step_bounds(z, box0, lower, upper, n_act, n, m)
     d, slack, _, _ = _lp_step(np.zeros(len(z)), jac[1:], g, lo, hi, 1.0, lp)
     if d is None:
         return ""

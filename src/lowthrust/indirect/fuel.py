@@ -719,7 +719,7 @@ class InitCostates:
             return None
         tr, opts, say = ctx.tr, ctx.opts, ctx.say
         eps0 = opts["smoothing_start"]
-        z = costates_from_estimate(tr, self.init.extra["costate_estimate"])
+        z = estimate = costates_from_estimate(tr, self.init.extra["costate_estimate"])
         best = np.inf
         # the direct solution is (nearly) bang-bang: its costates are nearest the small smoothings
         for eps in sorted({min(eps0, e) for e in (1e-3, 1e-2, 1e-1, eps0)}):
@@ -734,7 +734,7 @@ class InitCostates:
                 return _Extremal(r, eps)
             if r.residual_norm < best:  # the next smoothing starts from the best point found so far
                 best, z = r.residual_norm, np.asarray(r.z)
-        return self.rescaled(ctx, costates_from_estimate(tr, self.init.extra["costate_estimate"]))
+        return self.rescaled(ctx, estimate)
 
     @staticmethod
     def rescaled(ctx: _Run, z) -> _Extremal | None:
