@@ -612,6 +612,31 @@ def test_arrival_vinf_bound_by_its_active_set(at_position, measured):
     assert max(rep["target_residuals"].values()) < 1e-9
 
 
+def test_arrival_vinf_bound_exactly_by_continuation_from_the_unbounded_extremal(at_position, measured):
+    """The indirect method on the bound: the exact extremal without it (4.555 km/s at Mars) shot to
+    its own arrival, then continued in the targets to ``|v_inf| = 1 km/s``
+    (`indirect.fuel.TargetContinuation`) and down the smoothing to bang-bang: converged, on the
+    bound, below the direct answer (the grid's optimum lies above the continuous one), above the
+    unbounded optimum, and re-derived by the shared verifier. (Before, the shooting from the direct
+    answer's costates did not converge and the direct answer stood.)"""
+    from lowthrust import solve
+
+    _, free = at_position[450.0]
+    sol = solve(_coarse(**{"target.match": "position", "target.vinf_max_km_s": 1.0}), init=free, progress=None)
+    assert sol.converged and sol.method == "indirect", sol.message
+    assert sol.extra["start"] == "target continuation"
+    a = sol.extra["arrival"]
+    assert a["active"] is True and abs(a["vinf"] - 1000.0) < 1e-6, measured(
+        "bounded arrival |v_inf| - 1 km/s, indirect [m/s]", abs(a["vinf"] - 1000.0), 1e-6)
+    direct = [c for c in sol.extra["auto"]["stages"] if c["stage"] == "direct" and c["verified"]]
+    assert direct and sol.objective["value"] < direct[0]["objective"]  # 149.5918 against 149.7120 kg: measured
+    assert sol.objective["value"] > free.objective["value"] + 10.0  # 110.69 kg without the bound
+    assert sol.extra["structure"]["switches"] >= 2  # bang-bang: 5 switches measured
+    rep = shared_verifier().check(sol.to_dict(), 1e-12)
+    assert rep["target_residuals"]["boundary.final.vinf_max"] < 1e-9
+    assert max(rep["target_residuals"].values()) < 1e-9
+
+
 # ------------------------------------------------------------------------------ minimum time to a moving planet
 
 def _min_time(**changes):

@@ -189,6 +189,7 @@ def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e
         z, tau, aux, t, Jz, Jt = yc[:-1], float(yc[-1]), aux_, t_new, Jz_new, Jt_new
         res_out.z, res_out.tau, res_out.aux, res_out.steps = z, tau, aux, it + 1
         res_out.log.append({"step": it, "tau": tau, "h": h, "corrector_iterations": k, "turn": turn})
+        say(f"  {label}: tau = {tau:.8g} (step {it + 1}, length {h:.3g}, {k} corrector iterations)")
         if stopped_at(z, tau, aux):
             return res_out
         if record:

@@ -24,13 +24,16 @@ one, whose law is smooth, so the corrector's Newton iterations stay quadratic al
 (docs/indirect-fuel.md has the comparison, measured by ``benchmarks/fuel_speed.py``).
 
 The chain (`solve`), run by the generic `chain.run_chain` on strategy objects configured here:
-the starts `InitCostates`, `MultiStart`, `TimeOfFlightStart`, the path `SmoothingPath`, the finish
+the starts `TargetContinuation`, `InitCostates`, `MultiStart`, `TimeOfFlightStart`, the path `SmoothingPath`, the finish
 `BangBangFinish`.
 
-1. a start: the costates of an ``init`` solution (the MLM's discrete adjoint in the longitude
-   form, converted to time, `lowthrust.solution.build.costates_in_time_form`), shot at the first
-   smoothing of 1e-3, 1e-2, 1e-1, ``smoothing_start`` that converges (a direct solution is nearly
-   bang-bang), each attempt from the best point of the ones before, on the coarse flight
+1. a start: the exact costates of an ``init`` that is an indirect answer of the same flight to
+   other targets (an arrival without its v-infinity bound), shot to its own end and continued to
+   the file's targets (`TargetContinuation`); else the costates of an ``init`` solution (the
+   MLM's discrete adjoint in the longitude form, converted to time,
+   `lowthrust.solution.build.costates_in_time_form`), shot at the first smoothing of 1e-3,
+   1e-2, 1e-1, ``smoothing_start`` that converges (a direct solution is nearly bang-bang), each
+   attempt from the best point of the ones before, on the coarse flight
    (``continuation_rtol``) and finished on the full one when it ends at the coarse flight's noise
    floor (below ``FLOOR_POLISH``; over many revolutions that floor is above the corrector's
    tolerance); where none converges, the estimate rescaled (`rescaled_estimates`: its
@@ -88,6 +91,13 @@ SECANT_ITERATIONS = 8
 QUICK_CORRECTOR, SLOW_CORRECTOR = 5, 8
 # the smoothing at which the time-of-flight start continues back to the file's time (`TimeOfFlightStart`)
 TOF_SMOOTHING = 1e-2
+# what an exact answer's ``extra["costates0"]`` are (`_solution`, read back by `exact_costates`)
+EXACT_UNITS = "canonical (Lu, Tu, Mu), lam0 = -1 on fuel / Mu"
+# Newton iterations for an exact extremal's costates shot to its own end, and the smoothings tried in
+# turn for the continuation to the file's targets (`TargetContinuation`)
+EXACT_START_ITERATIONS = 25
+TARGET_SMOOTHINGS = (1e-2, 1e-1, 1e-3)
+TARGET_STEPS = 120
 # a coarse start attempt that ends below this residual is finished at the full tolerance (`solve`)
 FLOOR_POLISH = 1e-4
 #: the rescaled estimates of a direct solution's costates (`rescaled_estimates`): the factors of
@@ -365,16 +375,43 @@ class FuelTransfer:
                                 tol=self.opts["continuation_corrector_tolerance"], label="time of flight",
                                 progress=progress)
 
-    def shoot(self, z0, eps, tol=None, max_iter=None, coarse=False) -> ShootingResult:
+    def target_continuation(self, z0, eps, roff, progress=None):
+        """From the extremal ``z0`` of the smoothed problem whose targets are missed by ``roff``
+        (the residual ``r(z) - roff``: an extremal of the same flight to the end it reached) to the
+        file's targets: `continuation.pseudo_arclength` in the Newton-homotopy parameter ``tau``
+        (``r(z) - (1 - tau) roff``, 0 to 1) at the smoothing ``eps``, on the coarse flight; the end
+        shot again at the full tolerance. Every point of the path is an extremal: the offset moves
+        the targets, not the optimality conditions (the end costate stays normal to the targets'
+        manifold, whose tangent does not depend on the targets' values)."""
+        res, rjp = self.functions(coarse=True)
+        roff = jnp.asarray(roff, float)
+
+        def F(z, tau):
+            r, Jz, Jp, aux = rjp(jnp.asarray(z), jnp.array([eps, tau]), roff)
+            return np.asarray(r), np.asarray(Jz), np.asarray(Jp)[:, 1], aux
+
+        def R(z, tau):
+            r, aux = res(jnp.asarray(z), jnp.array([eps, tau]), roff)
+            return np.asarray(r), aux
+
+        path = pseudo_arclength(F, np.asarray(z0, float), 0.0, 1.0, res=R, step=0.1, max_steps=TARGET_STEPS,
+                                tol=self.opts["continuation_corrector_tolerance"], label="targets",
+                                progress=progress)
+        if not path.reached:
+            return path, None
+        return path, self.shoot(path.z, eps, tol=self.opts["continuation_corrector_tolerance"], max_iter=10)
+
+    def shoot(self, z0, eps, tol=None, max_iter=None, coarse=False, tau=1.0, roff=None) -> ShootingResult:
+        """Newton on the smoothed problem at ``eps``; with ``roff``, on ``r(z) - (1 - tau) roff``."""
         res, _ = self.functions(coarse)
         rj_z = self.corrector_jacobian(coarse)
-        p = jnp.array([eps, 1.0])
-        zero = jnp.zeros(7)
+        p = jnp.array([eps, tau])
+        off = jnp.zeros(7) if roff is None else jnp.asarray(roff, float)
 
         def rj(z):
-            return rj_z(jnp.asarray(z), p, zero)
+            return rj_z(jnp.asarray(z), p, off)
 
-        return newton_gd(rj, z0, residual=lambda z: res(jnp.asarray(z), p, zero),
+        return newton_gd(rj, z0, residual=lambda z: res(jnp.asarray(z), p, off),
                          tol=tol or self.opts["tolerance"], max_iter=max_iter or self.opts["max_iterations"])
 
     def multistart(self, eps, count, seed, polish=8, progress=None, enough=3, max_iter=25):
@@ -752,6 +789,68 @@ class InitCostates:
 
 
 @dataclasses.dataclass(frozen=True)
+class TargetContinuation:
+    """Start 0 (module docstring): ``init`` an exact extremal of this flight (the same departure,
+    time and mass) to other target values, such as the answer without an arrival bound
+    (`lowthrust.pipeline.window.solve_arrival_bound`): its costates shot with the end it reached as
+    the targets (the residual offset by what it misses of the file's), then continued to the file's targets
+    (`FuelTransfer.target_continuation`), at the smoothings ``TARGET_SMOOTHINGS`` in turn (each
+    from the best point of the ones before) until one reaches them. Nothing when ``init`` carries
+    no exact costates or starts elsewhere."""
+
+    init: Solution | None
+    name: str = "target continuation"
+
+    def run(self, ctx: _Run) -> _Extremal | None:
+        tr, opts, say = ctx.tr, ctx.opts, ctx.say
+        z = exact_costates(tr, self.init)
+        if z is None:
+            return None
+        xf = jnp.asarray(np.asarray(self.init.final_state, float))
+        g = np.asarray(target_residuals(ctx.problem, xf, tr.k), float)
+        roff = np.concatenate([g, np.zeros(7 - g.size)])
+        say(f"indirect/fuel: from the exact extremal of the init, which misses this problem's targets by "
+            f"{np.max(np.abs(g)):.1e}: continued to them")
+        best = np.inf
+        # the continuation is easier the smoother the problem (Earth -> Mars to the 1 km/s bound: 62
+        # steps at 1e-2; at 1e-3 the step budget was spent at tau = 0.94): 1e-2 first, the exact
+        # extremal's own smoothing 1e-3 last
+        for eps in dict.fromkeys(min(opts["smoothing_start"], e) for e in TARGET_SMOOTHINGS):
+            r = tr.shoot(z, eps, tol=opts["continuation_corrector_tolerance"], coarse=True, tau=0.0, roff=roff,
+                         max_iter=EXACT_START_ITERATIONS)
+            say(f"indirect/fuel:   the init's costates to its own end at eps = {eps:g}: {r.status}, "
+                f"|r| = {r.residual_norm:.1e}")
+            if r.converged:
+                path, shot = tr.target_continuation(r.z, eps, roff, progress=say)
+                say(f"indirect/fuel:   continued to the file's targets at eps = {eps:g}: {path.message} "
+                    f"({path.steps} steps, {path.rejected} refused)"
+                    + (f"; {shot.status}, |r| = {shot.residual_norm:.1e}" if shot is not None else ""))
+                if shot is not None and shot.converged:
+                    return _Extremal(shot, eps)
+            if r.residual_norm < best:
+                best, z = r.residual_norm, np.asarray(r.z)
+        return None
+
+
+def exact_costates(tr: FuelTransfer, sol: Solution | None) -> np.ndarray | None:
+    """Canonical ``lam(t0)`` of this transfer from an indirect fuel solution of the same flight (its
+    ``costates0`` in its own canonical units, the running form: `_solution`), or None when ``sol``
+    carries none or starts from another state or flies another time."""
+    if sol is None or not str(sol.extra.get("costates_units", "")).startswith(EXACT_UNITS) or \
+            "canonical_units" not in sol.extra:
+        return None
+    p = tr.problem
+    same = (np.allclose(np.asarray(sol.initial_state, float), np.asarray(p.x0, float), rtol=1e-12, atol=0.0)
+            and math.isclose(float(sol.independent["end"]), float(p.final.value), rel_tol=1e-12)
+            and math.isclose(float(sol.independent["start"]), float(p.s0), rel_tol=0.0, abs_tol=1e-9))
+    if not same:
+        return None
+    u = sol.extra["canonical_units"]
+    lam_si = np.asarray(sol.extra["costates0"], float) * np.array([u["Mu"] / u["Lu"], *[u["Mu"]] * 5, 1.0])
+    return lam_si * tr.D / tr.Mu
+
+
+@dataclasses.dataclass(frozen=True)
 class MultiStart:
     """Start 2 (module docstring): `FuelTransfer.multistart` at ``smoothing_start``; the extremal of
     least cost of the ones it finds."""
@@ -872,7 +971,8 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
     say(f"indirect/fuel: canonical units Lu = {tr.Lu:.6g} m, Tu = {tr.Tu:.6g} s, Mu = {tr.Mu:g} kg; "
         f"smoothing {eps0:g} -> {eps_end:g}")
     ctx = _Run(problem, tr, opts, say, t0)
-    return run_chain([InitCostates(init), MultiStart(), TimeOfFlightStart()], [SmoothingPath()], BangBangFinish(),
+    return run_chain([TargetContinuation(init), InitCostates(init), MultiStart(), TimeOfFlightStart()],
+                     [SmoothingPath()], BangBangFinish(),
                      ctx, say)
 
 
@@ -994,7 +1094,7 @@ def _solution(problem, tr: FuelTransfer, bb: BangBang, exact: ShootingResult, sm
                "smoothing": {"barrier": tr.barrier, "eps_reached": hom.eps, "steps": hom.steps,
                              "refused": hom.refused, "path": hom.path,
                              "propellant_at_eps_end": float(smooth.aux["objective"]) * tr.Mu},
-               "costates0": z[:n].tolist(), "costates_units": "canonical (Lu, Tu, Mu), lam0 = -1 on fuel / Mu",
+               "costates0": z[:n].tolist(), "costates_units": EXACT_UNITS,
                "canonical_units": {"Lu": tr.Lu, "Tu": tr.Tu, "Mu": tr.Mu},
                "shooting_residual_norm": float(exact.residual_norm), "timing": timing},
         warnings=list(problem.warnings),

@@ -172,21 +172,22 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
         if sol is not None:
             candidates.append(("direct", sol))
     if indirect_ok and opts["indirect"]:
-        start = candidates[0][1] if candidates and "costate_estimate" in candidates[0][1].extra else init
-        say("auto: stage 2, the indirect method" + (" from the direct answer's costates" if start is not None
-                                                      and start is not init else ""))
+        direct = candidates[0][1] if candidates else None
         spent = sum(r.get("cpu_seconds", 0.0) for r in records)
         # a budget beside a verified direct answer, or one whose miss is stationary (the target
         # probably out of reach: the indirect stage's multi-start ran 20 min in vain on such a one);
         # otherwise the indirect stage is the only chance of an answer and runs to its own end
-        direct = candidates[0][1] if candidates else None
         bounded = any(r["stage"] == "direct" and r["verified"] for r in records) or (
             direct is not None and "out_of_reach" in direct.extra)
         budget = max(opts["indirect_min_seconds"], opts["indirect_time_factor"] * spent) if bounded else math.inf
-        sol = _stage("indirect", lambda: run(problem, "indirect", start, budgeted(progress, budget),
-                                             **by_stage["indirect"]), say, records)
-        if sol is not None:
-            candidates.append(("indirect", sol))
+        for start, whence in indirect_starts(init, direct):
+            say("auto: stage 2, the indirect method" + whence)
+            sol = _stage("indirect", lambda s=start: run(problem, "indirect", s, budgeted(progress, budget),
+                                                         **by_stage["indirect"]), say, records)
+            if sol is not None:
+                candidates.append(("indirect", sol))
+                if sol.converged:
+                    break
     elif not indirect_ok:
         records.append({"stage": "indirect", "status": "not run", "verified": False,
                         "message": indirect_gap(problem)})
@@ -197,7 +198,7 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
     k = choose(candidates)
     stage, best = candidates[k]
     for r in records:
-        r["chosen"] = r["stage"] == stage
+        r["chosen"] = r["stage"] == stage and r.get("objective") == best.objective["value"]
     note = _answer_line(stage, best, candidates)
     say(f"auto: {note}")
     record = {"stages": records, "chosen": stage, "evidence": evidence(candidates), "summary": note}
@@ -207,6 +208,19 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
             + tuple(x for _, c in rest for x in c.others))
     return best.with_extra(auto=record).with_(others=more, wall_time=time.perf_counter() - t0,
                                               message=f"{best.message}; {note}" if best.message else note)
+
+
+def indirect_starts(init: Solution | None, direct: Solution | None) -> list[tuple[Solution | None, str]]:
+    """The starts of auto's indirect stage, in order, each with its words for the progress line:
+    an exact indirect answer given as ``init`` (its own costates: the answer itself, or a flight of
+    other targets that the indirect method continues to these: `indirect.fuel.TargetContinuation`),
+    then the direct answer's costates, else ``init`` as it is (the indirect method's own starts)."""
+    starts = []
+    if init is not None and init.method == "indirect" and "costates0" in init.extra:
+        starts.append((init, " from the exact costates of the start given"))
+    if direct is not None and "costate_estimate" in direct.extra:
+        starts.append((direct, " from the direct answer's costates"))
+    return starts or [(init, "")]
 
 
 def split_options(problem: Problem, options: dict) -> tuple[dict, dict]:
