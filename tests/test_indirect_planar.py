@@ -140,6 +140,23 @@ def test_sail_minimum_time_cold_start(sail, tmp_path):
     assert ok, rep
 
 
+def test_kims_407_62_days_is_mars_at_1_524_au(sail, tmp_path):
+    """REFERENCE.md: Kim's 407.62 d (Table 3) is the optimum with Mars' orbit at r1 = 1.524 AU, not
+    1.52. The exact minimum time of ``problems/sail_r1.524.toml`` (the same problem, r1 = 1.524 and
+    its circular speed) equals the published value to its two decimals (407.619 d measured), and
+    the 1.52 AU optimum is more than two days shorter, so the two numbers are not one problem's."""
+    problem = load_problem("problems/sail_r1.524.toml")
+    assert problem.targets["r"] == 1.524 and abs(problem.targets["v_phi"] - 1.524 ** -0.5) < 1e-15
+    sol = lowthrust.solve(problem, **QUIET)
+    assert sol.converged and sol.method == "indirect"
+    scale = float(problem.published["objective_scale"])
+    days = sol.objective["value"] * scale
+    assert abs(days - float(problem.published["objective"])) < 0.005
+    assert days - sail.objective["value"] * scale > 2.0  # 407.62 against 405.4 d
+    ok, rep = verify_file(sol, tmp_path, "sail_r1.524")
+    assert ok, rep
+
+
 def test_unknown_option_is_named(tmp_path):
     text = Path("problems/power_T1.741.toml").read_text() + "\n[solver.indirect]\ntolerence = 1e-12\n"
     p = tmp_path / "bad.toml"
