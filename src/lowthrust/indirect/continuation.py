@@ -61,8 +61,8 @@ def _tangent(Jz, Jt, prev=None, direction=1.0):
 
 
 def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e-6, max_step=None, max_steps=400,
-                     tol=1e-10, corrector_iterations=10, max_turn=0.5, stop_at_fold=False, record=None,
-                     stop=None, progress=None, label="continuation"):
+                     max_tau_step=None, tol=1e-10, corrector_iterations=10, max_turn=0.5, stop_at_fold=False,
+                     record=None, stop=None, progress=None, label="continuation"):
     """Follow ``r(z, tau) = 0`` from ``(z0, tau0)`` (a solution) to ``tau = tau_end``.
 
     ``rjp(z, tau) -> (r, Jz, Jtau, aux)``; ``res(z, tau) -> (r, aux)`` (optional, cheaper): with it
@@ -73,7 +73,12 @@ def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e
     ``stop(z, tau, aux) -> str | None`` (optional): checked at every accepted point, the start and
     the landed end included, before ``record``; a string ends the continuation at that point
     (``z``, ``tau``, ``aux`` of the result) with status "stopped" and the string as the message,
-    and the point is not recorded."""
+    and the point is not recorded.
+
+    ``max_step`` caps the step's arclength; ``max_tau_step`` (optional) caps its move in ``tau``
+    too (the arclength over the tangent's ``tau`` component): where ``z`` moves much faster than
+    ``tau`` (a 39-revolution GTO -> GEO's final time against the forces' share), a cap on the
+    arclength alone holds ``tau``'s steps small even when the predictor lands on the path."""
     max_step = max_step or 8 * step
     direction = np.sign(tau_end - tau0) or 1.0
     z, tau = np.asarray(z0, float), float(tau0)
@@ -202,7 +207,8 @@ def pseudo_arclength(rjp, z0, tau0, tau_end, *, res=None, step=0.05, min_step=1e
                 res_out.message = f"{label}: fold at tau = {tau:.8g}; the family does not continue to {tau_end:g}"
                 return res_out
         if k <= 3:
-            h = min(h * 1.5, max_step)
+            cap = max_step if max_tau_step is None else min(max_step, max_tau_step / max(abs(t[-1]), 1e-12))
+            h = min(h * 1.5, cap)
         elif k >= 7:
             h *= 0.7
     else:

@@ -72,12 +72,19 @@ SHADOW_PATIENCE = 10
 #: tenth: on a 39-revolution GTO -> GEO (2030-06-21, 1 N) Newton from 0.1 at 0.01 stalled at
 #: |r| = 3.2e-3 (t_f moved by 0.11 h), where on a 1.6-revolution raise it converged.
 SMOOTHING = (1e-1, 1e-3)
-#: the first and the largest step of the continuation in ln(smoothing) (a factor 1.65, then up to 10)
-LOG_EPS_STEP, LOG_EPS_MAX_STEP = 0.5, math.log(10.0)
+#: the first step of the continuation in ln(smoothing) (a factor 1.65), its largest move in ln eps (a
+#: factor 10) and its largest arclength (as for the forces' share below)
+LOG_EPS_STEP, LOG_EPS_MAX_STEP, LOG_EPS_MAX_ARC = 0.5, math.log(10.0), 8.0
+#: Newton iterations of the polish at the smoothing path's end, on the full flight
+SMOOTH_POLISH_ITERATIONS = 12
 #: Newton iterations of the direct start (the MLM's costates on the full forces) before the path is taken
 DIRECT_START_ITERATIONS = 25
-#: the first and the largest step of the continuation in the forces
-SIGMA_STEP, SIGMA_MAX_STEP = 0.1, 0.5
+#: the first and the largest step of the continuation in the forces: the arclength in ``(z, sigma)``
+#: and the move in ``sigma`` (`continuation.pseudo_arclength`'s ``max_tau_step``). Why both: on the
+#: 39-revolution GTO -> GEO the final time moves about 6 canonical units over sigma in [0, 1], so an
+#: arclength of 0.5 is 0.08 in sigma, and the path crawled (tau = 0.27 after 63 steps of a minute each,
+#: every predictor already on the path: no corrector iteration)
+SIGMA_STEP, SIGMA_MAX_STEP, SIGMA_MAX_MOVE = 0.1, 8.0, 0.25
 
 
 def supports(problem: Problem) -> bool:
@@ -288,15 +295,15 @@ class ForcedTimeTransfer:
 
     def continuation(self, z0, progress=None):
         """From the two-body extremal ``z0`` (sigma = 0) to the file's forces (sigma = 1)."""
-        return self._follow("forces", z0, 0.0, 1.0, SIGMA_STEP, SIGMA_MAX_STEP, progress)
+        return self._follow("forces", z0, 0.0, 1.0, SIGMA_STEP, SIGMA_MAX_STEP, SIGMA_MAX_MOVE, progress)
 
     def smoothing_path(self, z0, eps0, eps_end, progress=None):
         """On the file's forces, from the extremal ``z0`` with the shadow smoothed by ``eps0`` to
         ``eps_end``, by arclength in ``ln eps``."""
-        return self._follow("smoothing", z0, math.log(eps0), math.log(eps_end), LOG_EPS_STEP, LOG_EPS_MAX_STEP,
-                            progress)
+        return self._follow("smoothing", z0, math.log(eps0), math.log(eps_end), LOG_EPS_STEP, LOG_EPS_MAX_ARC,
+                            LOG_EPS_MAX_STEP, progress)
 
-    def _follow(self, path, z0, p0, p_end, step, max_step, progress):
+    def _follow(self, path, z0, p0, p_end, step, max_step, max_move, progress):
         res, rj = self.functions(path, True)
 
         def F(z, sigma):
@@ -309,6 +316,7 @@ class ForcedTimeTransfer:
 
         tol = self.opts["continuation_corrector_tolerance"]
         return pseudo_arclength(F, np.asarray(z0, float), p0, p_end, res=R, step=step, max_step=max_step,
+                                max_tau_step=max_move,
                                 tol=max(tol, NOISE_FLOOR) if self.shadowed else tol,
                                 max_steps=self.opts["continuation_max_steps"], progress=progress,
                                 label=path)
@@ -402,6 +410,17 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
             say(f"indirect/forces: continuation in the shadow's smoothing: {sp.status} ({sp.steps} steps, "
                 f"{sp.rejected} refused), at {reached:.3g}, t_f = {tr.hours(sp.aux):.6f} h")
             z = sp.z  # the exact shadow is shot from the last smoothing reached
+            # the path's points hold |r| <= NOISE_FLOOR on the coarse flight; polished at the file's
+            # tolerance first (the 1.6-revolution raise: the exact shadow's Newton from the path's end
+            # stalled at |r| = 5e-7, re-flown 2.5e-8 at p)
+            t = time.perf_counter()
+            pol = tr.with_smoothing(reached).shoot(z, max_iter=SMOOTH_POLISH_ITERATIONS)
+            log["seconds"]["smoothing_polish"] = time.perf_counter() - t
+            log["smoothing_polish"] = {"status": pol.status, "residual": float(pol.residual_norm)}
+            say(f"indirect/forces: at the smoothing {reached:.3g}, integration rtol {tr.rtol:g}: {pol.status}, "
+                f"|r| = {pol.residual_norm:.1e}")
+            if np.isfinite(pol.residual_norm) and pol.status != "integration_failed":
+                z = pol.z
     t = time.perf_counter()
     for rtol in tr.end_rtols():
         end = tr if rtol == tr.rtol else tr.at_rtol(rtol)
