@@ -111,9 +111,12 @@ def run_case(label, text, work: Path) -> dict:
     d = json.loads(sol_path.read_text())
     auto = d.get("extra", {}).get("auto", {})
     direct = next((s for s in auto.get("stages", []) if s["stage"] == "direct"), {})
+    indirect = [s for s in auto.get("stages", []) if s["stage"] == "indirect"]
     row.update(status=d["status"], objective=d["objective"]["value"], name=d["objective"]["name"],
                chosen=auto.get("chosen", d.get("method")), direct_status=direct.get("status"),
-               direct_objective=direct.get("objective"))
+               direct_objective=direct.get("objective"),
+               indirect_status="; ".join(s.get("status", "") + (f" ({s['error']})" if s.get("error") else "")
+                                         for s in indirect) or "not run")
     if VERIFIER.is_file():
         v = subprocess.run([sys.executable, str(VERIFIER), str(sol_path)], capture_output=True, text=True)
         row["shared_verifier"] = "OK" if v.returncode == 0 else "FAILS"
@@ -138,14 +141,15 @@ def main(argv=None):
              f"{datetime.date.today().isoformat()} ({platform.machine()}, Python {platform.python_version()}): "
              "each case a fresh `lowthrust solve FILE --no-plots`; wall time of the whole command (compile cache "
              "as the machine had it). Objectives in the file's units (s, kg, AU^2/TU^3).", "",
-             "| case | exit | status | objective | answer from | direct stage alone | shared verifier | wall [s] |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| case | exit | status | objective | answer from | direct stage alone | indirect stage | shared verifier "
+             "| wall [s] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         obj = f"{r['objective']:.10g}" if "objective" in r else "—"
         direct = (f"{r['direct_objective']:.10g} ({r['direct_status']})" if r.get("direct_objective") is not None
                   else (r.get("direct_status") or "—"))
         lines.append(f"| {r['case']} | {r['exit']} | {r.get('status')} | {obj} | {r.get('chosen', '—')} | {direct} | "
-                     f"{r.get('shared_verifier', 'not run')} | {r['wall']:.1f} |")
+                     f"{r.get('indirect_status', '—')} | {r.get('shared_verifier', 'not run')} | {r['wall']:.1f} |")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
