@@ -212,11 +212,15 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
 
 def indirect_starts(init: Solution | None, direct: Solution | None) -> list[tuple[Solution | None, str]]:
     """The starts of auto's indirect stage, in order, each with its words for the progress line:
-    an exact indirect answer given as ``init`` (its own costates: the answer itself, or a flight of
+    an exact indirect minimum-fuel answer given as ``init`` (its own costates: the answer itself, or a flight of
     other targets that the indirect method continues to these: `indirect.fuel.TargetContinuation`),
     then the direct answer's costates, else ``init`` as it is (the indirect method's own starts)."""
+    from ..indirect.fuel import EXACT_UNITS
+
     starts = []
-    if init is not None and init.method == "indirect" and "costates0" in init.extra:
+    # the minimum-fuel chain is the one with a start from exact costates (the other families'
+    # answers carry theirs in their own forms, and take the direct answer's estimate)
+    if init is not None and init.method == "indirect" and init.extra.get("costates_units") == EXACT_UNITS:
         starts.append((init, " from the exact costates of the start given"))
     if direct is not None and "costate_estimate" in direct.extra:
         starts.append((direct, " from the direct answer's costates"))
