@@ -832,18 +832,22 @@ class TargetContinuation:
         return None
 
 
+def exact_start_for(sol: Solution | None, problem: Problem) -> bool:
+    """Whether ``sol`` is an exact minimum-fuel answer (its ``costates0``, `_solution`) of the same
+    flight as ``problem``: the same initial state, start and end (its targets may differ)."""
+    if sol is None or sol.method != "indirect" or sol.extra.get("costates_units") != EXACT_UNITS or \
+            "canonical_units" not in sol.extra:
+        return False
+    return bool(np.allclose(np.asarray(sol.initial_state, float), np.asarray(problem.x0, float), rtol=1e-12, atol=0.0)
+                and math.isclose(float(sol.independent["end"]), float(problem.final.value), rel_tol=1e-12)
+                and math.isclose(float(sol.independent["start"]), float(problem.s0), rel_tol=0.0, abs_tol=1e-9))
+
+
 def exact_costates(tr: FuelTransfer, sol: Solution | None) -> np.ndarray | None:
     """Canonical ``lam(t0)`` of this transfer from an indirect fuel solution of the same flight (its
     ``costates0`` in its own canonical units, the running form: `_solution`), or None when ``sol``
     carries none or starts from another state or flies another time."""
-    if sol is None or not str(sol.extra.get("costates_units", "")).startswith(EXACT_UNITS) or \
-            "canonical_units" not in sol.extra:
-        return None
-    p = tr.problem
-    same = (np.allclose(np.asarray(sol.initial_state, float), np.asarray(p.x0, float), rtol=1e-12, atol=0.0)
-            and math.isclose(float(sol.independent["end"]), float(p.final.value), rel_tol=1e-12)
-            and math.isclose(float(sol.independent["start"]), float(p.s0), rel_tol=0.0, abs_tol=1e-9))
-    if not same:
+    if not exact_start_for(sol, tr.problem):
         return None
     u = sol.extra["canonical_units"]
     lam_si = np.asarray(sol.extra["costates0"], float) * np.array([u["Mu"] / u["Lu"], *[u["Mu"]] * 5, 1.0])

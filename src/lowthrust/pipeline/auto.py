@@ -180,7 +180,7 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
         bounded = any(r["stage"] == "direct" and r["verified"] for r in records) or (
             direct is not None and "out_of_reach" in direct.extra)
         budget = max(opts["indirect_min_seconds"], opts["indirect_time_factor"] * spent) if bounded else math.inf
-        for start, whence in indirect_starts(init, direct):
+        for start, whence in indirect_starts(problem, init, direct):
             say("auto: stage 2, the indirect method" + whence)
             sol = _stage("indirect", lambda s=start: run(problem, "indirect", s, budgeted(progress, budget),
                                                          **by_stage["indirect"]), say, records)
@@ -210,17 +210,21 @@ def solve_auto(problem: Problem, init: Solution | None, progress, run, **options
                                               message=f"{best.message}; {note}" if best.message else note)
 
 
-def indirect_starts(init: Solution | None, direct: Solution | None) -> list[tuple[Solution | None, str]]:
+def indirect_starts(problem: Problem, init: Solution | None,
+                    direct: Solution | None) -> list[tuple[Solution | None, str]]:
     """The starts of auto's indirect stage, in order, each with its words for the progress line:
-    an exact indirect minimum-fuel answer given as ``init`` (its own costates: the answer itself, or a flight of
-    other targets that the indirect method continues to these: `indirect.fuel.TargetContinuation`),
+    an exact indirect minimum-fuel answer of the same flight given as ``init`` (its own costates:
+    the answer itself, or a flight of other targets that the indirect method continues to these:
+    `indirect.fuel.TargetContinuation`),
     then the direct answer's costates, else ``init`` as it is (the indirect method's own starts)."""
-    from ..indirect.fuel import EXACT_UNITS
+    from ..indirect.fuel import exact_start_for
 
     starts = []
     # the minimum-fuel chain is the one with a start from exact costates (the other families'
-    # answers carry theirs in their own forms, and take the direct answer's estimate)
-    if init is not None and init.method == "indirect" and init.extra.get("costates_units") == EXACT_UNITS:
+    # answers carry theirs in their own forms, and take the direct answer's estimate); an answer of
+    # another flight (a window search's neighbouring departure) would only send the chain to its
+    # multi-starts (the launch v-infinity test: 1735 s against 140 s)
+    if exact_start_for(init, problem):
         starts.append((init, " from the exact costates of the start given"))
     if direct is not None and "costate_estimate" in direct.extra:
         starts.append((direct, " from the direct answer's costates"))
