@@ -10,7 +10,8 @@ won and what the direct stage alone gave, the shared verifier's verdict where ``
 there, and the wall time of the whole command. Written to ``docs/results/auto_scan.md``.
 
     python benchmarks/auto_scan.py [--families geo_thrust power_duration circularise_fuel venus_revolutions
-                                               earth_mars_dates leo_plane_change leo_0.5N]
+                                               earth_mars_dates leo_plane_change leo_0.5N
+                                               circularise_time gto_geo_thrust]
                                    [--out FILE]
 """
 
@@ -61,6 +62,24 @@ def earth_mars_dates(departure: str, tof: float, thrust: float) -> str:
     return re.sub(r"^thrust = 0\.5.*$", f"thrust = {thrust}", text, flags=re.M)
 
 
+def circularise_time(thrust: float, ra_km: float) -> str:
+    """The shipped minimum-time circularisation at another thrust and apoapsis (circularised there):
+    the one-to-three-revolution class on which a direct method alone lands above the optimum."""
+    text = (ROOT / "problems" / "circularise_50N.toml").read_text()
+    text = re.sub(r"^thrust = 50\.0.*$", f"thrust = {thrust}", text, flags=re.M)
+    text = text.replace("ra_km = 9000.0", f"ra_km = {ra_km}").replace("a_km = 9000.0", f"a_km = {ra_km}")
+    return re.sub(r"^name = .*$", f'name = "Circularisation 7000 x {ra_km:g} km, {thrust:g} N"', text, count=1,
+                  flags=re.M)
+
+
+def gto_geo_thrust(thrust: float) -> str:
+    """The shipped GTO -> GEO minimum-time transfer (28.5 deg to 0) at another thrust, its step
+    scaled with the revolutions' length as a user would (the file's 1800 s at 1 N)."""
+    text = (ROOT / "problems" / "gto_geo_1N_min_time.toml").read_text()
+    text = re.sub(r"^thrust = 1\.0 .*$", f"thrust = {thrust}", text, flags=re.M)
+    return re.sub(r"^name = .*$", f'name = "GTO to GEO, {thrust:g} N: minimum time"', text, count=1, flags=re.M)
+
+
 def leo_raise(thrust: float, plane_change_deg: float) -> str:
     """A circular LEO raise 6878 -> 7878 km from 28.5 deg with a plane change (node fixed), minimum
     time, 600 s steps: the many-revolution plane-change class (Edelbaum's), written from the shipped
@@ -89,6 +108,10 @@ FAMILIES = {
     "leo_plane_change": [(f"LEO raise 6878 -> 7878 km, {di:g} deg, {T:g} N, minimum time", leo_raise(T, di))
                          for T, di in ((20.0, 10.0), (10.0, 10.0), (5.0, 10.0), (2.0, 10.0), (1.0, 10.0),
                                        (5.0, 0.0), (5.0, 5.0), (5.0, 20.0))],
+    "circularise_time": [(f"circularisation 7000 x {ra:g} km, {T:g} N, minimum time", circularise_time(T, ra))
+                         for T, ra in ((20.0, 9000.0), (35.0, 9000.0), (80.0, 9000.0), (150.0, 9000.0),
+                                       (50.0, 12000.0), (50.0, 7500.0))],
+    "gto_geo_thrust": [(f"GTO -> GEO {T:g} N, minimum time", gto_geo_thrust(T)) for T in (10.0, 5.0, 2.0)],
     "leo_0.5N": [("LEO raise 6878 -> 7878 km, 10 deg, 0.5 N, minimum time", leo_raise(0.5, 10.0))],
     "venus_revolutions": [(f"Earth -> Venus rendezvous, {n} revolutions, minimum fuel", venus_revolutions(n))
                           for n in (2, 3, 4, 5)],

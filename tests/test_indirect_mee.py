@@ -142,6 +142,31 @@ def test_pseudo_arclength_stops_where_the_caller_says():
     assert out.stopped and out.message == "landed" and out.tau == 0.8 and abs(out.z[0] + 0.6) < 1e-10
 
 
+def test_capped_control_samples_go_to_the_sharp_turns(monkeypatch):
+    # a control like a many-revolution plane change's: smooth arcs (cheap to spend the cap on at
+    # 1e-10) and, twice a revolution, a turn 0.01 rad wide. With the cap binding, the nodes left go
+    # where the error is: the spline over 20 revolutions within 1e-4 everywhere (spending them as
+    # midpoints of every bad interval left it at 1e-2 with the same cap)
+    from types import SimpleNamespace
+
+    from scipy.interpolate import CubicSpline
+
+    from lowthrust.indirect import output
+
+    def law(s):
+        return (0.3 * np.sin(3.0 * s) + np.tanh(np.cos(s) / 0.01))[:, None]
+
+    monkeypatch.setattr(output, "sample_extremal",
+                        lambda bp, z, nodes: (np.zeros((len(nodes), 1)), law(nodes), np.zeros(len(nodes)), True))
+    s_f, cap = 40 * np.pi, 8192
+    nodes, _, us, _, ok, err = output.choose_samples(SimpleNamespace(s0=0.0), None, s_f, tol=1e-10, n_max=cap)
+    s = np.linspace(0.0, s_f, 1_000_001)
+    e = np.max(np.abs(CubicSpline(nodes, us, axis=0)(s) - law(s)))
+    assert ok and len(nodes) <= 2 * cap
+    assert e < 1e-4
+    assert err >= e / 10  # the error it reports is the one the file has (midpoints: within a factor)
+
+
 def test_options_are_checked(tmp_path):
     text = Path("problems/geo_60N.toml").read_text() + "\n[solver.indirect]\nsearch_revs = 3.0\n"
     p = tmp_path / "bad.toml"

@@ -119,7 +119,8 @@ def choose_samples(bp, z, s_f, *, tol=1e-10, n0=64, n_max=2 ** 16, angle_control
         # resolve: narrowing it further gains nothing and steps the flight down to the rounding unit
         # (the integrator's step underflows: a 6-revolution LEO extremal ended integration_failed)
         bad = (e > 0.5 * tol) & (np.diff(nodes) > 1e-10 * abs(float(s_f) - s0))
-        if not np.any(bad) or len(nodes) + int(np.sum(bad)) > n_max:
+        room = n_max - len(nodes)
+        if not np.any(bad) or room < 1:
             keep = np.ones(len(both), bool)
             keep[1::2] = bad  # midpoints already computed are kept where they were needed
             return both[keep], zs[keep], us[keep], hs[keep], ok, float(np.max(e))
@@ -133,12 +134,42 @@ def choose_samples(bp, z, s_f, *, tol=1e-10, n0=64, n_max=2 ** 16, angle_control
         # to -pi/2 where lam_vphi changes sign with lam_vr < 0), which only narrowing locates; at
         # 2 parts a round that took 17 rounds of whole flights (sail: 0.14 s).
         rounds += 1
-        parts = np.clip(np.ceil((e[bad] / (0.1 * tol)) ** 0.25), 2 if rounds < 3 else 8, 8).astype(int)
-        left, width = nodes[:-1][bad], np.diff(nodes)[bad]
+        idx = np.flatnonzero(bad)
+        parts = np.clip(np.ceil((e[idx] / (0.1 * tol)) ** 0.25), 2 if rounds < 3 else 8, 8).astype(int)
+        if int(np.sum(parts - 1)) > room:
+            # the last nodes the cap allows go where the error is: each interval split into
+            # ``(e / theta)^(1/4)`` parts, ``theta`` the smallest error level the room pays for. Why: a
+            # 107-revolution LEO raise with a 20 deg plane change (5 N) spent its 2^16 nodes on the
+            # smooth arcs at 1e-10, while near the nodes of its late revolutions the thrust, almost
+            # normal to the plane, turns over in ~40 s (its in-plane part ~0.05): ~8 samples a turn,
+            # an interpolation error of 0.26 there, a re-flown terminal miss of 1.1e-5 (auto's bar 1e-6)
+            parts = _parts_within(e[idx], room)
+            idx, parts = idx[parts > 1], parts[parts > 1]
+        left, width = nodes[:-1][idx], np.diff(nodes)[idx]
         new = [lo + w * np.arange(1, k) / k for lo, w, k in zip(left, width, parts)]
-        if len(nodes) + sum(len(x) for x in new) > n_max:
-            new = [mids[bad]]
         nodes = np.sort(np.concatenate([nodes, *new]))
+
+
+def _parts_within(e, room: int, most: int = 64) -> np.ndarray:
+    """Parts ``k = ceil((e / theta)^(1/4))`` (1 to ``most``) for intervals of cubic interpolation error
+    ``e`` (it falls as the fourth power of the spacing), ``theta`` the smallest level for which the
+    new nodes, ``sum(k - 1)``, fit in ``room``; the worst interval gets at least 2."""
+    e = np.maximum(np.asarray(e, float), 1e-300)
+
+    def parts(log_theta):
+        return np.clip(np.ceil(np.exp(0.25 * (np.log(e) - log_theta)) - 1e-12), 1, most).astype(int)
+
+    hi = float(np.log(np.max(e)))  # every k = 1: nothing new
+    lo = hi - 4.0 * np.log(room + 1.0) - 1.0  # the worst alone takes more than the room
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if int(np.sum(parts(mid) - 1)) <= room:
+            hi = mid
+        else:
+            lo = mid
+    k = parts(hi)
+    k[np.argmax(e)] = max(2, int(k[np.argmax(e)]))
+    return k
 
 
 def build_solution(problem, bp, result, *, state_scale=None, s_scale=1.0, objective_scale=1.0, control_tol=1e-10,
