@@ -702,3 +702,63 @@ def test_minimum_time_through_the_shadow_by_both_starts(tmp_path, measured):
     chain = alone["extra"]["chain"]
     assert chain["start"].startswith("the two-body extremal")
     assert chain["two_body"]["final_time_hours"] * 3600.0 < d["objective"]["value"]
+
+
+def _third_bodies_only(name: str, tmp_path, extra: str = "", epoch: str = ""):
+    """A shipped shadowed file with the Sun and the Moon but no shadow (plus ``extra`` lines; at
+    ``epoch`` if given)."""
+    text = (REPO / "problems" / name).read_text()
+    if epoch:
+        text = "\n".join(f'epoch = "{epoch}"' if line.startswith("epoch = ") else line for line in text.splitlines())
+    text = "\n".join('third_bodies = ["sun", "moon"]' if line.startswith("shadow = ") else line
+                     for line in text.splitlines() if not line.startswith("third_bodies"))
+    f = tmp_path / name.replace("shadow", "sun_moon")
+    f.write_text(text + "\n" + extra)
+    return f
+
+
+def test_the_forces_path_is_flown_as_finely_as_its_start_asks(tmp_path, measured):
+    """`time_forces.ForcedTimeTransfer.fit_path_to`: the continuation in the forces flies at an
+    rtol where the two-body extremal it starts from misses by at most PATH_NOISE of the corrector's
+    tolerance (tightened from a user's loose ``continuation_rtol`` here), and the extremal under the
+    Sun and the Moon passes the shared verifier, its time within 0.1 % of the two-body one's (the
+    third bodies' delta-v is 0.1 % of the thrust's). Measured: the start's residual 2.8e-8 at 1e-7,
+    6.5e-11 at 1e-11; 19.888455 h against 19.905671 h."""
+    import json
+
+    from lowthrust.indirect.time_forces import PATH_NOISE, PATH_RTOL_MIN
+
+    f = _third_bodies_only("gto_raise_time_shadow.toml", tmp_path, "[solver.indirect]\ncontinuation_rtol = 1e-7\n")
+    rc, out, err = run_cli(["solve", f, "--method", "indirect", "--out", tmp_path / "out", "--no-plots"])
+    assert rc == 0, err + out[-3000:]
+    d = json.loads((tmp_path / "out" / "solution.json").read_text())
+    fit = d["extra"]["chain"]["path_tolerances"]
+    assert fit["tried"][0]["rtol"] == 1e-7 and fit["rtol"] < 1e-7
+    last = fit["tried"][-1]["start_residual"]
+    assert last <= PATH_NOISE * fit["corrector"] or fit["rtol"] == PATH_RTOL_MIN
+    two = d["extra"]["chain"]["two_body"]["final_time_hours"]
+    rel = abs(d["objective"]["value"] / 3600.0 / two - 1.0)
+    assert rel < 1e-3, measured("Sun and Moon on the raise: time against two bodies (rel)", rel, 1e-3)
+    rep = shared_verifier().check(d, 1e-12)
+    assert max(rep["target_residuals"].values()) < 1e-8
+
+
+@pytest.mark.slow
+def test_a_39_revolution_gto_to_geo_under_the_sun_and_the_moon_by_the_indirect_method(tmp_path, measured):
+    """The shipped GTO -> GEO (1 N, 39 revolutions) with the Sun and the Moon and no shadow,
+    `--method indirect`: the continuation from the two-body extremal reaches the forces (flown at
+    1e-9 its start missed by 1.1e-6 against the corrector's 1e-8, and every step was refused down
+    to 1e-6 of arclength), and the extremal passes the shared verifier. Measured (epoch
+    2030-06-21): 683.671857 h against 683.404333 h for two bodies, 5 steps, 254 s."""
+    import json
+
+    f = _third_bodies_only("gto_geo_1N_shadow.toml", tmp_path, epoch="2030-06-21T00:00:00Z")
+    rc, out, err = run_cli(["solve", f, "--method", "indirect", "--out", tmp_path / "out", "--no-plots"])
+    assert rc == 0, err + out[-3000:]
+    d = json.loads((tmp_path / "out" / "solution.json").read_text())
+    assert d["extra"]["chain"]["continuation"]["steps"] <= 20
+    two = d["extra"]["chain"]["two_body"]["final_time_hours"]
+    rel = abs(d["objective"]["value"] / 3600.0 / two - 1.0)
+    assert rel < 1e-2, measured("Sun and Moon on the 39-revolution GTO -> GEO: time against two bodies", rel, 1e-2)
+    rep = shared_verifier().check(d, 1e-12)
+    assert max(rep["target_residuals"].values()) < 1e-8

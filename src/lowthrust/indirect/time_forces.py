@@ -85,6 +85,10 @@ DIRECT_START_ITERATIONS = 25
 #: arclength of 0.5 is 0.08 in sigma, and the path crawled (tau = 0.27 after 63 steps of a minute each,
 #: every predictor already on the path: no corrector iteration)
 SIGMA_STEP, SIGMA_MAX_STEP, SIGMA_MAX_MOVE = 0.1, 8.0, 0.25
+#: the path's flights and corrector (`ForcedTimeTransfer.fit_path_to`): the start's residual at most
+#: PATH_NOISE of the corrector's tolerance, the rtol tightened down to PATH_RTOL_MIN for it, else the
+#: tolerance PATH_TOL_MARGIN times that residual
+PATH_NOISE, PATH_RTOL_MIN, PATH_TOL_MARGIN = 0.1, 1e-11, 20.0
 
 
 def supports(problem: Problem) -> bool:
@@ -190,7 +194,10 @@ class ForcedTimeTransfer:
         path_rtol = min(opts["continuation_rtol"], SHADOW_RTOL) if self.shadowed else opts["continuation_rtol"]
         self.rtol = opts["rtol"]
         self.integrator = self._integrator(opts["rtol"])
+        self.path_rtol = path_rtol
         self.coarse_integrator = self._integrator(path_rtol)
+        corrector = opts["continuation_corrector_tolerance"]
+        self.path_tol = max(corrector, NOISE_FLOOR) if self.shadowed else corrector
         self._jit = {}
 
     def _integrator(self, rtol):
@@ -227,7 +234,42 @@ class ForcedTimeTransfer:
         return np.concatenate([c * lam, [z[-2], c * z[-1]]])
 
     def with_smoothing(self, eps):
-        return ForcedTimeTransfer(self.problem, self.opts, eps)
+        other = ForcedTimeTransfer(self.problem, self.opts, eps)
+        if other.path_rtol != self.path_rtol:
+            other._coarse_at(self.path_rtol)
+        other.path_tol = self.path_tol
+        return other
+
+    def _coarse_at(self, rtol):
+        self.path_rtol, self.coarse_integrator = rtol, self._integrator(rtol)
+        self._jit = {key: f for key, f in self._jit.items() if not key[1]}
+
+    def fit_path_to(self, start):
+        """The path's flights as fine as its start asks: ``start(self) -> z0`` (an extremal at
+        ``sigma = 0``, its mass costate from this transfer's coarse flight) flown at the path's rtol
+        must leave a residual at most PATH_NOISE of the corrector's tolerance, else the rtol is
+        tightened (by the powers of 10 the residual asks for, down to PATH_RTOL_MIN), and where even
+        that flight is noisier the tolerance rises to PATH_TOL_MARGIN times its residual. Returns
+        ``z0``. Why: the corrector cannot converge below the flight's own error. Without the shadow
+        (the Sun and the Moon only) the 39-revolution GTO -> GEO flown at 1e-9 missed its two-body
+        extremal by 1.1e-6 against a tolerance of 1e-8: every step was refused down to 1e-6 of
+        arclength; with the shadow, at 1e-10, by 1.5e-7 against 1e-6: 5 - 9 corrector iterations a step."""
+        res, _ = self.functions("forces", True)
+        self.path_fit = []
+        while True:
+            z0 = np.asarray(start(self), float)
+            r, _ = res(jnp.asarray(z0), jnp.asarray(0.0))
+            noise = float(np.max(np.abs(np.asarray(r))))
+            self.path_fit.append({"rtol": self.path_rtol, "start_residual": noise})
+            if not np.isfinite(noise) or noise <= PATH_NOISE * self.path_tol or self.path_rtol <= PATH_RTOL_MIN:
+                break
+            # the flight's error goes with its rtol: one recompilation to the power of 10 that should do
+            shrink = 10.0 ** min(-1.0, math.floor(math.log10(PATH_NOISE * self.path_tol / noise)))
+            self._coarse_at(max(float(f"{self.path_rtol * shrink:.6g}"), PATH_RTOL_MIN))
+            res, _ = self.functions("forces", True)
+        if np.isfinite(noise):
+            self.path_tol = max(self.path_tol, PATH_TOL_MARGIN * noise)
+        return z0
 
     def bp(self, sigma=None, coarse=False, end=1.0, log_eps=None) -> BoundaryProblem:
         """The BVP at the share ``sigma`` of the forces (traced; None: the file's forces, not blended),
@@ -314,10 +356,8 @@ class ForcedTimeTransfer:
             r, aux = res(jnp.asarray(z), jnp.asarray(sigma, float))
             return np.asarray(r), aux
 
-        tol = self.opts["continuation_corrector_tolerance"]
         return pseudo_arclength(F, np.asarray(z0, float), p0, p_end, res=R, step=step, max_step=max_step,
-                                max_tau_step=max_move,
-                                tol=max(tol, NOISE_FLOOR) if self.shadowed else tol,
+                                max_tau_step=max_move, tol=self.path_tol,
                                 max_steps=self.opts["continuation_max_steps"], progress=progress,
                                 label=path)
 
@@ -389,7 +429,11 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
         t = time.perf_counter()
         levels = SMOOTHING if shadowed else (0.0,)
         ptr = tr.with_smoothing(levels[0]) if levels[0] else tr
-        path = ptr.continuation(ptr.from_two_body(tb), progress=lambda m: say(f"  {m}"))
+        z_start = ptr.fit_path_to(lambda t: t.from_two_body(tb))
+        say(f"indirect/forces: the path flown at rtol {ptr.path_rtol:g}, its corrector to {ptr.path_tol:.1e} (the "
+            "start's residual " + ", ".join(f"{f['start_residual']:.1e} at {f['rtol']:g}" for f in ptr.path_fit) + ")")
+        log["path_tolerances"] = {"rtol": ptr.path_rtol, "corrector": ptr.path_tol, "tried": ptr.path_fit}
+        path = ptr.continuation(z_start, progress=lambda m: say(f"  {m}"))
         log["seconds"]["continuation"] = time.perf_counter() - t
         log["continuation"] = {"status": path.status, "steps": path.steps, "rejected": path.rejected,
                                "folds": len(path.folds), "shadow_smoothing": levels[0]}
@@ -400,7 +444,10 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
             return _failure(problem, f"the continuation in the forces stopped ({path.status}: {path.message})", t0,
                             log)
         z, log["start"] = tr.path_end(path.z), "the two-body extremal, continued in the forces"
-        if shadowed:  # the smoothed shadow tightened towards the exact one
+        if shadowed:  # the smoothed shadow tightened towards the exact one, flown as the path was
+            if tr.path_rtol != ptr.path_rtol:
+                tr._coarse_at(ptr.path_rtol)
+            tr.path_tol = ptr.path_tol
             t = time.perf_counter()
             sp = tr.smoothing_path(z, levels[0], levels[-1], progress=lambda m: say(f"  {m}"))
             log["seconds"]["smoothing"] = time.perf_counter() - t
