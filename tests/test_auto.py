@@ -407,6 +407,29 @@ def test_a_leo_raise_with_a_10_degree_plane_change_at_50_newton(tmp_path):
     assert rep["max_target_residual"] < 1e-8
 
 
+@pytest.mark.slow
+def test_a_leo_raise_with_a_20_degree_plane_change_keeps_the_indirect_answer(tmp_path, measured):
+    """6878 -> 7878 km circular with 20 deg of inclination at 5 N (108 revolutions, 600 s steps,
+    `benchmarks/auto_scan.py`'s family): the indirect stage's shortest extremal, 743693.69 s, 2.5 %
+    below the direct answer (762669.54 s) and 0.9 % below Edelbaum's averaged 750735 s, was lost:
+    its 2^16 control samples went to the smooth arcs at 1e-10, while at the late revolutions'
+    nodes the thrust, almost normal to the plane, turns over in ~40 s; re-flown it missed `iy` by
+    1.1e-5 and auto kept the direct answer. Now the last samples go to the worst intervals first:
+    re-flown to 5.8e-8, the answer is the indirect stage's (541 s)."""
+    f = _orbit_change(tmp_path, "leo20", "a_km = 6878.0\ne = 0.0\ni_deg = 28.5\nraan_deg = 0.0\nargp_deg = 0.0",
+                      "a_km = 7878.0\ne = 0.0\ni_deg = 48.5\nraan_deg = 0.0")
+    f.write_text(f.read_text().replace("thrust = 50.0", "thrust = 5.0").replace("step = 120.0", "step = 600.0"))
+    rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o"), "--no-plots"])
+    d = json.loads((tmp_path / "o" / "solution.json").read_text())
+    assert rc == 0 and d["status"] == "converged" and d["extra"]["auto"]["chosen"] == "indirect"
+    direct = next(r for r in d["extra"]["auto"]["stages"] if r["stage"] == "direct")
+    assert d["objective"]["value"] < 0.98 * direct["objective"]
+    assert d["objective"]["value"] == pytest.approx(743693.69, rel=1e-6)
+    rep = shared_verifier().check(d, 1e-12)
+    assert rep["max_target_residual"] < 1e-6, measured("LEO 20 deg at 5 N: re-flown miss", rep["max_target_residual"],
+                                                       1e-6)
+
+
 def test_a_leo_raise_at_5_newton_mlm_from_closer_guidance_then_the_end_search(tmp_path):
     """6878 -> 7878 km circular with 10 deg of inclination at 5 N (~62 revolutions, 600 s steps):
     the Q-law's stop at its tolerance 1e-2 leaves ~0.8 deg of inclination (196 m/s, 10 % of the
