@@ -407,6 +407,24 @@ def test_a_leo_raise_with_a_10_degree_plane_change_at_50_newton(tmp_path):
     assert rep["max_target_residual"] < 1e-8
 
 
+def test_a_circularisation_in_less_than_a_revolution_keeps_the_indirect_optimum(tmp_path):
+    """7000 x 7500 km circularised at 7500 km, 50 N (0.68 revolutions; `benchmarks/auto_scan.py`'s
+    ``circularise_time(50.0, 7500.0)``): the indirect stage's free-end optimum, 4236.23013 s, lies
+    beside a fold of the fixed-end family and was classed an inflection; its end search then
+    called the traced upper edge (2.81 h) a possible shorter transfer (at_search_edge), and auto
+    kept the direct answer, 4236.9017 s, 1.6e-4 above. Now the answer is the indirect stage's."""
+    f = _orbit_change(tmp_path, "circ7500", "rp_km = 7000.0\nra_km = 7500.0\ni_deg = 0.0",
+                      "a_km = 7500.0\ne = 0.0\ni_deg = 0.0")
+    rc = cli_main(["solve", str(f), "--out", str(tmp_path / "o"), "--no-plots"])
+    d = json.loads((tmp_path / "o" / "solution.json").read_text())
+    assert rc == 0 and d["status"] == "converged" and d["extra"]["auto"]["chosen"] == "indirect"
+    direct = next(r for r in d["extra"]["auto"]["stages"] if r["stage"] == "direct")
+    assert d["objective"]["value"] < direct["objective"]
+    assert d["objective"]["value"] == pytest.approx(4236.23013, rel=1e-8)
+    rep = shared_verifier().check(d, 1e-12)
+    assert rep["max_target_residual"] < 1e-8
+
+
 @pytest.mark.slow
 def test_a_leo_raise_with_a_20_degree_plane_change_keeps_the_indirect_answer(tmp_path, measured):
     """6878 -> 7878 km circular with 20 deg of inclination at 5 N (108 revolutions, 600 s steps,

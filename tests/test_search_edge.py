@@ -47,6 +47,21 @@ def test_a_fold_before_the_limit_is_not_an_edge():
     assert search_edge([_minimum(95.0, 282.0)], folded, 70.0, 100.0, 0.25) == ""
 
 
+def test_an_extremal_shorter_than_the_edge_is_no_edge_whatever_its_kind():
+    """A family folded just below its free-end optimum (a 0.68-revolution circularisation at 50 N):
+    the optimum, classed an inflection beside the fold, is the shortest extremal found, and the
+    traced upper edge is far longer: no shorter transfer is suggested beyond the range (against no
+    minimum, the edge's 2.81 h was reported as one, and auto kept a direct answer 1.6e-4 above)."""
+    ends = np.linspace(4.2842, 10.5671, 60)
+    hours = 1.17674 + 0.3 * (ends - 4.2842)  # rising from the fold (far above the lower limit, 1.0)
+    optimum = {"end": 4.28396, "hours": 1.176731, "kind": "inflection", "admissible": True}
+    assert search_edge([optimum], _path(ends, hours), 1.0, 10.5671, 0.25) == ""
+    abnormal = {**optimum, "admissible": False}  # an inadmissible one proves nothing: still an edge
+    assert "upper edge" in search_edge([abnormal], _path(ends, hours), 1.0, 10.5671, 0.25)
+    falling = 3.0 - 0.3 * (ends - 4.2842)  # but a family falling below it at the limit still is one
+    assert "upper edge" in search_edge([optimum], _path(ends, falling), 1.0, 10.5671, 0.25)
+
+
 def test_search_plot_counts_revolutions_from_the_initial_longitude_in_both_forms():
     """The traced family and its stationary points share one axis, (l_f - l_0) / 2 pi, whether the
     answer's independent variable is the longitude (start = l_0) or the time (l_0 a state): a

@@ -447,10 +447,14 @@ def search_edge(extrema, path, lo, hi, step) -> str:
 
     ``lo, hi``: the range of final longitudes searched; ``step``: the search's step. The best is
     at an edge when the traced ``t_f(l_f)`` at an end of the path that reached the range limit
-    (not stopped by a fold) is lower than every admissible minimum found, or when the shortest
+    (not stopped by a fold) is lower than every admissible stationary point found, or when the shortest
     minimum lies within a step of the limit: a shorter transfer may then lie outside the range."""
     minima = [e for e in extrema if e["kind"] == "minimum" and e["admissible"]]
-    best = min((e["hours"] for e in minima), default=math.inf)
+    # the shortest extremal of any kind: the edge matters only when its flight is shorter still (a
+    # 0.68-revolution circularisation at 50 N: its free-end optimum, 1.176731 h, a fold of the
+    # family 2e-4 rad away, classed an inflection; against no minimum, the upper edge's 2.81 h was
+    # "a shorter transfer beyond the range", and auto kept the direct answer, 1.6e-4 above it)
+    best = min((e["hours"] for e in extrema if e["admissible"]), default=math.inf)
     found = []
     for edge, limit, where, key in ((path[0], lo, "lower", "search_revolutions"),
                                     (path[-1], hi, "upper", "search_revolutions_above")) if path else ():
