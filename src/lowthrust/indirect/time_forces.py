@@ -234,11 +234,14 @@ class ForcedTimeTransfer:
         return np.concatenate([c * lam, [z[-2], c * z[-1]]])
 
     def with_smoothing(self, eps):
-        other = ForcedTimeTransfer(self.problem, self.opts, eps)
-        if other.path_rtol != self.path_rtol:
-            other._coarse_at(self.path_rtol)
-        other.path_tol = self.path_tol
-        return other
+        return ForcedTimeTransfer(self.problem, self.opts, eps).fly_paths_as(self)
+
+    def fly_paths_as(self, other):
+        """This transfer's paths flown at ``other``'s rtol and corrector tolerance (`fit_path_to`)."""
+        if self.path_rtol != other.path_rtol:
+            self._coarse_at(other.path_rtol)
+        self.path_tol = other.path_tol
+        return self
 
     def _coarse_at(self, rtol):
         self.path_rtol, self.coarse_integrator = rtol, self._integrator(rtol)
@@ -445,9 +448,7 @@ def solve(problem: Problem, *, init=None, progress=print, **overrides) -> Soluti
                             log)
         z, log["start"] = tr.path_end(path.z), "the two-body extremal, continued in the forces"
         if shadowed:  # the smoothed shadow tightened towards the exact one, flown as the path was
-            if tr.path_rtol != ptr.path_rtol:
-                tr._coarse_at(ptr.path_rtol)
-            tr.path_tol = ptr.path_tol
+            tr.fly_paths_as(ptr)
             t = time.perf_counter()
             sp = tr.smoothing_path(z, levels[0], levels[-1], progress=lambda m: say(f"  {m}"))
             log["seconds"]["smoothing"] = time.perf_counter() - t
